@@ -1,0 +1,17 @@
+"""Environments of the MBAE paper: the N-D particle world, the Membrane robot and the 2D biped.
+
+Importing this package registers the gymnasium ids. Registration is lazy: an environment's
+module is only imported when ``gymnasium.make`` builds it.
+"""
+from gymnasium.envs.registration import register, registry
+
+_GYM_ENVS = {
+    "MembraneTarget-v0": ("envs.membrane.target:MembraneTargetEnv", 256),
+    "MembraneStack-v0": ("envs.membrane.stack:MembraneStackEnv", 256),
+    "MembraneHardware-v0": ("envs.membrane.hardware:MembraneHardwareEnv", 256),
+    "Biped2DImitation-v0": ("envs.biped2d:Biped2DImitationEnv", 1000),
+}
+
+for _env_id, (_entry_point, _max_steps) in _GYM_ENVS.items():
+    if _env_id not in registry:
+        register(id=_env_id, entry_point=_entry_point, max_episode_steps=_max_steps)

@@ -1,0 +1,1 @@
+"""Model-Based Action Exploration for TorchRL."""

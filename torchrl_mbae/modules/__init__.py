@@ -1,0 +1,1 @@
+"""TensorDict modules: actors, value networks, world models and the MBAE exploration module."""

@@ -1,0 +1,1 @@
+"""Loss modules: CACLA, world-model losses and DYNA."""

@@ -1,0 +1,1 @@
+"""Builders that turn a Hydra config into a training run. The only place that reads configs."""
