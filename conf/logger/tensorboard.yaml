@@ -1,0 +1,3 @@
+# TensorBoard event files under <run dir>/logs (needs `pip install torchrl-mbae[tensorboard]`)
+backend: tensorboard
+exp_name: logs

@@ -1,0 +1,152 @@
+"""The Gaussian policy used by CACLA (and by any TorchRL algorithm that takes a ProbabilisticActor)."""
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import torch
+from tensordict.nn import TensorDictModule
+from tensordict.utils import NestedKey
+from torch import nn
+from torchrl.data import Bounded, TensorSpec
+from torchrl.envs.utils import ExplorationType
+from torchrl.modules import MLP, IndependentNormal, ProbabilisticActor
+
+__all__ = ["GaussianHead", "make_gaussian_actor"]
+
+
+class GaussianHead(nn.Module):
+    """Maps a network's output to the ``(loc, scale)`` of a Gaussian over a (possibly bounded) action.
+
+    With bounds, ``loc = center + half_range * tanh(x)`` stays inside them and ``scale`` is
+    ``std * half_range``, so ``std`` is a fraction of the action range whatever the units. Without
+    bounds, ``loc = x`` and ``scale = std``.
+
+    Args:
+        action_dim (int): number of action dimensions.
+
+    Keyword Args:
+        low, high (torch.Tensor, optional): the action bounds; both or neither.
+        std (float): the initial standard deviation, relative to the half range. Defaults to 0.2.
+        learn_std (bool): learn a state-independent std (a parameter) instead of keeping it fixed
+            (a buffer). Defaults to ``False``, the fixed std of the paper's CACLA.
+
+    Examples:
+        >>> import torch
+        >>> head = GaussianHead(2, low=-torch.ones(2), high=torch.ones(2), std=0.1)
+        >>> loc, scale = head(torch.zeros(3, 2))
+        >>> loc.abs().max().item(), [round(s, 6) for s in scale[0].tolist()]
+        (0.0, [0.1, 0.1])
+    """
+
+    def __init__(
+        self,
+        action_dim: int,
+        *,
+        low: torch.Tensor | None = None,
+        high: torch.Tensor | None = None,
+        std: float = 0.2,
+        learn_std: bool = False,
+    ) -> None:
+        super().__init__()
+        if not std > 0:
+            raise ValueError(f"std={std!r}: must be positive")
+        if (low is None) != (high is None):
+            raise ValueError("low and high must be given together")
+        self.bounded = low is not None
+        if self.bounded:
+            low = torch.as_tensor(low, dtype=torch.float32).expand(action_dim)
+            high = torch.as_tensor(high, dtype=torch.float32).expand(action_dim)
+            if not (high > low).all():
+                raise ValueError(f"action bounds low={low.tolist()} high={high.tolist()}: need high > low")
+            center, half_range = (high + low) / 2, (high - low) / 2
+        else:
+            center, half_range = torch.zeros(action_dim), torch.ones(action_dim)
+        self.register_buffer("center", center)
+        self.register_buffer("half_range", half_range)
+        log_std = torch.full((action_dim,), math.log(std))
+        if learn_std:
+            self.log_std = nn.Parameter(log_std)
+        else:
+            self.register_buffer("log_std", log_std)
+
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        loc = self.center + self.half_range * torch.tanh(x) if self.bounded else x
+        scale = (self.half_range * self.log_std.exp()).expand_as(loc)
+        return loc, scale
+
+
+def make_gaussian_actor(
+    observation_dim: int,
+    action_spec: TensorSpec,
+    *,
+    hidden_sizes: Sequence[int] = (128, 64),
+    activation: type[nn.Module] = nn.ReLU,
+    std: float = 0.2,
+    learn_std: bool = False,
+    in_keys: Sequence[NestedKey] = ("observation",),
+    loc_key: NestedKey = "loc",
+    scale_key: NestedKey = "scale",
+    action_key: NestedKey = "action",
+    return_log_prob: bool = False,
+) -> ProbabilisticActor:
+    """Builds a Gaussian policy: an MLP writing ``loc`` and ``scale``, and ``action`` drawn from them.
+
+    ``action`` is a Gaussian sample under ``ExplorationType.RANDOM`` and ``loc`` under
+    ``DETERMINISTIC``. Samples outside a bounded spec are projected back into it.
+
+    Args:
+        observation_dim (int): size of the (concatenated) inputs.
+        action_spec (TensorSpec): the env's action spec; its last dimension is the action size.
+
+    Keyword Args:
+        hidden_sizes (sequence of int): hidden layer widths. Defaults to ``(128, 64)``.
+        activation (type): activation class. Defaults to ``nn.ReLU``.
+        std (float): standard deviation relative to the action half range. Defaults to 0.2.
+        learn_std (bool): learn a state-independent std. Defaults to ``False``.
+        in_keys, loc_key, scale_key, action_key: the tensordict keys.
+        return_log_prob (bool): also write the sample's log-probability (for PPO-style losses).
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from torchrl.data import Bounded
+        >>> from torchrl.envs.utils import ExplorationType, set_exploration_type
+        >>> spec = Bounded(-1.0, 1.0, shape=(2,))
+        >>> actor = make_gaussian_actor(3, spec, hidden_sizes=(16,))
+        >>> td = actor(TensorDict(observation=torch.randn(5, 3), batch_size=[5]))
+        >>> sorted(td.keys())
+        ['action', 'loc', 'observation', 'scale']
+        >>> with set_exploration_type(ExplorationType.DETERMINISTIC):
+        ...     td = actor(td)
+        >>> bool((td["action"] == td["loc"]).all())
+        True
+    """
+    action_dim = action_spec.shape[-1]
+    bounded = isinstance(action_spec, Bounded)
+    head = GaussianHead(
+        action_dim,
+        low=action_spec.space.low if bounded else None,
+        high=action_spec.space.high if bounded else None,
+        std=std,
+        learn_std=learn_std,
+    )
+    network = nn.Sequential(
+        MLP(
+            in_features=observation_dim,
+            out_features=action_dim,
+            num_cells=list(hidden_sizes),
+            activation_class=activation,
+        ),
+        head,
+    )
+    return ProbabilisticActor(
+        TensorDictModule(network, in_keys=list(in_keys), out_keys=[loc_key, scale_key]),
+        in_keys={"loc": loc_key, "scale": scale_key},
+        out_keys=[action_key],
+        spec=action_spec,
+        safe=bounded,
+        distribution_class=IndependentNormal,
+        default_interaction_type=ExplorationType.RANDOM,
+        return_log_prob=return_log_prob,
+    )

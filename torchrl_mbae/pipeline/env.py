@@ -1,0 +1,122 @@
+"""Building the training and evaluation environments from the ``env`` config section."""
+from __future__ import annotations
+
+import functools
+
+import torch
+from omegaconf import DictConfig
+from torchrl.envs import (
+    CatTensors,
+    Compose,
+    DoubleToFloat,
+    EnvBase,
+    ObservationNorm,
+    ParallelEnv,
+    RewardSum,
+    SerialEnv,
+    StepCounter,
+    TransformedEnv,
+)
+
+__all__ = ["make_env", "observation_stats", "observation_norm_stats"]
+
+# observation dimensions that barely move under random actions keep a usable scale
+_MIN_OBSERVATION_SCALE = 1e-3
+
+
+def _make_gym_env(env_id: str, kwargs: dict, device: str):
+    import envs  # noqa: F401  (registers the project's gymnasium ids)
+    from torchrl.envs import GymEnv
+
+    return GymEnv(env_id, device=device, **kwargs)
+
+
+def _make_dmc_env(domain: str, task: str, kwargs: dict, device: str):
+    from torchrl.envs import DMControlEnv
+
+    env = DMControlEnv(domain, task, device=device, **kwargs)
+    # dm_control splits the state over several keys; the policy reads one flat vector
+    observation_keys = sorted(env.observation_spec.keys())
+    return TransformedEnv(env, CatTensors(in_keys=observation_keys, out_key="observation", del_keys=True))
+
+
+def _make_base_env(env_cfg: DictConfig, num_envs: int, device: str) -> EnvBase:
+    kwargs = dict(env_cfg.get("kwargs") or {})
+    if env_cfg.backend == "particle":
+        from envs.particle import ParticleEnv
+
+        return ParticleEnv(
+            env_cfg.n_dims,
+            batch_size=[num_envs],
+            obstacles=env_cfg.obstacles,
+            max_steps=env_cfg.max_episode_steps,
+            device=device,
+            **kwargs,
+        )
+    if env_cfg.backend == "gym":
+        factory = functools.partial(_make_gym_env, env_cfg.id, kwargs, device)
+    else:
+        factory = functools.partial(_make_dmc_env, env_cfg.domain, env_cfg.task, kwargs, device)
+    if num_envs == 1:
+        return factory()
+    batched = ParallelEnv if env_cfg.get("parallel", False) else SerialEnv
+    return batched(num_envs, factory)
+
+
+def observation_stats(env: EnvBase, *, steps: int, key: str = "observation") -> tuple[torch.Tensor, torch.Tensor]:
+    """Mean and standard deviation of ``key`` over about ``steps`` frames of uniformly random actions.
+
+    Examples:
+        >>> from envs.particle import ParticleEnv
+        >>> loc, scale = observation_stats(ParticleEnv(n_dims=2, batch_size=[8], seed=0), steps=800)
+        >>> loc.shape, bool((scale > 3).all())
+        (torch.Size([2]), True)
+    """
+    batch = max(env.batch_size.numel(), 1)
+    rollout = env.rollout(max(steps // batch, 1), break_when_any_done=False)
+    observation = rollout.get(key).reshape(-1, rollout.get(key).shape[-1]).float()
+    return observation.mean(0), observation.std(0).clamp_min(_MIN_OBSERVATION_SCALE)
+
+
+def observation_norm_stats(env: TransformedEnv) -> tuple[torch.Tensor, torch.Tensor] | None:
+    """The ``(loc, scale)`` of the env's ObservationNorm, or ``None`` if it normalises nothing."""
+    for transform in env.transform:
+        if isinstance(transform, ObservationNorm):
+            return transform.loc.clone(), transform.scale.clone()
+    return None
+
+
+def make_env(
+    env_cfg: DictConfig,
+    *,
+    num_envs: int = 1,
+    seed: int | None = None,
+    device: str = "cpu",
+    obs_stats: tuple[torch.Tensor, torch.Tensor] | None = None,
+) -> TransformedEnv:
+    """The env the config describes, with the pipeline's transforms.
+
+    The transforms are ``DoubleToFloat``, ``StepCounter`` (truncating at ``env.max_episode_steps``),
+    ``RewardSum`` and, with ``env.obs_norm``, an ``ObservationNorm`` of ``"observation"``. Its
+    statistics are ``obs_stats`` when given (an evaluation env shares the training env's, a resumed
+    run reuses the checkpoint's) and otherwise are measured over ``env.obs_norm_init_steps`` random
+    steps.
+
+    Examples:
+        >>> from torchrl_mbae.pipeline.compose import compose_config
+        >>> env = make_env(compose_config(["env=particle"]).env, num_envs=4, seed=0)
+        >>> env.batch_size, env.observation_spec["observation"].shape
+        (torch.Size([4]), torch.Size([4, 10]))
+    """
+    env = TransformedEnv(
+        _make_base_env(env_cfg, num_envs, device),
+        Compose(DoubleToFloat(), StepCounter(max_steps=env_cfg.max_episode_steps), RewardSum()),
+    )
+    if seed is not None:
+        env.set_seed(seed)
+    if env_cfg.obs_norm:
+        if obs_stats is None:
+            obs_stats = observation_stats(env, steps=env_cfg.obs_norm_init_steps)
+        loc, scale = obs_stats
+        env.append_transform(ObservationNorm(loc=loc, scale=scale, in_keys=["observation"], standard_normal=True))
+    return env

@@ -1,0 +1,54 @@
+"""Deterministic evaluation of a policy."""
+from __future__ import annotations
+
+import math
+
+import torch
+from tensordict.nn import TensorDictModuleBase
+from torchrl.envs import EnvBase
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+__all__ = ["evaluate"]
+
+
+@torch.no_grad()
+def evaluate(
+    env: EnvBase,
+    policy: TensorDictModuleBase,
+    *,
+    episodes: int,
+    max_steps: int,
+) -> dict[str, float]:
+    """Mean return and length of ``episodes`` episodes of ``policy`` under ``DETERMINISTIC`` exploration.
+
+    The env's batch runs in parallel; each of its environments contributes its first episode per round,
+    and rounds repeat until ``episodes`` episodes are complete. An episode still running after
+    ``max_steps`` steps counts as ended there.
+
+    Examples:
+        >>> from envs.particle import ParticleEnv
+        >>> from torchrl.envs.utils import RandomPolicy
+        >>> env = ParticleEnv(n_dims=2, batch_size=[4], max_steps=20, seed=0)
+        >>> result = evaluate(env, RandomPolicy(env.action_spec), episodes=6, max_steps=20)
+        >>> sorted(result), result["episodes"]
+        (['episode_length', 'episodes', 'reward', 'reward_std'], 6)
+    """
+    batch = max(env.batch_size.numel(), 1)
+    returns, lengths = [], []
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        for _ in range(math.ceil(episodes / batch)):
+            rollout = env.rollout(max_steps, policy, break_when_any_done=False, auto_cast_to_device=True)
+            reward = rollout.get(("next", "reward")).reshape(batch, -1)
+            done = rollout.get(("next", "done")).reshape(batch, -1)
+            # steps up to and including each env's first done
+            before_done = (done.long().cumsum(-1) - done.long()) == 0
+            returns.append((reward * before_done).sum(-1))
+            lengths.append(before_done.sum(-1))
+    returns = torch.cat(returns)[:episodes].float()
+    lengths = torch.cat(lengths)[:episodes].float()
+    return {
+        "reward": returns.mean().item(),
+        "reward_std": returns.std().item() if episodes > 1 else 0.0,
+        "episode_length": lengths.mean().item(),
+        "episodes": episodes,
+    }

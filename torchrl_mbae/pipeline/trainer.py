@@ -1,0 +1,282 @@
+"""The training loop: collect, store, update, evaluate, log, checkpoint."""
+from __future__ import annotations
+
+import signal
+import time
+from collections import defaultdict, deque
+from pathlib import Path
+from typing import Any
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+from tensordict import TensorDictBase
+from torchrl.collectors import Collector
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.envs.utils import ExplorationType
+from torchrl.record.loggers import Logger, get_logger
+from tqdm import tqdm
+
+from torchrl_mbae.pipeline.agent import Agent, make_agent
+from torchrl_mbae.pipeline.checkpoint import load_checkpoint, rng_state, save_checkpoint, set_rng_state
+from torchrl_mbae.pipeline.config import CHECKPOINT_NAME, checkpoint_path, validate_config
+from torchrl_mbae.pipeline.env import make_env, observation_norm_stats
+from torchrl_mbae.pipeline.evaluate import evaluate
+
+__all__ = ["Trainer", "train"]
+
+# the eval env's seed is offset so that evaluation never replays the training episodes
+_EVAL_SEED_OFFSET = 10_000
+
+
+def _make_logger(cfg: DictConfig, run_dir: Path) -> Logger:
+    kwargs: dict[str, Any] = {}
+    if cfg.logger.backend == "wandb":
+        kwargs["wandb_kwargs"] = {
+            "project": cfg.logger.project,
+            "offline": cfg.logger.mode == "offline",
+            "config": OmegaConf.to_container(cfg, resolve=True),
+        }
+    return get_logger(cfg.logger.backend, logger_name=str(run_dir), experiment_name=cfg.logger.exp_name, **kwargs)
+
+
+def _mean_outputs(outputs: list[TensorDictBase]) -> dict[str, float]:
+    """The mean of every scalar entry over a list of loss outputs."""
+    stacked = torch.stack([output.select(*output.keys()) for output in outputs])
+    return {key: value.float().mean().item() for key, value in stacked.items() if value[0].numel() == 1}
+
+
+class Trainer:
+    """A training run assembled from a composed config.
+
+    Args:
+        cfg (DictConfig): the composed config (see ``conf/config.yaml``); validated first.
+        run_dir (str or Path): where logs and checkpoints go (the Hydra run directory).
+
+    Examples:
+        >>> import tempfile
+        >>> from torchrl_mbae.pipeline.compose import compose_config
+        >>> cfg = compose_config(["collector.total_frames=200", "collector.init_random_frames=100",
+        ...                       "optim.updates_per_batch=2", "collector.frames_per_batch=100",
+        ...                       "eval.episodes=2", "eval.num_envs=2", "progress_bar=false"])
+        >>> summary = Trainer(cfg, tempfile.mkdtemp()).train()
+        >>> summary["frames"]
+        200
+    """
+
+    def __init__(self, cfg: DictConfig, run_dir: str | Path) -> None:
+        validate_config(cfg)
+        self.cfg = cfg
+        self.run_dir = Path(run_dir)
+        torch.set_num_threads(cfg.num_threads)
+        torch.manual_seed(cfg.seed)
+        resume = load_checkpoint(checkpoint_path(cfg.resume)) if cfg.resume else None
+        init = load_checkpoint(checkpoint_path(cfg.init_from)) if cfg.init_from else None
+        saved = resume or init
+        self.env = make_env(
+            cfg.env,
+            num_envs=cfg.collector.num_envs,
+            seed=cfg.seed,
+            device=cfg.device,
+            obs_stats=saved["obs_stats"] if saved else None,
+        )
+        self.eval_env = make_env(
+            cfg.env,
+            num_envs=cfg.eval.num_envs,
+            seed=cfg.seed + _EVAL_SEED_OFFSET,
+            device=cfg.device,
+            obs_stats=observation_norm_stats(self.env),
+        )
+        self.agent: Agent = make_agent(cfg, self.env)
+        self.replay_buffer = TensorDictReplayBuffer(
+            storage=LazyTensorStorage(cfg.replay_buffer.size, device=cfg.device),
+            batch_size=cfg.replay_buffer.batch_size,
+        )
+        self.frames = 0
+        self.updates = 0
+        logger_state = None
+        if resume is not None:
+            logger_state = self._load_state(resume)
+        elif init is not None:
+            self._load_modules(init, self.agent.transferable)
+        self.logger = _make_logger(cfg, self.run_dir) if logger_state is None else get_logger(
+            cfg.logger.backend, logger_name="", experiment_name="", state_dict=logger_state
+        )
+        self.recent_returns: deque[float] = deque(maxlen=20)
+        self.last_eval: float | None = None
+        self.last_eval_frames: int | None = None
+        self._stop_requested = False
+
+    # ---------------------------------------------------------------- state
+    def state_dict(self) -> dict[str, Any]:
+        """Everything a resumed run needs to continue where this one is."""
+        return {
+            "frames": self.frames,
+            "updates": self.updates,
+            "modules": {name: module.state_dict() for name, module in self.agent.modules.items()},
+            "optimizers": {name: step.optimizer.state_dict() for name, step in self.agent.loss_steps.items()},
+            "replay_buffer": self.replay_buffer.state_dict(),
+            "obs_stats": observation_norm_stats(self.env),
+            "rng": rng_state(),
+            "logger": self.logger.state_dict() if hasattr(self.logger, "state_dict") else None,
+            "config": OmegaConf.to_container(self.cfg, resolve=True),
+        }
+
+    def _load_modules(self, state: dict[str, Any], names) -> None:
+        for name in names:
+            if name not in state["modules"]:
+                raise KeyError(f"the checkpoint has no module {name!r}; it has {sorted(state['modules'])}")
+            self.agent.modules[name].load_state_dict(state["modules"][name])
+
+    def _load_state(self, state: dict[str, Any]) -> dict | None:
+        self._load_modules(state, self.agent.modules)
+        for name, step in self.agent.loss_steps.items():
+            step.optimizer.load_state_dict(state["optimizers"][name])
+        self.replay_buffer.load_state_dict(state["replay_buffer"])
+        self.frames = state["frames"]
+        self.updates = state["updates"]
+        set_rng_state(state["rng"])
+        return state.get("logger") if state.get("logger") and self.cfg.logger.backend != "wandb" else None
+
+    def save(self) -> Path:
+        """Writes the checkpoint ``<run dir>/checkpoints/last.pt``."""
+        return save_checkpoint(self.run_dir / "checkpoints" / CHECKPOINT_NAME, self.state_dict())
+
+    # ---------------------------------------------------------------- loop
+    def _make_collector(self) -> Collector:
+        collector_cfg = self.cfg.collector
+        return Collector(
+            self.env,
+            self.agent.policy,
+            frames_per_batch=collector_cfg.frames_per_batch,
+            total_frames=collector_cfg.total_frames - self.frames,
+            init_random_frames=max(collector_cfg.init_random_frames - self.frames, 0),
+            exploration_type=ExplorationType.RANDOM,
+            device=self.cfg.device,
+            # the pipeline builds every transform the policy needs itself
+            auto_register_policy_transforms=False,
+        )
+
+    def _request_stop(self, signum, frame) -> None:
+        # a second Ctrl-C interrupts at once
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        self._stop_requested = True
+
+    def _update(self) -> dict[str, float]:
+        outputs: dict[str, list[TensorDictBase]] = defaultdict(list)
+        for _ in range(self.cfg.optim.updates_per_batch):
+            batch = self.replay_buffer.sample()
+            for name, step in self.agent.loss_steps.items():
+                if self.updates % step.every == 0:
+                    outputs[name].append(step(batch))
+            self.updates += 1
+        return {
+            f"{name}/{key}": value
+            for name, step_outputs in outputs.items()
+            for key, value in _mean_outputs(step_outputs).items()
+        }
+
+    def _log_batch(self, data: TensorDictBase, metrics: dict[str, float]) -> None:
+        done = data.get(("next", "done")).squeeze(-1)
+        if done.any():
+            finished = data.get(("next", "episode_reward"))[done].squeeze(-1)
+            self.recent_returns.extend(finished.tolist())
+            metrics["train/reward"] = finished.mean().item()
+            metrics["train/episode_length"] = data.get(("next", "step_count"))[done].float().mean().item()
+        for key, value in metrics.items():
+            self.logger.log_scalar(key, value, step=self.frames)
+
+    def evaluate(self) -> dict[str, float]:
+        """Evaluates the actor's mean action and logs ``eval/*``."""
+        result = evaluate(
+            self.eval_env,
+            self.agent.actor,
+            episodes=self.cfg.eval.episodes,
+            max_steps=self.cfg.env.max_episode_steps,
+        )
+        for key in ("reward", "reward_std", "episode_length"):
+            self.logger.log_scalar(f"eval/{key}", result[key], step=self.frames)
+        self.last_eval = result["reward"]
+        self.last_eval_frames = self.frames
+        return result
+
+    def train(self) -> dict[str, Any]:
+        """Runs until ``collector.total_frames`` frames, or Ctrl-C; returns a summary."""
+        cfg = self.cfg
+        previous_handler = signal.signal(signal.SIGINT, self._request_stop)
+        collector = self._make_collector()
+        progress = tqdm(
+            total=cfg.collector.total_frames,
+            initial=self.frames,
+            unit="frames",
+            disable=not cfg.progress_bar,
+            dynamic_ncols=True,
+        )
+        start = time.perf_counter()
+        start_frames = self.frames
+        if self.frames == 0:
+            self.evaluate()
+        next_eval = self._next_multiple(cfg.eval.every_frames)
+        next_checkpoint = self._next_multiple(cfg.checkpoint.every_frames)
+        try:
+            collect_start = time.perf_counter()
+            for data in collector:
+                collect_time = time.perf_counter() - collect_start
+                data = data.reshape(-1)
+                self.replay_buffer.extend(data)
+                self.frames += data.numel()
+                metrics = {"train/collect_fps": data.numel() / max(collect_time, 1e-9)}
+                if self.frames >= cfg.collector.init_random_frames and len(self.replay_buffer) >= cfg.replay_buffer.batch_size:
+                    update_start = time.perf_counter()
+                    metrics.update(self._update())
+                    metrics["train/updates_per_s"] = cfg.optim.updates_per_batch / max(
+                        time.perf_counter() - update_start, 1e-9
+                    )
+                    collector.update_policy_weights_()
+                metrics["train/fps"] = (self.frames - start_frames) / (time.perf_counter() - start)
+                self._log_batch(data, metrics)
+                if next_eval and self.frames >= next_eval:
+                    self.evaluate()
+                    next_eval = self._next_multiple(cfg.eval.every_frames)
+                if next_checkpoint and self.frames >= next_checkpoint:
+                    self.save()
+                    next_checkpoint = self._next_multiple(cfg.checkpoint.every_frames)
+                progress.update(data.numel())
+                progress.set_postfix(self._postfix(), refresh=False)
+                if self._stop_requested:
+                    break
+                collect_start = time.perf_counter()
+        finally:
+            collector.shutdown()
+            progress.close()
+            signal.signal(signal.SIGINT, previous_handler)
+        interrupted = self._stop_requested
+        if not interrupted and self.last_eval_frames != self.frames:
+            self.evaluate()
+        path = self.save()
+        elapsed = time.perf_counter() - start
+        return {
+            "frames": self.frames,
+            "updates": self.updates,
+            "eval_reward": self.last_eval,
+            "fps": (self.frames - start_frames) / max(elapsed, 1e-9),
+            "seconds": elapsed,
+            "interrupted": interrupted,
+            "checkpoint": str(path),
+            "run_dir": str(self.run_dir),
+        }
+
+    def _next_multiple(self, every: int) -> int:
+        return (self.frames // every + 1) * every if every else 0
+
+    def _postfix(self) -> dict[str, str]:
+        postfix = {}
+        if self.recent_returns:
+            postfix["return"] = f"{sum(self.recent_returns) / len(self.recent_returns):.2f}"
+        if self.last_eval is not None:
+            postfix["eval"] = f"{self.last_eval:.2f}"
+        return postfix
+
+
+def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
+    """Builds a :class:`Trainer` and runs it."""
+    return Trainer(cfg, run_dir).train()

@@ -1,0 +1,31 @@
+"""Train an agent: ``python train.py env=membrane_target mbae.p=0.25``.
+
+Every option is in ``conf/``; ``python train.py --help`` lists the groups and ``--cfg job`` prints the
+composed config. Results land in the Hydra run directory (``outputs/<date>/<time>/``): CSV logs under
+``logs/scalars/`` and the checkpoint ``checkpoints/last.pt``.
+"""
+from __future__ import annotations
+
+import json
+import sys
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig
+
+from torchrl_mbae.pipeline.config import ConfigError
+from torchrl_mbae.pipeline.trainer import train
+
+
+@hydra.main(config_path="conf", config_name="config", version_base=None)
+def main(cfg: DictConfig) -> None:
+    run_dir = HydraConfig.get().runtime.output_dir
+    try:
+        summary = train(cfg, run_dir)
+    except ConfigError as error:
+        sys.exit(f"config error: {error}")
+    print(json.dumps(summary, indent=2))
+
+
+if __name__ == "__main__":
+    main()
