@@ -13,11 +13,12 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from torchrl_mbae.pipeline.config import ConfigError
+from torchrl_mbae.pipeline.compose import CONFIG_DIR
+from torchrl_mbae.pipeline.config import ConfigError, validate_group_choices
 from torchrl_mbae.pipeline.trainer import train
 
 
-@hydra.main(config_path="conf", config_name="config", version_base=None)
+@hydra.main(config_path=str(CONFIG_DIR), config_name="config", version_base=None)
 def main(cfg: DictConfig) -> None:
     run_dir = HydraConfig.get().runtime.output_dir
     try:
@@ -28,4 +29,8 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
+    try:
+        validate_group_choices(sys.argv[1:], CONFIG_DIR)
+    except ConfigError as error:
+        sys.exit(f"config error: {error}")
     main()

@@ -8,6 +8,8 @@ from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import DictConfig
 
+from torchrl_mbae.pipeline.config import validate_group_choices
+
 __all__ = ["CONFIG_DIR", "compose_config"]
 
 CONFIG_DIR = Path(__file__).resolve().parents[2] / "conf"
@@ -21,6 +23,7 @@ def compose_config(overrides: Sequence[str] = ()) -> DictConfig:
         >>> cfg.env.backend, cfg.collector.total_frames
         ('particle', 1000)
     """
+    validate_group_choices(overrides, CONFIG_DIR)
     if GlobalHydra.instance().is_initialized():
         return compose(config_name="config", overrides=list(overrides))
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base=None):

@@ -7,7 +7,7 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-__all__ = ["ConfigError", "validate_config", "checkpoint_path"]
+__all__ = ["ConfigError", "validate_config", "validate_group_choices", "checkpoint_path"]
 
 ENV_BACKENDS = ("particle", "gym", "dmc")
 ALGOS = ("cacla",)
@@ -103,6 +103,30 @@ _CHECKS: tuple[tuple[str, Callable[[Any], str | None]], ...] = (
 
 def _fail(key: str, value: Any, reason: str) -> ConfigError:
     return ConfigError(f"{key}={value!r} is invalid: {reason}")
+
+
+def validate_group_choices(overrides: Iterable[str], config_dir: str | Path) -> None:
+    """Checks ``group=option`` overrides against the files in ``config_dir/<group>/``.
+
+    Hydra's own message for a missing option spans several lines; this one names the override and
+    the options in one.
+
+    Examples:
+        >>> from torchrl_mbae.pipeline.compose import CONFIG_DIR
+        >>> validate_group_choices(["env=partcle"], CONFIG_DIR)
+        Traceback (most recent call last):
+        ...
+        torchrl_mbae.pipeline.config.ConfigError: env='partcle' is invalid: must be one of ...
+    """
+    config_dir = Path(config_dir)
+    for override in overrides:
+        key, sep, value = override.lstrip("+~").partition("=")
+        group = config_dir / key
+        if not sep or "." in key or not group.is_dir():
+            continue
+        options = sorted(path.stem for path in group.glob("*.yaml"))
+        if value.strip("'\"") not in options:
+            raise _fail(key, value, f"must be one of {', '.join(options)}")
 
 
 def checkpoint_path(path: str | Path) -> Path:

@@ -93,14 +93,12 @@ class Trainer:
         )
         self.frames = 0
         self.updates = 0
-        logger_state = None
         if resume is not None:
-            logger_state = self._load_state(resume)
+            self._load_state(resume)
         elif init is not None:
             self._load_modules(init, self.agent.transferable)
-        self.logger = _make_logger(cfg, self.run_dir) if logger_state is None else get_logger(
-            cfg.logger.backend, logger_name="", experiment_name="", state_dict=logger_state
-        )
+        # a resumed run logs into its own run directory, its steps continuing from the checkpoint's
+        self.logger = _make_logger(cfg, self.run_dir)
         self.recent_returns: deque[float] = deque(maxlen=20)
         self.last_eval: float | None = None
         self.last_eval_frames: int | None = None
@@ -117,7 +115,6 @@ class Trainer:
             "replay_buffer": self.replay_buffer.state_dict(),
             "obs_stats": observation_norm_stats(self.env),
             "rng": rng_state(),
-            "logger": self.logger.state_dict() if hasattr(self.logger, "state_dict") else None,
             "config": OmegaConf.to_container(self.cfg, resolve=True),
         }
 
@@ -127,7 +124,7 @@ class Trainer:
                 raise KeyError(f"the checkpoint has no module {name!r}; it has {sorted(state['modules'])}")
             self.agent.modules[name].load_state_dict(state["modules"][name])
 
-    def _load_state(self, state: dict[str, Any]) -> dict | None:
+    def _load_state(self, state: dict[str, Any]) -> None:
         self._load_modules(state, self.agent.modules)
         for name, step in self.agent.loss_steps.items():
             step.optimizer.load_state_dict(state["optimizers"][name])
@@ -135,7 +132,6 @@ class Trainer:
         self.frames = state["frames"]
         self.updates = state["updates"]
         set_rng_state(state["rng"])
-        return state.get("logger") if state.get("logger") and self.cfg.logger.backend != "wandb" else None
 
     def save(self) -> Path:
         """Writes the checkpoint ``<run dir>/checkpoints/last.pt``."""

@@ -1,0 +1,170 @@
+"""The Hydra pipeline end to end: train.py, evaluation logs, checkpoints, resume, Ctrl-C, bad configs."""
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+from torchrl_mbae.pipeline.compose import compose_config
+from torchrl_mbae.pipeline.config import ConfigError, validate_config
+from torchrl_mbae.pipeline.trainer import Trainer
+
+REPO = Path(__file__).resolve().parents[1]
+# a small, fast particle run: 3 batches of 500 frames
+SHORT = [
+    "collector.total_frames=1500",
+    "collector.frames_per_batch=500",
+    "collector.num_envs=10",
+    "collector.init_random_frames=500",
+    "replay_buffer.size=5000",
+    "replay_buffer.batch_size=64",
+    "optim.updates_per_batch=10",
+    "eval.every_frames=500",
+    "eval.episodes=4",
+    "eval.num_envs=4",
+    "checkpoint.every_frames=500",
+    "env.obs_norm_init_steps=200",
+    "progress_bar=false",
+]
+
+
+def read_scalar(run_dir: Path, name: str) -> list[tuple[int, float]]:
+    with open(run_dir / "logs" / "scalars" / f"{name}.csv") as file:
+        return [(int(step), float(value)) for step, value in csv.reader(file)]
+
+
+def run_train_cli(*overrides: str, timeout: float = 300) -> subprocess.CompletedProcess:
+    env = {**os.environ, "RL_WARNINGS": "0"}
+    return subprocess.run(
+        [sys.executable, str(REPO / "train.py"), *overrides],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+def test_train_cli_trains_and_writes_eval_reward(tmp_path):
+    result = run_train_cli(*SHORT, f"hydra.run.dir={tmp_path}")
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout[result.stdout.index("{"):])
+    assert summary["frames"] == 1500 and not summary["interrupted"]
+    rewards = read_scalar(tmp_path, "eval/reward")
+    assert [step for step, _ in rewards] == [0, 500, 1000, 1500]
+    assert all(value < 0 for _, value in rewards)
+    # training returns, losses and throughput are logged too
+    for name in ("train/reward", "cacla/loss_actor", "cacla/loss_value", "cacla/positive_td_fraction", "train/fps"):
+        assert read_scalar(tmp_path, name), name
+    assert (tmp_path / "checkpoints" / "last.pt").is_file()
+
+
+def test_resume_continues_from_the_checkpoint_with_the_replay_buffer(tmp_path):
+    first_dir, second_dir = tmp_path / "first", tmp_path / "second"
+    first = Trainer(compose_config(SHORT), first_dir)
+    first.train()
+    saved = torch.load(first_dir / "checkpoints" / "last.pt", weights_only=False)
+    assert saved["frames"] == 1500
+
+    resumed = Trainer(compose_config([*SHORT, "collector.total_frames=2500", f"resume={first_dir}"]), second_dir)
+    assert resumed.frames == 1500 and resumed.updates == first.updates
+    assert len(resumed.replay_buffer) == 1500
+    stored = first.replay_buffer.storage.get(torch.arange(1500))
+    restored = resumed.replay_buffer.storage.get(torch.arange(1500))
+    assert torch.equal(stored["observation"], restored["observation"])
+    assert torch.equal(stored["action"], restored["action"])
+    for name, parameter in first.agent.actor.named_parameters():
+        assert torch.equal(parameter, dict(resumed.agent.actor.named_parameters())[name])
+    # the random-action warm-up is not repeated
+    assert resumed._make_collector().init_random_frames in (0, None)
+
+    summary = resumed.train()
+    assert summary["frames"] == 2500 and len(resumed.replay_buffer) == 2500
+    steps = [step for step, _ in read_scalar(second_dir, "eval/reward")]
+    assert steps[0] > 1500 and steps[-1] == 2500
+
+
+def test_init_from_loads_the_modules_only(tmp_path):
+    first = Trainer(compose_config(SHORT), tmp_path / "first")
+    first.train()
+    started = Trainer(compose_config([*SHORT, f"init_from={tmp_path / 'first'}"]), tmp_path / "second")
+    assert started.frames == 0 and len(started.replay_buffer) == 0
+    for (name, trained), (_, loaded) in zip(first.agent.value.named_parameters(), started.agent.value.named_parameters()):
+        assert torch.equal(trained, loaded), name
+    first_env_norm = first.env.transform[-1]
+    assert torch.equal(first_env_norm.loc, started.env.transform[-1].loc)
+
+
+def test_sigint_writes_a_checkpoint_and_exits_cleanly(tmp_path):
+    env = {**os.environ, "RL_WARNINGS": "0"}
+    overrides = [o for o in SHORT if not o.startswith("collector.total_frames")]
+    process = subprocess.Popen(
+        [sys.executable, str(REPO / "train.py"), *overrides, "collector.total_frames=10_000_000",
+         "checkpoint.every_frames=0", "eval.every_frames=0", f"hydra.run.dir={tmp_path}"],
+        cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    # wait until training has logged its first batch, then interrupt
+    deadline = time.monotonic() + 240
+    while not (tmp_path / "logs" / "scalars" / "train" / "fps.csv").exists():
+        assert process.poll() is None, process.communicate()
+        assert time.monotonic() < deadline, "training never started"
+        time.sleep(0.2)
+    process.send_signal(signal.SIGINT)
+    stdout, stderr = process.communicate(timeout=120)
+    assert process.returncode == 0, stderr
+    summary = json.loads(stdout[stdout.index("{"):])
+    assert summary["interrupted"] and 0 < summary["frames"] < 10_000_000
+    resumed = Trainer(compose_config([*SHORT, f"resume={tmp_path}"]), tmp_path / "resumed")
+    # nothing collected before the interrupt is lost
+    assert resumed.frames == summary["frames"] and len(resumed.replay_buffer) == summary["frames"]
+
+
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        (["collector.total_frames=-5"], "collector.total_frames=-5 is invalid: must be a positive integer"),
+        (["collector.init_random_frames=-1"], "collector.init_random_frames=-1 is invalid"),
+        (["replay_buffer.batch_size=512", "replay_buffer.size=100"],
+         "replay_buffer.batch_size=512 is invalid: must not exceed replay_buffer.size=100"),
+        (["resume=/nonexistent/run"], "resume='/nonexistent/run' is invalid: no such file or directory"),
+        (["collector.frames_per_batch=1001"], "must be a multiple of collector.num_envs=10"),
+        (["algo.weighting=adv"], "algo.weighting='adv' is invalid: must be one of none, td, var"),
+        (["env.backend=unity"], "env.backend='unity' is invalid: must be one of particle, gym, dmc"),
+        (["optim.actor_lr=0"], "optim.actor_lr=0 is invalid: must be a positive number"),
+    ],
+)
+def test_bad_config_is_rejected_with_one_clear_line(overrides, message):
+    with pytest.raises(ConfigError) as error:
+        validate_config(compose_config(overrides))
+    assert message in str(error.value) and "\n" not in str(error.value)
+
+
+def test_resume_dir_without_a_checkpoint_is_rejected(tmp_path):
+    with pytest.raises(ConfigError, match="no checkpoint at"):
+        validate_config(compose_config([f"resume={tmp_path}"]))
+
+
+def test_unknown_env_name_lists_the_options():
+    with pytest.raises(ConfigError, match=r"env='partcle' is invalid: must be one of .*particle"):
+        compose_config(["env=partcle"])
+
+
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        (["env=partcle"], "config error: env='partcle' is invalid: must be one of"),
+        (["collector.total_frames=-5"], "config error: collector.total_frames=-5 is invalid"),
+    ],
+)
+def test_cli_fails_before_any_work_with_one_line(tmp_path, overrides, message):
+    result = run_train_cli(*overrides, f"hydra.run.dir={tmp_path}")
+    assert result.returncode != 0
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert lines == [lines[0]] and message in lines[0]
+    assert not (tmp_path / "checkpoints").exists() and not (tmp_path / "logs").exists()
