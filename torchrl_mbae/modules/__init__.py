@@ -1,1 +1,17 @@
 """TensorDict modules: actors, value networks, world models and the MBAE exploration module."""
+
+from torchrl_mbae.modules.densenet import DenseNetMLP
+from torchrl_mbae.modules.discriminator import ConditionalGANDiscriminator
+from torchrl_mbae.modules.dynamics import DeterministicDynamicsModel
+from torchrl_mbae.modules.generator import ConditionalGANGenerator
+from torchrl_mbae.modules.mbae import MBAEExploration
+from torchrl_mbae.modules.reward_model import RewardModel
+
+__all__ = [
+    "ConditionalGANDiscriminator",
+    "ConditionalGANGenerator",
+    "DenseNetMLP",
+    "DeterministicDynamicsModel",
+    "MBAEExploration",
+    "RewardModel",
+]

@@ -1,0 +1,503 @@
+"""Model-Based Action Exploration (MBAE) as a TorchRL exploration module."""
+from __future__ import annotations
+
+import math
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from tensordict.utils import NestedKey
+from torchrl.data.tensor_specs import Bounded, Composite, TensorSpec, Unbounded
+from torchrl.envs.utils import exploration_type, ExplorationType
+
+__all__ = ["MBAEExploration"]
+
+_NORMALIZATIONS = ("std", "l2", "none")
+_STARTS = ("sample", "mean")
+_SCHEDULES = ("linear", "temperature")
+
+
+class MBAEExploration(TensorDictModuleBase):
+    r"""Model-Based Action Exploration (Berseth & van de Panne, IROS 2018).
+
+    With probability ``p`` per sample, the policy's action ``a`` is replaced by
+    ``a + Δ``, a step up the gradient of the predicted value:
+
+    1. ``s' = world_model(s, a)``;
+    2. ``g = ∂V(s')/∂a``, backpropagated through the world model, averaged over
+       ``num_samples`` model draws. With a ``reward_model``,
+       ``g = (1 - γ)·∂R(s, a)/∂a + γ·∂V(s')/∂a``;
+    3. ``g`` is normalised (``normalize``), multiplied by the annealed step size
+       ``action_lr``, by ``|N(0, 1)|`` (one draw per sample) if ``random_length``,
+       and, for a bounded spec, by ``(high - low) / 2`` (or, with
+       ``policy_scale_key``, by the policy's std instead);
+    4. ``a + Δ`` is projected into the spec's bounds.
+
+    With ``normalize="l2"``, ``random_length=False``, ``num_samples=1`` and no
+    spec, a chosen action becomes exactly ``a + action_lr * g / ||g||``.
+
+    Exploration happens under ``interaction_type()`` ``RANDOM`` or ``None``.
+    Under ``DETERMINISTIC``, ``MODE`` and ``MEAN`` the action passes through
+    unchanged. In every case ``tensordict[mbae_key]`` is written as a bool of
+    shape ``[*batch, 1]``, True where MBAE set the action.
+
+    The gradient is taken with :func:`torch.autograd.grad` with respect to a
+    detached copy of the action, inside :func:`torch.enable_grad`, so the module
+    works in a collector (which calls the policy under :func:`torch.no_grad`),
+    leaves no ``.grad`` on any parameter and keeps no graph. Only the chosen
+    samples are evaluated, in one vectorised pass; the batch may have any shape
+    (the action's last dimension is its only event dimension). Replaced actions
+    are constants: they carry no gradient back to the policy.
+
+    The world model, value network and reward model are evaluated in whatever
+    mode they are in; nothing is switched to eval. In train mode the world
+    model's dropout is part of the sampling noise, as in the paper; call
+    ``.eval()`` on it for a deterministic gradient. (A model whose train-mode
+    layers mix samples, such as batch norm, would mix the chosen samples'
+    gradients.) The three networks are registered as submodules, so
+    ``policy.parameters()`` of a policy holding this module includes theirs;
+    build optimizers from the networks themselves.
+
+    Edge cases:
+
+    * ``g = 0`` exactly (e.g. an untrained, flat model): the normalised gradient
+      is taken as 0, so ``Δ = 0``. The sample still counts as set by MBAE (its
+      action is the start point, projected) and ``num_zero_delta`` is
+      incremented.
+    * ``normalize="std"`` divides by the per-sample population standard
+      deviation of ``g``'s elements. Where that is zero up to rounding (always
+      so for a 1-D action, or when all elements of ``g`` are equal) it divides
+      by the root mean square of ``g`` instead, so a 1-D action moves by
+      ``±action_lr`` (the same as ``"l2"``) and a ``g`` with equal elements by
+      ``±action_lr`` per element.
+    * A non-finite value, reward, gradient, delta or resulting action leaves the
+      sample's action unchanged and its mask False, and increments
+      ``num_nonfinite``. MBAE never writes a non-finite action.
+
+    Args:
+        world_model (TensorDictModuleBase): reads ``observation_key`` and
+            ``action_key``; its ``out_keys[0]`` is the predicted next observation.
+        value_network (TensorDictModuleBase): evaluated on a scratch tensordict
+            holding the prediction under its ``in_keys[0]``; its ``out_keys[0]``
+            is the value. (Pass a target value network here for the reference
+            code's variant.)
+
+    Keyword Args:
+        spec (TensorSpec, optional): the action spec. A
+            :class:`~torchrl.data.Bounded` spec scales ``Δ`` by
+            ``(high - low) / 2`` and bounds the result; ``None`` or an unbounded
+            spec does neither. Can be set later through the :attr:`spec`
+            property. Defaults to ``None``.
+        p (float): probability, per sample, of replacing the action. Defaults to
+            ``0.25``.
+        action_lr_init (float): initial step size. Defaults to ``1.0``.
+        action_lr_end (float): final step size of the linear schedule. Defaults
+            to ``0.1``.
+        annealing_num_steps (int): frames over which the step size is annealed
+            (``K`` of the temperature schedule). Defaults to ``100_000``.
+        normalize (str): ``"std"``, ``"l2"`` or ``"none"``. Defaults to ``"std"``.
+        random_length (bool): multiply ``Δ`` by ``|N(0, 1)|``, one draw per
+            sample. Defaults to ``True``.
+        num_samples (int): world-model draws ``g`` is averaged over; the draws
+            are one call on ``num_samples`` stacked copies of the chosen samples,
+            so the model must draw its noise per row (as
+            :class:`~torchrl_mbae.modules.ConditionalGANGenerator` and dropout
+            do). Defaults to ``1``.
+        start_from (str): ``"sample"`` computes ``Δ`` at the action and returns
+            ``a + Δ``; ``"mean"`` computes it at ``tensordict[loc_key]`` and
+            returns ``loc + Δ``. Defaults to ``"sample"``.
+        reward_model (TensorDictModuleBase, optional): reads observation and
+            action and writes the predicted reward under ``out_keys[0]``.
+            Defaults to ``None``.
+        gamma (float): the mixing weight of the value gradient when a reward
+            model is given. Defaults to ``0.99``.
+        action_key (NestedKey): Defaults to ``"action"``.
+        observation_key (NestedKey): Defaults to ``"observation"``.
+        mbae_key (NestedKey): where the mask is written. Defaults to ``"mbae"``.
+        loc_key (NestedKey): the policy mean, read when ``start_from="mean"``.
+            Defaults to ``"loc"``.
+        policy_scale_key (NestedKey, optional): when given, ``Δ`` is measured in
+            units of the policy's standard deviation read there, instead of the
+            action range: ``tensordict[policy_scale_key]`` replaces the
+            ``(high - low) / 2`` factor (bounds still apply). The reference
+            code multiplied the step by the policy std relative to the action
+            range, which comes to this. Defaults to ``None``.
+        schedule (str): ``"linear"`` anneals the step size from
+            ``action_lr_init`` to ``action_lr_end`` over ``annealing_num_steps``
+            frames, like :class:`~torchrl.modules.AdditiveGaussianModule`.
+            ``"temperature"`` is the reference code's schedule:
+            ``action_lr = action_lr_init * τ`` with
+            ``τ(k) = clamp((1 - log(1 + k / K))^c, temperature_min, 1)``, ``k``
+            the frames seen and ``K = annealing_num_steps``; ``action_lr_end``
+            is then unused. Defaults to ``"linear"``.
+        temperature_exponent (float): ``c``. Defaults to ``3.0``.
+        temperature_min (float): ``τ_min`` (the reference code used 0.35 on the
+            particle task and 0.25 on membrane-target). Defaults to ``0.25``.
+
+    Attributes:
+        frames (Tensor): buffer, frames passed to :meth:`step` so far.
+        action_lr (Tensor): buffer, the current step size.
+        temperature (Tensor): buffer, the current ``τ`` (1 under the linear
+            schedule). A pipeline can also use it to scale its other
+            exploration, as the reference code did.
+        num_nonfinite (Tensor): buffer, samples left unchanged because something
+            was non-finite, summed over all calls.
+        num_zero_delta (Tensor): buffer, chosen samples whose ``Δ`` was exactly 0,
+            summed over all calls.
+        last_changed_fraction (Tensor): buffer, fraction of the batch set by MBAE
+            in the last exploring call.
+        last_mean_delta_norm (Tensor): buffer, mean Euclidean norm of ``Δ``
+            (before projection) over the samples set by MBAE in the last
+            exploring call; 0 if none was.
+
+        All of them are in the ``state_dict``. Calls under ``DETERMINISTIC`` /
+        ``MODE`` / ``MEAN`` leave the ``last_*`` statistics as they were.
+
+    .. note:: Call :meth:`step` in the training loop, as for
+        :class:`~torchrl.modules.AdditiveGaussianModule`.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from tensordict.nn import TensorDictModule
+        >>> from torchrl_mbae.modules import MBAEExploration
+        >>> world_model = TensorDictModule(
+        ...     lambda s, a: s + a, in_keys=["observation", "action"], out_keys=["next_observation"])
+        >>> value = TensorDictModule(
+        ...     lambda s: -s.pow(2).sum(-1, keepdim=True), in_keys=["observation"], out_keys=["state_value"])
+        >>> mbae = MBAEExploration(world_model, value, p=1.0, normalize="l2", random_length=False,
+        ...                        action_lr_init=0.5)
+        >>> td = TensorDict({"observation": torch.tensor([[3.0, 4.0]]), "action": torch.zeros(1, 2)}, [1])
+        >>> with torch.no_grad():
+        ...     td = mbae(td)
+        >>> td["action"], td["mbae"]
+        (tensor([[-0.3000, -0.4000]]), tensor([[True]]))
+    """
+
+    def __init__(
+        self,
+        world_model: TensorDictModuleBase,
+        value_network: TensorDictModuleBase,
+        *,
+        spec: TensorSpec | None = None,
+        p: float = 0.25,
+        action_lr_init: float = 1.0,
+        action_lr_end: float = 0.1,
+        annealing_num_steps: int = 100_000,
+        normalize: str = "std",
+        random_length: bool = True,
+        num_samples: int = 1,
+        start_from: str = "sample",
+        reward_model: TensorDictModuleBase | None = None,
+        gamma: float = 0.99,
+        action_key: NestedKey = "action",
+        observation_key: NestedKey = "observation",
+        mbae_key: NestedKey = "mbae",
+        loc_key: NestedKey = "loc",
+        policy_scale_key: NestedKey | None = None,
+        schedule: str = "linear",
+        temperature_exponent: float = 3.0,
+        temperature_min: float = 0.25,
+    ) -> None:
+        _check_choice("normalize", normalize, _NORMALIZATIONS)
+        _check_choice("start_from", start_from, _STARTS)
+        _check_choice("schedule", schedule, _SCHEDULES)
+        _check_interval("p", p, 0.0, 1.0)
+        _check_interval("gamma", gamma, 0.0, 1.0)
+        _check_interval("temperature_min", temperature_min, 0.0, 1.0)
+        for name, value in (
+            ("action_lr_init", action_lr_init),
+            ("action_lr_end", action_lr_end),
+        ):
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite float >= 0, got {value}.")
+        for name, value in (
+            ("annealing_num_steps", annealing_num_steps),
+            ("num_samples", num_samples),
+        ):
+            if int(value) != value or value < 1:
+                raise ValueError(f"{name} must be a positive int, got {value}.")
+        if not temperature_exponent > 0:
+            raise ValueError(
+                f"temperature_exponent must be > 0, got {temperature_exponent}."
+            )
+
+        self.action_key = action_key
+        self.observation_key = observation_key
+        self.mbae_key = mbae_key
+        self.loc_key = loc_key
+        self.policy_scale_key = policy_scale_key
+        in_keys = [observation_key, action_key]
+        if start_from == "mean":
+            in_keys.append(loc_key)
+        if policy_scale_key is not None:
+            in_keys.append(policy_scale_key)
+        self.in_keys = in_keys
+        self.out_keys = [action_key, mbae_key]
+        super().__init__()
+
+        self.world_model = world_model
+        self.value_network = value_network
+        self.reward_model = reward_model
+        self.p = p
+        self.action_lr_init = action_lr_init
+        self.action_lr_end = action_lr_end
+        self.annealing_num_steps = int(annealing_num_steps)
+        self.normalize = normalize
+        self.random_length = random_length
+        self.num_samples = int(num_samples)
+        self.start_from = start_from
+        self.gamma = gamma
+        self.schedule = schedule
+        self.temperature_exponent = temperature_exponent
+        self.temperature_min = temperature_min
+
+        self.register_buffer("frames", torch.zeros((), dtype=torch.long))
+        self.register_buffer("action_lr", torch.tensor(float(action_lr_init)))
+        self.register_buffer("temperature", torch.ones(()))
+        self.register_buffer("num_nonfinite", torch.zeros((), dtype=torch.long))
+        self.register_buffer("num_zero_delta", torch.zeros((), dtype=torch.long))
+        self.register_buffer("last_changed_fraction", torch.zeros(()))
+        self.register_buffer("last_mean_delta_norm", torch.zeros(()))
+        self._set_step_size()
+        self.spec = spec
+
+    @property
+    def spec(self) -> Composite | None:
+        """The action spec, wrapped in a :class:`~torchrl.data.Composite` under ``action_key``."""
+        return self._spec
+
+    @spec.setter
+    def spec(self, value: TensorSpec | None) -> None:
+        if value is not None:
+            if not isinstance(value, Composite):
+                value = Composite({self.action_key: value}, shape=value.shape[:-1])
+            action_spec = value[self.action_key]
+            if not (
+                isinstance(action_spec, (Bounded, Unbounded))
+                and action_spec.dtype.is_floating_point
+            ):
+                raise TypeError(
+                    "MBAEExploration needs a continuous action spec (Bounded or "
+                    f"Unbounded with a floating dtype), got {action_spec}."
+                )
+            if isinstance(action_spec, Bounded) and not (
+                action_spec.space.low.isfinite().all()
+                and action_spec.space.high.isfinite().all()
+            ):
+                raise ValueError(
+                    "A Bounded action spec needs finite bounds to scale the MBAE step, "
+                    f"got low={action_spec.space.low}, high={action_spec.space.high}; "
+                    "use an Unbounded spec for an unbounded action."
+                )
+        self._spec = value
+
+    def step(self, frames: int = 1) -> None:
+        """Advances the step-size schedule by ``frames`` frames.
+
+        Args:
+            frames (int, optional): frames since the last call. Defaults to ``1``.
+        """
+        self.frames.add_(frames)
+        self._set_step_size()
+
+    def _set_step_size(self) -> None:
+        progress = int(self.frames) / self.annealing_num_steps
+        if self.schedule == "linear":
+            fraction = min(progress, 1.0)
+            lr = self.action_lr_init + (self.action_lr_end - self.action_lr_init) * fraction
+        else:
+            # 1 - log(1 + x) turns negative past x = e - 1, where a fractional
+            # power is undefined; tau is clamped to temperature_min there anyway.
+            base = max(1.0 - math.log1p(progress), 0.0)
+            tau = min(max(base**self.temperature_exponent, self.temperature_min), 1.0)
+            self.temperature.fill_(tau)
+            lr = self.action_lr_init * tau
+        self.action_lr.fill_(lr)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        action = tensordict.get(self.action_key)
+        if exploration_type() in (ExplorationType.RANDOM, None):
+            action, changed = self._explore(tensordict, action)
+            tensordict.set(self.action_key, action)
+        else:
+            changed = torch.zeros(
+                action.shape[:-1], dtype=torch.bool, device=action.device
+            )
+        tensordict.set(self.mbae_key, changed.unsqueeze(-1))
+        return tensordict
+
+    def _explore(
+        self, tensordict: TensorDictBase, action: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        batch_shape = action.shape[:-1]
+        flat_action = action.reshape(-1, action.shape[-1])
+        num_total = flat_action.shape[0]
+        chosen = (
+            (torch.rand(num_total, device=action.device) < self.p).nonzero().squeeze(-1)
+        )
+        changed = torch.zeros(num_total, dtype=torch.bool, device=action.device)
+        if chosen.numel() == 0:
+            self.last_changed_fraction.zero_()
+            self.last_mean_delta_norm.zero_()
+            return action, changed.reshape(batch_shape)
+
+        def chosen_rows(key: NestedKey) -> torch.Tensor:
+            value = tensordict.get(key)
+            return value.reshape(num_total, *value.shape[len(batch_shape) :])[chosen]
+
+        observation = chosen_rows(self.observation_key)
+        start = chosen_rows(self.loc_key) if self.start_from == "mean" else flat_action[chosen]
+        start = start.detach()
+        bounds = self._bounds(action)
+        if bounds is not None:
+            low, high = (bound.reshape(num_total, -1)[chosen] for bound in bounds)
+        if self.policy_scale_key is not None:
+            step_scale = chosen_rows(self.policy_scale_key).detach()
+        else:
+            step_scale = None if bounds is None else (high - low) / 2
+        delta = self._delta(observation, start, step_scale=step_scale)
+        new_action = start + delta
+        if bounds is not None:
+            new_action = torch.maximum(torch.minimum(new_action, high), low)
+
+        finite = delta.isfinite().all(-1) & new_action.isfinite().all(-1)
+        self.num_nonfinite.add_((~finite).sum())
+        self.num_zero_delta.add_((finite & (delta == 0).all(-1)).sum())
+        kept = chosen[finite]
+        changed[kept] = True
+        self.last_changed_fraction.fill_(kept.numel() / num_total)
+        # The mean over no rows is NaN; report 0 then.
+        self.last_mean_delta_norm.copy_(
+            delta[finite].norm(dim=-1).mean().nan_to_num(0.0)
+        )
+        flat_action = flat_action.index_put((kept,), new_action[finite].to(action.dtype))
+        return flat_action.reshape(action.shape), changed.reshape(batch_shape)
+
+    def action_delta(
+        self,
+        observation: torch.Tensor,
+        action: torch.Tensor,
+        *,
+        policy_scale: torch.Tensor | None = None,
+    ) -> torch.Tensor:
+        """Computes ``Δ`` (GetActionDelta) for a flat batch, before projection.
+
+        It works without a tensordict (e.g. to draw the MBAE direction over a
+        grid of states) and changes no statistics. It draws the same random
+        numbers (``|N(0, 1)|``, model noise) as :meth:`forward`.
+
+        Args:
+            observation (Tensor): shape ``[N, *observation_shape]``.
+            action (Tensor): shape ``[N, action_dim]``, where ``Δ`` is computed.
+
+        Keyword Args:
+            policy_scale (Tensor, optional): the policy's std, shape
+                ``[N, action_dim]``; when given, it replaces the spec's
+                ``(high - low) / 2`` factor, as ``policy_scale_key`` does in
+                :meth:`forward`.
+
+        Returns:
+            ``Δ`` of shape ``[N, action_dim]``; rows where the value, the reward
+            or the gradient is non-finite are NaN.
+        """
+        if policy_scale is None:
+            bounds = self._bounds(action)
+            step_scale = None if bounds is None else (bounds[1] - bounds[0]) / 2
+        else:
+            step_scale = policy_scale
+        return self._delta(observation, action, step_scale=step_scale)
+
+    def _delta(
+        self,
+        observation: torch.Tensor,
+        action: torch.Tensor,
+        *,
+        step_scale: torch.Tensor | None,
+    ) -> torch.Tensor:
+        gradient, finite = self._action_gradient(observation, action)
+        delta = self.action_lr * self._normalized(gradient)
+        if self.random_length:
+            length = torch.randn(
+                delta.shape[:-1], dtype=delta.dtype, device=delta.device
+            ).abs()
+            delta = delta * length.unsqueeze(-1)
+        if step_scale is not None:
+            delta = delta * step_scale
+        return torch.where(finite.unsqueeze(-1), delta, torch.nan)
+
+    def _action_gradient(
+        self, observation: torch.Tensor, action: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The action gradient averaged over ``num_samples`` draws, and which rows are finite."""
+        num_rows = action.shape[0]
+        repeats = self.num_samples
+        with torch.enable_grad():
+            leaf = action.detach().requires_grad_(True)
+            # The repeated rows share the leaf, so autograd sums their gradients.
+            inputs = TensorDict(
+                {
+                    self.observation_key: observation.detach()
+                    .expand(repeats, *observation.shape)
+                    .reshape(repeats * num_rows, *observation.shape[1:]),
+                    self.action_key: leaf.expand(repeats, *leaf.shape).reshape(
+                        repeats * num_rows, -1
+                    ),
+                },
+                batch_size=[repeats * num_rows],
+            )
+            next_observation = self.world_model(inputs.copy()).get(
+                self.world_model.out_keys[0]
+            )
+            value_input = TensorDict(
+                {self.value_network.in_keys[0]: next_observation},
+                batch_size=[repeats * num_rows],
+            )
+            objective = self.value_network(value_input).get(self.value_network.out_keys[0])
+            if self.reward_model is not None:
+                reward = self.reward_model(inputs.copy()).get(self.reward_model.out_keys[0])
+                objective = self.gamma * objective + (1.0 - self.gamma) * reward
+            finite = objective.reshape(repeats, num_rows, -1).isfinite().all(-1).all(0)
+            if objective.requires_grad:
+                (gradient,) = torch.autograd.grad(
+                    objective.sum(), leaf, allow_unused=True, materialize_grads=True
+                )
+            else:
+                gradient = torch.zeros_like(leaf)
+        gradient = gradient / repeats
+        return gradient, finite & gradient.isfinite().all(-1)
+
+    def _normalized(self, gradient: torch.Tensor) -> torch.Tensor:
+        if self.normalize == "none":
+            return gradient
+        if self.normalize == "l2":
+            scale = gradient.norm(dim=-1, keepdim=True)
+        else:
+            scale = gradient.std(dim=-1, correction=0, keepdim=True)
+            rms = gradient.pow(2).mean(-1, keepdim=True).sqrt()
+            # The std of equal elements is rounding noise; fall back to the RMS there.
+            tolerance = torch.finfo(gradient.dtype).eps * gradient.shape[-1] * rms
+            scale = torch.where(scale > tolerance, scale, rms)
+        # g = 0 gives scale = 0: the normalised gradient is 0, not NaN.
+        return gradient / torch.where(scale > 0, scale, torch.ones_like(scale))
+
+    def _bounds(self, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor] | None:
+        """The spec's bounds expanded to ``action``'s shape, or ``None`` if unbounded."""
+        if self._spec is None:
+            return None
+        action_spec = self._spec[self.action_key]
+        if not isinstance(action_spec, Bounded):
+            return None
+        low = action_spec.space.low.to(device=action.device, dtype=action.dtype)
+        high = action_spec.space.high.to(device=action.device, dtype=action.dtype)
+        return low.expand(action.shape), high.expand(action.shape)
+
+
+def _check_choice(name: str, value: str, choices: tuple[str, ...]) -> None:
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {choices}, got {value!r}.")
+
+
+def _check_interval(name: str, value: float, low: float, high: float) -> None:
+    if not low <= value <= high:
+        raise ValueError(f"{name} must be in [{low}, {high}], got {value}.")
