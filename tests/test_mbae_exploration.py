@@ -262,6 +262,9 @@ def test_spec_can_be_set_later_and_is_validated():
         mbae.spec = Categorical(4)
     with pytest.raises(ValueError, match="finite bounds"):
         mbae.spec = Bounded(-float("inf"), 1.0, (3,))
+    mbae.spec = Bounded(-torch.ones(5, 3), torch.ones(5, 3), (5, 3))
+    with pytest.raises(ValueError, match=r"shape \(5, 3\), which does not broadcast"):
+        mbae(make_data(8))
 
 
 def test_no_gradient_leaks_and_no_graph():

@@ -490,7 +490,14 @@ class MBAEExploration(TensorDictModuleBase):
             return None
         low = action_spec.space.low.to(device=action.device, dtype=action.dtype)
         high = action_spec.space.high.to(device=action.device, dtype=action.dtype)
-        return low.expand(action.shape), high.expand(action.shape)
+        try:
+            return low.expand(action.shape), high.expand(action.shape)
+        except RuntimeError as error:
+            raise ValueError(
+                f"The action spec's bounds have shape {tuple(low.shape)}, which does not "
+                f"broadcast to the action's shape {tuple(action.shape)}; give "
+                "MBAEExploration the unbatched action spec."
+            ) from error
 
 
 def _check_choice(name: str, value: str, choices: tuple[str, ...]) -> None:
