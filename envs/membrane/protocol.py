@@ -104,7 +104,7 @@ VELOCITY_SCALE = 1000  # wire counts per (unit / s)
 POSITION_SCALE = 1000  # wire counts per unit
 PIN_POSITION_MIN = 0  # travel limits the firmware clamps to, in wire counts
 PIN_POSITION_MAX = 6500
-MAX_PIN_SPEED = 20000  # the firmware clamps |velocity| to this, in wire counts
+MAX_PIN_SPEED = 25000  # the firmware clamps |velocity| to this, in wire counts (the sim's 25 units/s)
 WATCHDOG_MS = 100  # motion stops when no VELOCITY or RESET frame came for this long
 
 _INT16_MIN, _INT16_MAX = -(2**15), 2**15 - 1
