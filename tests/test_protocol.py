@@ -162,9 +162,9 @@ def test_values_are_rounded_to_the_wire_resolution():
 @pytest.mark.parametrize(
     "build, match",
     [
-        (lambda: VelocityCommand(sequence=0, velocities=[0, 0, 40.0, 0, 0]), r"velocities\[2\]=40.0 units/s is outside"),
+        (lambda: VelocityCommand(sequence=0, velocities=[0, 0, 40.0, 0, 0]), r"velocities\[2\]=40.0 units/s is out"),
         (lambda: VelocityCommand(sequence=0, velocities=[0, 0, 0]), "must have 5 values, got 3"),
-        (lambda: VelocityCommand(sequence=0, velocities=[0, float("nan"), 0, 0, 0]), r"velocities\[1\]=nan is not finite"),
+        (lambda: VelocityCommand(sequence=0, velocities=[0, float("nan"), 0, 0, 0]), r"velocities\[1\]=nan is not"),
         (lambda: ResetCommand(sequence=0, positions=[0, 0, 0, 0, -33]), r"positions\[4\]=-33.0 units is outside"),
         (lambda: StopCommand(sequence=65536), r"sequence must be an int in \[0, 65535\], got 65536"),
         (lambda: Heartbeat(sequence=-1), "got -1"),

@@ -202,8 +202,29 @@ def _unpack_pins(payload: bytes, scale: int) -> tuple[float, ...]:
     return tuple(count / scale for count in _PINS.unpack(payload))
 
 
+class _PinMessage:
+    """Shared by the messages that carry one int16 value per pin in their ``_FIELD``."""
+
+    _FIELD: ClassVar[str]
+    _SCALE: ClassVar[int]
+    _UNIT: ClassVar[str]
+    sequence: int
+
+    def __post_init__(self) -> None:
+        _check_sequence(self.sequence)
+        quantized = _quantize_pins(getattr(self, self._FIELD), name=self._FIELD, scale=self._SCALE, unit=self._UNIT)
+        object.__setattr__(self, self._FIELD, quantized)
+
+    def _payload(self) -> bytes:
+        return _pack_pins(getattr(self, self._FIELD), self._SCALE)
+
+    @classmethod
+    def _from_payload(cls, sequence: int, payload: bytes) -> _PinMessage:
+        return cls(sequence=sequence, **{cls._FIELD: _unpack_pins(payload, cls._SCALE)})
+
+
 @dataclass(frozen=True, kw_only=True)
-class VelocityCommand:
+class VelocityCommand(_PinMessage):
     """Host to device: drive each pin at a velocity (units/s) until the next command.
 
     Without a new VELOCITY (or RESET) frame within :data:`WATCHDOG_MS` the firmware stops.
@@ -214,24 +235,15 @@ class VelocityCommand:
     """
 
     TYPE: ClassVar[MessageType] = MessageType.VELOCITY
+    _FIELD: ClassVar[str] = "velocities"
+    _SCALE: ClassVar[int] = VELOCITY_SCALE
+    _UNIT: ClassVar[str] = "units/s"
     sequence: int
     velocities: tuple[float, ...]
 
-    def __post_init__(self) -> None:
-        _check_sequence(self.sequence)
-        quantized = _quantize_pins(self.velocities, name="velocities", scale=VELOCITY_SCALE, unit="units/s")
-        object.__setattr__(self, "velocities", quantized)
-
-    def _payload(self) -> bytes:
-        return _pack_pins(self.velocities, VELOCITY_SCALE)
-
-    @classmethod
-    def _from_payload(cls, sequence: int, payload: bytes) -> VelocityCommand:
-        return cls(sequence=sequence, velocities=_unpack_pins(payload, VELOCITY_SCALE))
-
 
 @dataclass(frozen=True, kw_only=True)
-class ResetCommand:
+class ResetCommand(_PinMessage):
     """Host to device: move each pin to a target position (units) at the firmware's reset speed.
 
     Resending the same targets keeps the move alive past the watchdog (the command is idempotent).
@@ -242,20 +254,11 @@ class ResetCommand:
     """
 
     TYPE: ClassVar[MessageType] = MessageType.RESET
+    _FIELD: ClassVar[str] = "positions"
+    _SCALE: ClassVar[int] = POSITION_SCALE
+    _UNIT: ClassVar[str] = "units"
     sequence: int
     positions: tuple[float, ...]
-
-    def __post_init__(self) -> None:
-        _check_sequence(self.sequence)
-        quantized = _quantize_pins(self.positions, name="positions", scale=POSITION_SCALE, unit="units")
-        object.__setattr__(self, "positions", quantized)
-
-    def _payload(self) -> bytes:
-        return _pack_pins(self.positions, POSITION_SCALE)
-
-    @classmethod
-    def _from_payload(cls, sequence: int, payload: bytes) -> ResetCommand:
-        return cls(sequence=sequence, positions=_unpack_pins(payload, POSITION_SCALE))
 
 
 @dataclass(frozen=True, kw_only=True)
