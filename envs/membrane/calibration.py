@@ -63,7 +63,7 @@ def _hsv(value: Sequence[int], name: str) -> tuple[int, int, int]:
     return hsv
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class TrackerCalibration:
     """A camera calibration for :class:`~envs.membrane.tracker.BallTracker`.
 
