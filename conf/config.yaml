@@ -4,7 +4,8 @@
 defaults:
   - _self_
   - algo: cacla
-  - mbae: "off"
+  - mbae: "on"
+  - world_model: gan
   - logger: csv
   - env: particle
 
@@ -53,3 +54,8 @@ eval:
 
 checkpoint:
   every_frames: 50_000
+
+# DYNA (DESIGN.md §5): an extra critic step on world-model next states every `every` agent
+# updates (the reference code: 5); 0 turns it off. Only with mbae=on, which trains the world model.
+dyna:
+  every: 5

@@ -97,6 +97,10 @@ class Trainer:
             self._load_state(resume)
         elif init is not None:
             self._load_modules(init, self.agent.transferable)
+            # the target networks start from the loaded weights, not the random ones
+            for step in self.agent.loss_steps.values():
+                if step.target_updater is not None:
+                    step.target_updater.init_()
         # a resumed run logs into its own run directory, its steps continuing from the checkpoint's
         self.logger = _make_logger(cfg, self.run_dir)
         self.recent_returns: deque[float] = deque(maxlen=20)
@@ -105,6 +109,12 @@ class Trainer:
         self._stop_requested = False
 
     # ---------------------------------------------------------------- state
+    @property
+    def _env_generator(self) -> torch.Generator | None:
+        """The torch generator of a pure-torch env (the particle world), whose resets a resume continues."""
+        generator = getattr(self.env.base_env, "rng", None)
+        return generator if isinstance(generator, torch.Generator) else None
+
     def state_dict(self) -> dict[str, Any]:
         """Everything a resumed run needs to continue where this one is."""
         return {
@@ -115,6 +125,7 @@ class Trainer:
             "replay_buffer": self.replay_buffer.state_dict(),
             "obs_stats": observation_norm_stats(self.env),
             "rng": rng_state(),
+            "env_rng": self._env_generator.get_state() if self._env_generator is not None else None,
             "config": OmegaConf.to_container(self.cfg, resolve=True),
         }
 
@@ -132,6 +143,8 @@ class Trainer:
         self.frames = state["frames"]
         self.updates = state["updates"]
         set_rng_state(state["rng"])
+        if self._env_generator is not None and state.get("env_rng") is not None:
+            self._env_generator.set_state(state["env_rng"])
 
     def save(self) -> Path:
         """Writes the checkpoint ``<run dir>/checkpoints/last.pt``."""
@@ -159,10 +172,11 @@ class Trainer:
 
     def _update(self) -> dict[str, float]:
         outputs: dict[str, list[TensorDictBase]] = defaultdict(list)
+        pretraining = self.cfg.mbae.enabled and self.frames < self.cfg.world_model.pretrain_frames
         for _ in range(self.cfg.optim.updates_per_batch):
             batch = self.replay_buffer.sample()
             for name, step in self.agent.loss_steps.items():
-                if self.updates % step.every == 0:
+                if self.updates % step.every == 0 and not (pretraining and name in self.agent.agent_steps):
                     outputs[name].append(step(batch))
             self.updates += 1
         return {
@@ -170,6 +184,27 @@ class Trainer:
             for name, step_outputs in outputs.items()
             for key, value in _mean_outputs(step_outputs).items()
         }
+
+    def _exploration_metrics(self, data: TensorDictBase) -> dict[str, float]:
+        """MBAE's share of the batch's actions, its step and its fallbacks, and the world model's
+        error on this batch, which it has not been trained on yet."""
+        mbae = self.agent.exploration
+        if mbae is None:
+            return {}
+        metrics = {
+            "mbae/fraction": data.get("mbae").float().mean().item() if "mbae" in data.keys() else 0.0,
+            "mbae/delta_norm": mbae.last_mean_delta_norm.item(),
+            "mbae/nonfinite_total": mbae.num_nonfinite.item(),
+            "mbae/action_lr": mbae.action_lr.item(),
+        }
+        world_model_loss = self.agent.loss_steps["world_model"].loss
+        world_model_loss.eval()
+        with torch.no_grad():
+            heldout = world_model_loss(data)
+        world_model_loss.train()
+        for key, value in heldout.items():
+            metrics[f"world_model/heldout_{key}"] = value.item()
+        return metrics
 
     def _log_batch(self, data: TensorDictBase, metrics: dict[str, float]) -> None:
         done = data.get(("next", "done")).squeeze(-1)
@@ -218,9 +253,12 @@ class Trainer:
             for data in collector:
                 collect_time = time.perf_counter() - collect_start
                 data = data.reshape(-1)
+                metrics = {"train/collect_fps": data.numel() / max(collect_time, 1e-9)}
+                metrics.update(self._exploration_metrics(data))
                 self.replay_buffer.extend(data)
                 self.frames += data.numel()
-                metrics = {"train/collect_fps": data.numel() / max(collect_time, 1e-9)}
+                if self.agent.exploration is not None:
+                    self.agent.exploration.step(data.numel())
                 if self.frames >= cfg.collector.init_random_frames and len(self.replay_buffer) >= cfg.replay_buffer.batch_size:
                     update_start = time.perf_counter()
                     metrics.update(self._update())
