@@ -31,10 +31,14 @@ collector:
 replay_buffer:
   size: 100_000
   batch_size: 256
+  # write every collected batch to <run dir>/transitions/ as it arrives (for robots: nothing
+  # collected is lost if the session dies); checkpoints then point at the log instead of holding
+  # the buffer, and resume rebuilds the buffer from it
+  transition_log: false
 
 optim:
-  # gradient steps per collected batch (the reference code: one per 8 env steps)
-  updates_per_batch: 125
+  # gradient steps per collected frame (the reference code: one per 8 env steps)
+  utd_ratio: 0.125
   actor_lr: 1.0e-4
   value_lr: 1.0e-3
   weight_decay: 0.0

@@ -24,7 +24,7 @@ SHORT = [
     "collector.init_random_frames=500",
     "replay_buffer.size=5000",
     "replay_buffer.batch_size=64",
-    "optim.updates_per_batch=10",
+    "optim.utd_ratio=0.02",
     "eval.every_frames=500",
     "eval.episodes=4",
     "eval.num_envs=4",
@@ -168,3 +168,65 @@ def test_cli_fails_before_any_work_with_one_line(tmp_path, overrides, message):
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert lines == [lines[0]] and message in lines[0]
     assert not (tmp_path / "checkpoints").exists() and not (tmp_path / "logs").exists()
+
+
+def test_updates_follow_the_update_to_data_ratio(tmp_path):
+    overrides = [*SHORT, "optim.utd_ratio=0.05", "mbae=off", "collector.init_random_frames=1000"]
+    trainer = Trainer(compose_config(overrides), tmp_path)
+    trainer.train()
+    # updates start with the batch that completes the warm-up: 2 batches of 500 frames at 0.05
+    assert trainer.updates == 50
+
+
+def test_transition_log_makes_every_batch_durable_and_feeds_resume(tmp_path):
+    first_dir = tmp_path / "first"
+    first = Trainer(compose_config([*SHORT, "mbae=off", "replay_buffer.transition_log=true"]), first_dir)
+    first.train()
+    assert len(list((first_dir / "transitions").glob("batch_*.pt"))) == 3
+    saved = torch.load(first_dir / "checkpoints" / "last.pt", weights_only=False)
+    assert saved["replay_buffer"] is None
+    resumed = Trainer(
+        compose_config([*SHORT, "mbae=off", "replay_buffer.transition_log=true", f"resume={first_dir}"]),
+        tmp_path / "second",
+    )
+    assert len(resumed.replay_buffer) == 1500
+    stored = first.replay_buffer.storage.get(torch.arange(1500))
+    assert torch.equal(stored["action"], resumed.replay_buffer.storage.get(torch.arange(1500))["action"])
+    # the resumed run's own log starts with what it inherited
+    assert len(list((tmp_path / "second" / "transitions").glob("batch_*.pt"))) == 1
+
+
+def test_an_exception_in_training_still_writes_the_checkpoint(tmp_path, monkeypatch):
+    trainer = Trainer(compose_config([*SHORT, "mbae=off", "checkpoint.every_frames=0"]), tmp_path)
+    calls = []
+
+    def failing_evaluate():
+        calls.append(trainer.frames)
+        if len(calls) > 1:
+            raise RuntimeError("the robot fell over")
+        return {"reward": 0.0}
+
+    monkeypatch.setattr(trainer, "evaluate", failing_evaluate)
+    with pytest.raises(RuntimeError, match="the robot fell over"):
+        trainer.train()
+    resumed = Trainer(compose_config([*SHORT, "mbae=off", f"resume={tmp_path}"]), tmp_path / "resumed")
+    assert resumed.frames == 500 and len(resumed.replay_buffer) == 500
+
+
+@pytest.mark.parametrize("world_model", ["gan", "mse"])
+def test_mbae_pipeline_logs_its_metrics(tmp_path, world_model):
+    trainer = Trainer(compose_config([*SHORT, "mbae=on", f"world_model={world_model}", "dyna.every=2"]), tmp_path)
+    trainer.train()
+    fractions = [value for _, value in read_scalar(tmp_path, "mbae/fraction")]
+    # random actions during the warm-up, then MBAE changes about a quarter of the actions
+    assert fractions[0] == 0.0 and all(0.15 < value < 0.35 for value in fractions[1:])
+    for name in ("mbae/delta_norm", "mbae/nonfinite_total", "dyna/loss_dyna", "world_model/heldout_" +
+                 ("generator_mse" if world_model == "gan" else "loss_world_model")):
+        assert read_scalar(tmp_path, name), name
+    if world_model == "gan":
+        for name in ("world_model/discriminator_real_score", "world_model/discriminator_fake_score"):
+            assert read_scalar(tmp_path, name), name
+    # the step size anneals with the collected frames, and the annealing is checkpointed
+    saved = torch.load(tmp_path / "checkpoints" / "last.pt", weights_only=False)
+    assert saved["modules"]["mbae"]["frames"].item() == 1500
+    assert saved["modules"]["mbae"]["action_lr"].item() == pytest.approx(0.1)

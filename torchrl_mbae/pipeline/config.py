@@ -45,6 +45,10 @@ def _non_negative_number(value: Any) -> str | None:
     return None if ok else "must be a non-negative number"
 
 
+def _boolean(value: Any) -> str | None:
+    return None if isinstance(value, bool) else "must be true or false"
+
+
 def _in_unit_interval(value: Any) -> str | None:
     ok = isinstance(value, (int, float)) and not isinstance(value, bool) and 0 <= value <= 1
     return None if ok else "must be a number in [0, 1]"
@@ -69,7 +73,8 @@ _CHECKS: tuple[tuple[str, Callable[[Any], str | None]], ...] = (
     ("num_threads", _positive_int),
     ("env.name", lambda v: None if isinstance(v, str) and v else "must be a non-empty string"),
     ("env.backend", _one_of(ENV_BACKENDS)),
-    ("env.max_episode_steps", _optional(_positive_int)),
+    ("env.max_episode_steps", _positive_int),
+    ("env.obs_norm", _boolean),
     ("env.obs_norm_init_steps", _positive_int),
     ("collector.total_frames", _positive_int),
     ("collector.frames_per_batch", _positive_int),
@@ -77,7 +82,8 @@ _CHECKS: tuple[tuple[str, Callable[[Any], str | None]], ...] = (
     ("collector.init_random_frames", _non_negative_int),
     ("replay_buffer.size", _positive_int),
     ("replay_buffer.batch_size", _positive_int),
-    ("optim.updates_per_batch", _non_negative_int),
+    ("optim.utd_ratio", _non_negative_number),
+    ("replay_buffer.transition_log", _boolean),
     ("optim.actor_lr", _positive_number),
     ("optim.value_lr", _positive_number),
     ("optim.weight_decay", _non_negative_number),

@@ -21,6 +21,7 @@ from torchrl_mbae.pipeline.checkpoint import load_checkpoint, rng_state, save_ch
 from torchrl_mbae.pipeline.config import CHECKPOINT_NAME, checkpoint_path, validate_config
 from torchrl_mbae.pipeline.env import make_env, observation_norm_stats
 from torchrl_mbae.pipeline.evaluate import evaluate
+from torchrl_mbae.pipeline.transition_log import TransitionLog
 
 __all__ = ["Trainer", "train"]
 
@@ -56,7 +57,7 @@ class Trainer:
         >>> import tempfile
         >>> from torchrl_mbae.pipeline.compose import compose_config
         >>> cfg = compose_config(["collector.total_frames=200", "collector.init_random_frames=100",
-        ...                       "optim.updates_per_batch=2", "collector.frames_per_batch=100",
+        ...                       "optim.utd_ratio=0.02", "collector.frames_per_batch=100",
         ...                       "eval.episodes=2", "eval.num_envs=2", "progress_bar=false"])
         >>> summary = Trainer(cfg, tempfile.mkdtemp()).train()
         >>> summary["frames"]
@@ -91,8 +92,13 @@ class Trainer:
             storage=LazyTensorStorage(cfg.replay_buffer.size, device=cfg.device),
             batch_size=cfg.replay_buffer.batch_size,
         )
+        self.transition_log = (
+            TransitionLog(self.run_dir / "transitions") if cfg.replay_buffer.transition_log else None
+        )
         self.frames = 0
         self.updates = 0
+        # fractional updates owed to the collected frames (optim.utd_ratio)
+        self.update_credit = 0.0
         if resume is not None:
             self._load_state(resume)
         elif init is not None:
@@ -107,6 +113,7 @@ class Trainer:
         self.last_eval: float | None = None
         self.last_eval_frames: int | None = None
         self._stop_requested = False
+        self.recent_fps = 0.0
 
     # ---------------------------------------------------------------- state
     @property
@@ -120,9 +127,12 @@ class Trainer:
         return {
             "frames": self.frames,
             "updates": self.updates,
+            "update_credit": self.update_credit,
             "modules": {name: module.state_dict() for name, module in self.agent.modules.items()},
             "optimizers": {name: step.optimizer.state_dict() for name, step in self.agent.loss_steps.items()},
-            "replay_buffer": self.replay_buffer.state_dict(),
+            # with a transition log the data is on disk already; the checkpoint only points at it
+            "replay_buffer": None if self.transition_log else self.replay_buffer.state_dict(),
+            "transition_log": str(self.transition_log.directory) if self.transition_log else None,
             "obs_stats": observation_norm_stats(self.env),
             "rng": rng_state(),
             "env_rng": self._env_generator.get_state() if self._env_generator is not None else None,
@@ -139,9 +149,18 @@ class Trainer:
         self._load_modules(state, self.agent.modules)
         for name, step in self.agent.loss_steps.items():
             step.optimizer.load_state_dict(state["optimizers"][name])
-        self.replay_buffer.load_state_dict(state["replay_buffer"])
+        if state["replay_buffer"] is not None:
+            self.replay_buffer.load_state_dict(state["replay_buffer"])
+        else:
+            stored = TransitionLog(state["transition_log"]).load(max_frames=self.cfg.replay_buffer.size)
+            if stored is not None:
+                self.replay_buffer.extend(stored[-self.cfg.replay_buffer.size:])
+                if self.transition_log is not None:
+                    # this run's log starts with what it inherited, so resuming from it loses nothing
+                    self.transition_log.append(stored)
         self.frames = state["frames"]
         self.updates = state["updates"]
+        self.update_credit = state["update_credit"]
         set_rng_state(state["rng"])
         if self._env_generator is not None and state.get("env_rng") is not None:
             self._env_generator.set_state(state["env_rng"])
@@ -170,10 +189,10 @@ class Trainer:
         signal.signal(signal.SIGINT, signal.default_int_handler)
         self._stop_requested = True
 
-    def _update(self) -> dict[str, float]:
+    def _update(self, num_updates: int) -> dict[str, float]:
         outputs: dict[str, list[TensorDictBase]] = defaultdict(list)
         pretraining = self.cfg.mbae.enabled and self.frames < self.cfg.world_model.pretrain_frames
-        for _ in range(self.cfg.optim.updates_per_batch):
+        for _ in range(num_updates):
             batch = self.replay_buffer.sample()
             for name, step in self.agent.loss_steps.items():
                 if self.updates % step.every == 0 and not (pretraining and name in self.agent.agent_steps):
@@ -216,6 +235,29 @@ class Trainer:
         for key, value in metrics.items():
             self.logger.log_scalar(key, value, step=self.frames)
 
+    def _process_batch(self, data: TensorDictBase, collect_time: float) -> None:
+        """Stores a collected batch, runs the updates it is owed and logs."""
+        cfg = self.cfg
+        metrics = {"train/collect_fps": data.numel() / max(collect_time, 1e-9)}
+        metrics.update(self._exploration_metrics(data))
+        if self.transition_log is not None:
+            self.transition_log.append(data)
+        self.replay_buffer.extend(data)
+        self.frames += data.numel()
+        if self.agent.exploration is not None:
+            self.agent.exploration.step(data.numel())
+        warm = self.frames >= cfg.collector.init_random_frames and len(self.replay_buffer) >= cfg.replay_buffer.batch_size
+        if warm:
+            self.update_credit += data.numel() * cfg.optim.utd_ratio
+            num_updates = int(self.update_credit)
+            self.update_credit -= num_updates
+            if num_updates:
+                update_start = time.perf_counter()
+                metrics.update(self._update(num_updates))
+                metrics["train/updates_per_s"] = num_updates / max(time.perf_counter() - update_start, 1e-9)
+        metrics["train/fps"] = self.recent_fps
+        self._log_batch(data, metrics)
+
     def evaluate(self) -> dict[str, float]:
         """Evaluates the actor's mean action and logs ``eval/*``."""
         result = evaluate(
@@ -234,6 +276,7 @@ class Trainer:
         """Runs until ``collector.total_frames`` frames, or Ctrl-C; returns a summary."""
         cfg = self.cfg
         previous_handler = signal.signal(signal.SIGINT, self._request_stop)
+        self._stop_requested = False
         collector = self._make_collector()
         progress = tqdm(
             total=cfg.collector.total_frames,
@@ -252,22 +295,8 @@ class Trainer:
             collect_start = time.perf_counter()
             for data in collector:
                 collect_time = time.perf_counter() - collect_start
-                data = data.reshape(-1)
-                metrics = {"train/collect_fps": data.numel() / max(collect_time, 1e-9)}
-                metrics.update(self._exploration_metrics(data))
-                self.replay_buffer.extend(data)
-                self.frames += data.numel()
-                if self.agent.exploration is not None:
-                    self.agent.exploration.step(data.numel())
-                if self.frames >= cfg.collector.init_random_frames and len(self.replay_buffer) >= cfg.replay_buffer.batch_size:
-                    update_start = time.perf_counter()
-                    metrics.update(self._update())
-                    metrics["train/updates_per_s"] = cfg.optim.updates_per_batch / max(
-                        time.perf_counter() - update_start, 1e-9
-                    )
-                    collector.update_policy_weights_()
-                metrics["train/fps"] = (self.frames - start_frames) / (time.perf_counter() - start)
-                self._log_batch(data, metrics)
+                self._process_batch(data.reshape(-1), collect_time)
+                self.recent_fps = (self.frames - start_frames) / (time.perf_counter() - start)
                 if next_eval and self.frames >= next_eval:
                     self.evaluate()
                     next_eval = self._next_multiple(cfg.eval.every_frames)
@@ -279,6 +308,10 @@ class Trainer:
                 if self._stop_requested:
                     break
                 collect_start = time.perf_counter()
+        except BaseException:
+            # whatever stopped training, keep what was learned and collected up to here
+            self.save()
+            raise
         finally:
             collector.shutdown()
             progress.close()

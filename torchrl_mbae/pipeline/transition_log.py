@@ -1,0 +1,63 @@
+"""An append-only log of collected transitions, one file per collected batch."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import torch
+from tensordict import TensorDictBase
+
+__all__ = ["TransitionLog"]
+
+
+class TransitionLog:
+    """Writes every collected batch to its own file, so a session that dies keeps what it collected.
+
+    A replay buffer lives in memory and reaches disk only with a checkpoint; on a robot, where each
+    transition costs wall-clock time and wear, the log makes every batch durable as soon as it is
+    collected. Files are written through a temporary name, so a crash never leaves a torn one.
+
+    Args:
+        directory (str or Path): where the batch files go (created if missing).
+
+    Examples:
+        >>> import tempfile, torch
+        >>> from tensordict import TensorDict
+        >>> log = TransitionLog(tempfile.mkdtemp())
+        >>> for i in range(3):
+        ...     _ = log.append(TensorDict(x=torch.full((4,), float(i)), batch_size=[4]))
+        >>> log.load(max_frames=6)["x"].tolist()
+        [1.0, 1.0, 1.0, 1.0, 2.0, 2.0, 2.0, 2.0]
+    """
+
+    def __init__(self, directory: str | Path) -> None:
+        self.directory = Path(directory)
+        self.directory.mkdir(parents=True, exist_ok=True)
+        self._next_index = len(self.files())
+
+    def files(self) -> list[Path]:
+        """The batch files, oldest first."""
+        return sorted(self.directory.glob("batch_*.pt"))
+
+    def append(self, batch: TensorDictBase) -> Path:
+        """Writes ``batch`` (flat, on the CPU) as the next file."""
+        path = self.directory / f"batch_{self._next_index:08d}.pt"
+        tmp = path.with_name(path.name + ".tmp")
+        torch.save(batch.detach().cpu(), tmp)
+        os.replace(tmp, path)
+        self._next_index += 1
+        return path
+
+    def load(self, *, max_frames: int) -> TensorDictBase | None:
+        """The newest whole batches holding at least ``max_frames`` frames, concatenated (``None`` if empty)."""
+        batches: list[TensorDictBase] = []
+        frames = 0
+        for path in reversed(self.files()):
+            if frames >= max_frames:
+                break
+            batch = torch.load(path, weights_only=False)
+            batches.append(batch)
+            frames += batch.numel()
+        if not batches:
+            return None
+        return torch.cat(batches[::-1])
