@@ -353,3 +353,28 @@ def test_ball_is_found_where_the_homography_puts_it(view):
 def test_draw_rejects_unknown_view():
     with pytest.raises(ValueError, match="view must be one of"):
         MembraneSim("target").draw(view="top")
+
+
+# ---------------------------------------------------------------------- the Hydra pipeline
+
+
+def test_train_py_runs_membrane_target(tmp_path):
+    """A short ``train.py env=membrane_target`` run writes the eval reward log."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    command = [
+        sys.executable, "train.py", "env=membrane_target", "mbae=off",
+        "collector.total_frames=1000", "collector.frames_per_batch=500", "collector.init_random_frames=500",
+        "collector.num_envs=2", "env.obs_norm_init_steps=256", "optim.utd_ratio=0.02",
+        "eval.every_frames=500", "eval.episodes=2", "eval.num_envs=2", "progress_bar=false",
+        f"hydra.run.dir={tmp_path}",
+    ]
+    result = subprocess.run(command, cwd=root, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    rows = [line.split(",") for line in (tmp_path / "logs/scalars/eval/reward.csv").read_text().split()]
+    assert [int(frames) for frames, _ in rows] == [0, 500, 1000]
+    # two 256-step episodes: per step, the reward is at most 5 and at least -(27/13.35)^2*2 - 2
+    assert all(-256 * 11 < float(value) < 256 * 5 for _, value in rows)

@@ -18,7 +18,7 @@ REWARD_LENGTH_SCALE = 13.35
 class MembraneEnv(gym.Env):
     """Base of the Membrane tasks: a :class:`~envs.membrane.sim.MembraneSim` behind the gym API.
 
-    Subclasses set :attr:`task` and the observation space, and implement :meth:`_observe` and
+    Subclasses set :attr:`task` and :attr:`observation_size`, and implement :meth:`_observe` and
     :meth:`_reward`. Actions are the five pin-velocity commands in ``[-1, 1]``.
 
     Keyword Args:
@@ -41,6 +41,7 @@ class MembraneEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array", "state_drawn"], "render_fps": 50}
     task: str
+    observation_size: int
 
     def __init__(self, *, obs_noise_std: float = 0.01, substeps: int = 10, render_mode: str | None = None,
                  render_width: int = 480, render_height: int = 600) -> None:
@@ -53,6 +54,7 @@ class MembraneEnv(gym.Env):
         self.render_width, self.render_height = int(render_width), int(render_height)
         self.sim = MembraneSim(self.task, substeps=substeps)
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(NUM_PINS,), dtype=np.float32)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(self.observation_size,), dtype=np.float64)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         """Start an episode: a random state, or the one ``options`` gives.

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
 from envs.membrane.base_env import REWARD_LENGTH_SCALE, MembraneEnv
@@ -76,10 +75,7 @@ class MembraneStackEnv(MembraneEnv):
     """
 
     task = "stack"
-
-    def __init__(self, **kwargs: Any) -> None:
-        super().__init__(**kwargs)
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(18,), dtype=np.float64)
+    observation_size = 18
 
     def _observe(self) -> np.ndarray:
         sim = self.sim

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
 from envs.membrane.base_env import REWARD_LENGTH_SCALE, MembraneEnv
@@ -61,10 +60,7 @@ class MembraneTargetEnv(MembraneEnv):
     """
 
     task = "target"
-
-    def __init__(self, **kwargs: Any) -> None:
-        super().__init__(**kwargs)
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(16,), dtype=np.float64)
+    observation_size = 16
 
     def _observe(self) -> np.ndarray:
         sim = self.sim

@@ -1,0 +1,30 @@
+# @package _global_
+# Membrane robot, stack one box on the other (MuJoCo; DESIGN.md §6, docs/membrane.md).
+# 18-D observation, 5-D action; terminates when stacked at rest.
+env:
+  name: membrane_stack
+  backend: gym
+  id: MembraneStack-v0
+  kwargs:
+    # std of the Gaussian noise on every observation entry (model units: cm, cm/s); the env's
+    # default, written out so that it can be overridden: env.kwargs.obs_noise_std=0
+    obs_noise_std: 0.01
+  # the paper's episode length; the gym registration truncates at the same step
+  max_episode_steps: 256
+  # observations mix positions (0-27 u) and velocities (tens of u/s): normalise them
+  obs_norm: true
+  # about 8 random episodes (random play almost never stacks, so episodes run to 256 steps)
+  obs_norm_init_steps: 2_048
+  parallel: false
+algo:
+  # the +10 for stacking comes at the end of a long manoeuvre: look ~100 steps (2 s) ahead
+  gamma: 0.99
+  # the paper's CACLA exploration std (conf/algo/cacla.yaml); not tuned for this task
+  std: 0.2
+network:
+  # the pipeline's default sizes; not tuned for this task
+  actor_hidden: [128, 64]
+  value_hidden: [128, 64]
+collector:
+  # the same budget as membrane_target; untested here (see docs/membrane.md)
+  total_frames: 1_000_000

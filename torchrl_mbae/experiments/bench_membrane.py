@@ -1,0 +1,134 @@
+"""Throughput of the simulated Membrane robot on one CPU core.
+
+Measures, for ``MembraneTarget-v0`` and ``MembraneStack-v0``:
+
+- ``sim``: bare :class:`~envs.membrane.sim.MembraneSim` control steps (what the device emulator
+  drives);
+- ``gym``: ``gymnasium.make(id)`` steps with uniformly random actions, resetting at episode ends;
+- ``torchrl``: ``torchrl.envs.GymEnv(id).rollout`` with random actions;
+- ``draw``: state-drawn 640x480 camera-view frames (the emulator's synthetic camera).
+
+Each figure is the best of ``--repeats`` timed runs (the machine may be shared; the best run is
+the least disturbed). Prints a table and writes JSON::
+
+    python -m torchrl_mbae.experiments.bench_membrane --steps 5000 --output docs/membrane_benchmark.json
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+import envs  # noqa: F401  (registers the gymnasium ids)
+from envs.membrane.sim import MembraneSim
+
+ENV_IDS = {"target": "MembraneTarget-v0", "stack": "MembraneStack-v0"}
+DEFAULT_OUTPUT = Path(__file__).resolve().parents[2] / "docs" / "membrane_benchmark.json"
+
+
+def best_rate(run: Callable[[], int], *, repeats: int) -> float:
+    """Best items per second over ``repeats`` calls of ``run``, which returns how many it did.
+
+    >>> best_rate(lambda: 10, repeats=2) > 0
+    True
+    """
+    rates = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        count = run()
+        rates.append(count / (time.perf_counter() - start))
+    return max(rates)
+
+
+def sim_run(task: str, steps: int) -> Callable[[], int]:
+    """A run of ``steps`` random control steps of a bare simulation, resetting every 256."""
+    sim = MembraneSim(task, seed=0)
+    commands = np.random.default_rng(0).uniform(-1, 1, size=(steps, 5))
+
+    def run() -> int:
+        for i, command in enumerate(commands):
+            if i % 256 == 0:
+                sim.reset()
+            sim.step(command)
+        return steps
+
+    return run
+
+
+def gym_run(env_id: str, steps: int) -> Callable[[], int]:
+    """A run of ``steps`` random steps of the gymnasium env (with its TimeLimit wrapper)."""
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    actions = np.random.default_rng(0).uniform(-1, 1, size=(steps, 5)).astype(np.float32)
+
+    def run() -> int:
+        for action in actions:
+            _, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                env.reset()
+        return steps
+
+    return run
+
+
+def torchrl_run(env_id: str, steps: int) -> Callable[[], int]:
+    """A ``GymEnv.rollout`` of ``steps`` random steps, resetting at episode ends."""
+    from torchrl.envs import GymEnv
+
+    env = GymEnv(env_id)
+    env.set_seed(0)
+    return lambda: env.rollout(steps, break_when_any_done=False).numel()
+
+
+def draw_run(task: str, frames: int) -> Callable[[], int]:
+    """A run drawing ``frames`` 640x480 camera-view frames."""
+    sim = MembraneSim(task, seed=0)
+
+    def run() -> int:
+        for _ in range(frames):
+            sim.draw(640, 480, view="camera")
+        return frames
+
+    return run
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--steps", type=int, default=5000, help="env steps per timed run")
+    parser.add_argument("--frames", type=int, default=500, help="drawn frames per timed run")
+    parser.add_argument("--repeats", type=int, default=3, help="timed runs per figure; the best is kept")
+    parser.add_argument("--output", type=Path, default=DEFAULT_OUTPUT, help="JSON file to write")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+
+    results: dict = {
+        "unit": "steps/s (draw: frames/s), best of repeats, one thread",
+        "steps": args.steps, "frames": args.frames, "repeats": args.repeats,
+        "machine": platform.processor() or platform.machine(), "python": platform.python_version(),
+        "torch": torch.__version__, "envs": {},
+    }
+    for task, env_id in ENV_IDS.items():
+        results["envs"][env_id] = {
+            "sim": best_rate(sim_run(task, args.steps), repeats=args.repeats),
+            "gym": best_rate(gym_run(env_id, args.steps), repeats=args.repeats),
+            "torchrl": best_rate(torchrl_run(env_id, args.steps), repeats=args.repeats),
+            "draw": best_rate(draw_run(task, args.frames), repeats=args.repeats),
+        }
+    print(f"{'env':<20}{'sim':>10}{'gym':>10}{'torchrl':>10}{'draw':>10}")
+    for env_id, rates in results["envs"].items():
+        print(f"{env_id:<20}" + "".join(f"{rates[k]:>10.0f}" for k in ("sim", "gym", "torchrl", "draw")))
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    args.output.write_text(json.dumps(results, indent=2) + "\n")
+    print(f"wrote {args.output}")
+    return results
+
+
+if __name__ == "__main__":
+    main()
