@@ -1,5 +1,6 @@
 """Loss modules: CACLA, world-model losses and DYNA."""
 
+from torchrl_mbae.objectives.cacla import CACLALoss
 from torchrl_mbae.objectives.cgan import ConditionalGANLoss
 from torchrl_mbae.objectives.dyna import DynaValueLoss
 from torchrl_mbae.objectives.dynamics import (
@@ -12,6 +13,7 @@ from torchrl_mbae.objectives.dynamics import (
 from torchrl_mbae.objectives.reward_model import RewardModelLoss
 
 __all__ = [
+    "CACLALoss",
     "ConditionalGANLoss",
     "DynaValueLoss",
     "RewardModelLoss",

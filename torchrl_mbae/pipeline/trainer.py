@@ -99,10 +99,13 @@ class Trainer:
         self.updates = 0
         # fractional updates owed to the collected frames (optim.utd_ratio)
         self.update_credit = 0.0
+        self.init_loaded: list[str] = []
         if resume is not None:
             self._load_state(resume)
         elif init is not None:
-            self._load_modules(init, self.agent.transferable)
+            # a module the source run did not have (a world model, after a CACLA-only sim run) starts fresh
+            self.init_loaded = [name for name in self.agent.transferable if name in init["modules"]]
+            self._load_modules(init, self.init_loaded)
             # the target networks start from the loaded weights, not the random ones
             for step in self.agent.loss_steps.values():
                 if step.target_updater is not None:
