@@ -1,0 +1,35 @@
+# @package _global_
+# Gymnasium HalfCheetah-v5 (MuJoCo), one of the paper's Gym benchmarks (paper §Results, "Gym and
+# Membrane Robot Examples"). 17-D observation, 6-D action in [-1, 1].
+# The paper and DESIGN.md give no per-env hyperparameters; where each value comes from is noted
+# beside it and tabulated in docs/environments.md.
+env:
+  name: halfcheetah
+  backend: gym
+  id: HalfCheetah-v5
+  kwargs: {}
+  # Gymnasium's own limit for HalfCheetah-v5 (20 s at 50 Hz); written out so it can be overridden
+  max_episode_steps: 1000
+  # the reference code normalised states; joint velocities reach tens of rad/s
+  obs_norm: true
+  # ten episodes' worth of random steps
+  obs_norm_init_steps: 10_000
+  # SerialEnv: a HalfCheetah step is ~50 us, far below ParallelEnv's inter-process overhead
+  parallel: false
+algo:
+  # the usual discount on Gymnasium locomotion (TD3, SAC); the paper does not state one
+  gamma: 0.99
+  # the pipeline's CACLA default (conf/algo/cacla.yaml), as a fraction of the action half-range
+  std: 0.2
+network:
+  # the hidden sizes SAC used on every MuJoCo task, and that DESIGN.md §7 benchmarks
+  actor_hidden: [256, 256]
+  value_hidden: [256, 256]
+collector:
+  # the customary 1M-step budget on Gymnasium MuJoCo tasks
+  total_frames: 1_000_000
+eval:
+  # 1000-step episodes: evaluate less often and on fewer episodes than the default
+  every_frames: 50_000
+  episodes: 5
+  num_envs: 5
