@@ -18,8 +18,9 @@ random_length: true
 num_samples: 1
 # sample | mean: the delta is computed at the policy's sample or at its mean
 start_from: sample
-# range | policy_std: the step is in units of the action half-range or of the policy's std
-step_scale: range
+# policy_std | range: the step is in units of the policy's std (the reference code) or of the
+# action half-range (MBAEExploration's own default)
+step_scale: policy_std
 # g = (1 - γ)·∂R/∂a + γ·∂V(s')/∂a with a learned reward model R(s, a)
 use_reward_model: false
 # differentiate the target value network instead of the online one (a reference-code option)
