@@ -1,0 +1,846 @@
+"""``MembraneHardware-v0``: the move-to-target task on the physical Membrane robot, or on its emulator.
+
+The env has the spaces of ``MembraneTarget-v0`` (16-D observation, 5-D action in ``[-1, 1]``),
+so a policy trained in simulation runs on the robot unchanged. It owns
+
+- a serial link to the microcontroller (:class:`SerialLink`, over pyserial's
+  ``serial_for_url``: a device path, a pseudo-terminal or a URL such as ``loop://``), and
+- a camera (anything :func:`envs.membrane.camera.open_camera` takes: an OpenCV
+  ``VideoCapture`` or a device index, a snapshot file, any iterator of BGR frames), whose frames
+  a :class:`~envs.membrane.tracker.BallTracker` turns into the ball's position and velocity.
+
+With ``port="emulator"`` it starts a :class:`~envs.membrane.emulator.MembraneEmulator` for a dry
+run, uses its camera and calibration, and stops it on :meth:`MembraneHardwareEnv.close`.
+
+Each step sends the action's pin-velocity command, waits for the end of the control period and
+observes. The observation is the target, the tracked ball, and the pins: hobby servos report no
+position, so the pins are the firmware's setpoints, from the latest STATUS reply moved on by the
+acknowledged command to the moment of observation. The safety layer (docs/hardware.md,
+section 6): commands pass a :class:`~envs.membrane.safety.CommandLimiter`; a STOP is sent on every
+exception, on truncation, on close and at interpreter exit; overruns of the control period are
+counted and logged; tracking loss, a frozen camera, a camera or serial failure, missing or late
+replies and pauses of the loop truncate the episode with ``info["reason"]`` saying why, instead
+of raising; reconnection is bounded and logged, and only a robot that stays unreachable (or
+cannot be reset) raises :class:`MembraneDeviceError`, from ``reset``.
+
+Examples:
+    >>> import gymnasium as gym
+    >>> import numpy as np
+    >>> import envs
+    >>> env = gym.make("MembraneHardware-v0", port="emulator",
+    ...                emulator={"seed": 0, "camera_size": (320, 240), "reset_speed": 25.0})
+    >>> observation, info = env.reset(seed=0)
+    >>> observation.shape, env.observation_space == gym.make("MembraneTarget-v0").observation_space
+    ((16,), True)
+    >>> observation, reward, terminated, truncated, info = env.step(np.zeros(5, np.float32))
+    >>> truncated, info["reason"]
+    (False, '')
+    >>> env.close()
+"""
+from __future__ import annotations
+
+import atexit
+import collections
+import functools
+import logging
+import math
+import os
+import select
+import threading
+import time
+import weakref
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterator
+
+import cv2
+import gymnasium as gym
+import numpy as np
+import serial
+
+from envs.membrane import protocol
+from envs.membrane.calibration import TrackerCalibration
+from envs.membrane.camera import CameraSpec, open_camera
+from envs.membrane.protocol import StatusFlag
+from envs.membrane.safety import FIRMWARE_TRAVEL, CommandLimiter, SafetyLimits
+from envs.membrane.sim import NUM_PINS, OBJECT_X_RANGE, TARGET_Y_RANGE
+from envs.membrane.target import GOAL_RADIUS, target_reward
+from envs.membrane.tracker import BallEstimate, BallTracker
+
+__all__ = [
+    "EMULATOR",
+    "FRAME_WORKSPACE",
+    "MembraneDeviceError",
+    "SerialLinkError",
+    "Reply",
+    "SerialLink",
+    "MembraneHardwareEnv",
+]
+
+logger = logging.getLogger(__name__)
+
+#: The ``port`` (and ``camera``) value that starts the device emulator.
+EMULATOR = "emulator"
+#: The frame's inner rectangle ``((x_min, y_min), (x_max, y_max))`` in u (docs/membrane.md:
+#: 26.7 u wide, floor at -5, ceiling at 30): a tracked ball outside it is implausible.
+FRAME_WORKSPACE = ((0.0, -5.0), (26.7, 30.0))
+#: The fastest plausible ball, u/s: a full-speed stroke throws it at about 25 u/s, so four
+#: times that is a jump of the detection, not a motion of the ball.
+MAX_BALL_SPEED = 100.0
+_HOLDING = StatusFlag.STOPPED | StatusFlag.WATCHDOG | StatusFlag.RESETTING
+_WATCHDOG_S = protocol.WATCHDOG_MS / 1000
+_SEQUENCE_MODULUS = 2**16
+_REMEMBERED_FRAMES = 256  # sent frames and replies the link remembers, for matching late replies
+_WIRE_TOLERANCE = 1.5 / protocol.POSITION_SCALE  # a reported setpoint equals a target to within this
+
+
+class MembraneDeviceError(RuntimeError):
+    """The robot cannot be reached, or cannot be reset, after the bounded retries."""
+
+
+class SerialLinkError(MembraneDeviceError):
+    """The serial port failed (disconnected, unwritable, not open)."""
+
+
+@dataclass(frozen=True)
+class Reply:
+    """A STATUS frame the host received.
+
+    Attributes:
+        status: the decoded frame.
+        latency_s: seconds from sending the acknowledged command to receiving this reply (an
+            upper bound when the host was not waiting for it).
+        received_at: ``time.monotonic()`` at reception.
+    """
+
+    status: protocol.Status
+    latency_s: float
+    received_at: float
+
+
+_OPEN_LINKS: weakref.WeakSet[SerialLink] = weakref.WeakSet()
+
+
+@atexit.register
+def _close_links_at_exit() -> None:
+    # a process that ends without closing its env still leaves the robot stopped
+    for link in list(_OPEN_LINKS):
+        link.close()
+
+
+class SerialLink:
+    """The host end of the serial link: frames, sequence numbers, replies, STOP and bounded reconnection.
+
+    Args:
+        port: what pyserial's ``serial_for_url`` opens: a device path, a pseudo-terminal, a URL.
+
+    Keyword Args:
+        baudrate: the line speed.
+        connect_attempts: tries of :meth:`connect` before it gives up.
+        retry_delay_s: the wait after the first failed try; it doubles after each further one.
+        reply_timeout_s: how long :meth:`connect` waits for the device's reply.
+
+    Every (re)connection starts with a STOP, so a robot left moving by a lost link stops first.
+    Open links are sent a STOP and closed at interpreter exit.
+
+    Examples:
+        >>> from envs.membrane.emulator import MembraneEmulator
+        >>> with MembraneEmulator(seed=0, camera_size=(64, 48)) as emulator:
+        ...     link = SerialLink(emulator.port)
+        ...     link.connect()
+        ...     reply = link.wait_for_reply(link.send_reset([1.0] * 5), timeout=0.5)
+        ...     link.close()
+        >>> reply.status.flags
+        <StatusFlag.RESETTING: 4>
+    """
+
+    def __init__(self, port: str, *, baudrate: int = protocol.BAUD_RATE, connect_attempts: int = 3,
+                 retry_delay_s: float = 0.5, reply_timeout_s: float = 0.2) -> None:
+        if not isinstance(connect_attempts, int) or connect_attempts < 1:
+            raise ValueError(f"connect_attempts={connect_attempts!r} must be an integer >= 1")
+        if not retry_delay_s >= 0:
+            raise ValueError(f"retry_delay_s={retry_delay_s} must be non-negative")
+        if not reply_timeout_s > 0:
+            raise ValueError(f"reply_timeout_s={reply_timeout_s} must be positive")
+        self.port = port
+        self.baudrate = int(baudrate)
+        self.connect_attempts = connect_attempts
+        self.retry_delay_s = float(retry_delay_s)
+        self.reply_timeout_s = float(reply_timeout_s)
+        #: successful connections, and failed connection attempts, since construction
+        self.connections = 0
+        self.failed_attempts = 0
+        self._serial: serial.SerialBase | None = None
+        self._decoder = protocol.FrameDecoder()
+        self._sequence = 0
+        self._sent: collections.OrderedDict[int, tuple[float, np.ndarray | None]] = collections.OrderedDict()
+        self._replies: collections.OrderedDict[int, Reply] = collections.OrderedDict()
+        self._status: protocol.Status | None = None
+        self._status_time = 0.0
+        self._motion = np.zeros(NUM_PINS)  # the velocity the device was last acknowledged to run
+
+    # ------------------------------------------------------------------ connection
+
+    @property
+    def connected(self) -> bool:
+        """Whether the port is open (it closes itself on a serial failure)."""
+        return self._serial is not None
+
+    @property
+    def decode_errors(self) -> dict[str, int]:
+        """Rejected incoming frames by error name, since construction."""
+        return dict(self._decoder.error_counts)
+
+    def connect(self) -> None:
+        """Open the port, send STOP and wait for its reply; retry with a doubling delay.
+
+        Raises:
+            MembraneDeviceError: after ``connect_attempts`` failed tries.
+        """
+        self.close()
+        start, reasons = time.monotonic(), []
+        for attempt in range(1, self.connect_attempts + 1):
+            try:
+                self._serial = serial.serial_for_url(self.port, self.baudrate, timeout=0, write_timeout=0.1)
+                self._serial.reset_input_buffer()  # replies to a previous session's frames
+                self._sent.clear()
+                self._replies.clear()
+                stop = self._send(protocol.StopCommand, motion=np.zeros(NUM_PINS))
+                if self.wait_for_reply(stop, timeout=self.reply_timeout_s) is None:
+                    raise SerialLinkError(f"no STATUS reply within {self.reply_timeout_s} s")
+            except (serial.SerialException, OSError, SerialLinkError) as error:
+                self._close_port()
+                self.failed_attempts += 1
+                reasons.append(f"{type(error).__name__}: {error}")
+                logger.warning("serial link %s: connection attempt %d of %d failed: %s",
+                               self.port, attempt, self.connect_attempts, reasons[-1])
+                if attempt < self.connect_attempts:
+                    time.sleep(self.retry_delay_s * 2 ** (attempt - 1))
+                continue
+            self.connections += 1
+            _OPEN_LINKS.add(self)
+            log = logger.warning if attempt > 1 else logger.info
+            log("serial link %s: connected on attempt %d of %d", self.port, attempt, self.connect_attempts)
+            return
+        raise MembraneDeviceError(
+            f"cannot reach the robot on {self.port}: {self.connect_attempts} attempts over "
+            f"{time.monotonic() - start:.1f} s failed; the last: {reasons[-1]}"
+        )
+
+    def close(self) -> None:
+        """Send STOP (best effort) and close the port. Idempotent."""
+        self.stop()
+        self._close_port()
+
+    def _close_port(self) -> None:
+        if self._serial is not None:
+            try:
+                self._serial.close()
+            except (serial.SerialException, OSError):
+                pass
+            self._serial = None
+        _OPEN_LINKS.discard(self)
+
+    # ------------------------------------------------------------------ sending
+
+    def send_velocity(self, velocities: np.ndarray) -> int:
+        """Send a VELOCITY frame (u/s); returns its sequence number."""
+        velocities = np.asarray(velocities, np.float64)
+        return self._send(functools.partial(protocol.VelocityCommand, velocities=velocities), motion=velocities)
+
+    def send_reset(self, positions: np.ndarray) -> int:
+        """Send a RESET frame (u); returns its sequence number."""
+        # a reset move is not predicted: the pins count as still until its replies show them moved
+        return self._send(functools.partial(protocol.ResetCommand, positions=positions), motion=np.zeros(NUM_PINS))
+
+    def send_heartbeat(self) -> int:
+        """Send a HEARTBEAT frame (which changes no motion); returns its sequence number."""
+        return self._send(protocol.Heartbeat, motion=None)
+
+    def stop(self) -> bool:
+        """Send a STOP frame if the port is open; never raises. Whether it was written."""
+        if self._serial is None:
+            return False
+        try:
+            self._send(protocol.StopCommand, motion=np.zeros(NUM_PINS))
+        except SerialLinkError:
+            return False
+        return True
+
+    def _send(self, make: Callable[..., protocol.Message], *, motion: np.ndarray | None) -> int:
+        """Write ``make(sequence=...)``; ``motion`` is the velocity it sets once acknowledged (None: unchanged)."""
+        if self._serial is None:
+            raise SerialLinkError(f"the port {self.port} is not open")
+        sequence = self._sequence
+        frame = protocol.encode(make(sequence=sequence))
+        try:
+            self._serial.write(frame)
+        except (serial.SerialException, OSError) as error:
+            self._close_port()
+            raise SerialLinkError(f"writing to {self.port} failed: {error}") from error
+        self._sequence = (sequence + 1) % _SEQUENCE_MODULUS
+        _remember(self._sent, sequence, (time.monotonic(), motion))
+        return sequence
+
+    # ------------------------------------------------------------------ receiving
+
+    def poll(self) -> list[Reply]:
+        """Read what has arrived; the STATUS replies in it, in order.
+
+        Raises:
+            SerialLinkError: the port failed (it is closed then).
+        """
+        if self._serial is None:
+            raise SerialLinkError(f"the port {self.port} is not open")
+        try:
+            data = self._serial.read(4096)
+        except (serial.SerialException, OSError) as error:
+            self._close_port()
+            raise SerialLinkError(f"reading from {self.port} failed: {error}") from error
+        now = time.monotonic()
+        replies = []
+        for message in self._decoder.feed(data):
+            if not isinstance(message, protocol.Status):
+                continue  # e.g. our own frames, on loop://
+            sent_at, motion = self._sent.pop(message.ack_sequence, (now, None))
+            reply = Reply(status=message, latency_s=now - sent_at, received_at=now)
+            _remember(self._replies, message.ack_sequence, reply)
+            replies.append(reply)
+            # the reported setpoints are those of when the device read the command: about half
+            # the round trip before now
+            self._status, self._status_time = message, now - reply.latency_s / 2
+            if motion is not None:
+                self._motion = motion
+        return replies
+
+    def reply(self, sequence: int) -> Reply | None:
+        """The reply received to the frame ``sequence`` (among the last 256), or None."""
+        return self._replies.get(sequence)
+
+    def wait_for_reply(self, sequence: int, *, timeout: float) -> Reply | None:
+        """Poll until the reply to ``sequence`` arrives, or ``timeout`` seconds pass (then None)."""
+        end = time.monotonic() + timeout
+        while True:
+            self.poll()
+            reply = self._replies.get(sequence)
+            remaining = end - time.monotonic()
+            if reply is not None or remaining <= 0:
+                return reply
+            self._wait_readable(min(remaining, 0.01))
+
+    def _wait_readable(self, timeout: float) -> None:
+        try:
+            fd = self._serial.fileno()
+        except (AttributeError, OSError, serial.SerialException):
+            fd = None  # a URL handler without a file descriptor: poll
+        if fd is None:
+            time.sleep(min(timeout, 0.001))
+        else:
+            select.select([fd], [], [], timeout)
+
+    @property
+    def status(self) -> protocol.Status | None:
+        """The latest STATUS received."""
+        return self._status
+
+    def predicted_pins(self, at: float) -> tuple[np.ndarray, np.ndarray]:
+        """The firmware's setpoints and their velocities at time ``at`` (``time.monotonic()``).
+
+        From the latest STATUS, moved on by the velocity the device was acknowledged to run
+        (none while it holds or resets, and for at most the watchdog period), within the travel.
+
+        Raises:
+            SerialLinkError: before any STATUS arrived.
+        """
+        status = self._status
+        if status is None:
+            raise SerialLinkError(f"no STATUS received yet from {self.port}")
+        positions = np.asarray(status.pin_positions, np.float64)
+        velocity = np.zeros(NUM_PINS) if status.flags & _HOLDING else self._motion.copy()
+        elapsed = min(max(at - self._status_time, 0.0), _WATCHDOG_S)
+        moved = positions + velocity * elapsed
+        predicted = np.clip(moved, *FIRMWARE_TRAVEL)
+        velocity[predicted != moved] = 0.0
+        return predicted, velocity
+
+
+def _remember(store: collections.OrderedDict, key: int, value: Any) -> None:
+    store[key] = value
+    store.move_to_end(key)
+    while len(store) > _REMEMBERED_FRAMES:
+        store.popitem(last=False)
+
+
+# ---------------------------------------------------------------------- the robot
+
+class _Robot:
+    """What envs on one port share: the link, the camera, the calibration and maybe the emulator.
+
+    The training and evaluation envs of one run both open the robot; there is one robot, so they
+    share it, and an env whose episode another env interrupted truncates it.
+    """
+
+    def __init__(self, key: str, link: SerialLink, camera: Iterator[np.ndarray], camera_spec: Any,
+                 calibration: TrackerCalibration, emulator: Any) -> None:
+        self.key, self.link, self.camera, self.camera_spec = key, link, camera, camera_spec
+        self.calibration, self.emulator = calibration, emulator
+        self.users = 0
+        self.driver: object | None = None
+
+
+_ROBOTS: dict[str, _Robot] = {}
+_ROBOTS_LOCK = threading.Lock()
+
+
+def _load_calibration(calibration: str | Path | TrackerCalibration | None, port: str) -> TrackerCalibration:
+    if isinstance(calibration, TrackerCalibration):
+        return calibration
+    if calibration is None:
+        raise ValueError(
+            f"calibration is needed with port={port!r}: a tracker calibration file written by "
+            "`python -m envs.membrane.calibrate` (only port='emulator' brings its own)"
+        )
+    return TrackerCalibration.load(calibration)
+
+
+def _open_robot(port: str, camera: CameraSpec, calibration: Any, *, link_options: dict[str, Any],
+                emulator_options: Mapping[str, Any]) -> _Robot:
+    if port == EMULATOR:
+        from envs.membrane.emulator import MembraneEmulator
+
+        emulator = MembraneEmulator(**_plain(emulator_options)).start()
+        try:
+            link = SerialLink(emulator.port, **link_options)
+            calibration = emulator.calibration if calibration is None else _load_calibration(calibration, port)
+            frames = emulator.camera if camera == EMULATOR else open_camera(camera)
+        except BaseException:
+            emulator.stop()
+            raise
+        robot = _Robot(key=f"{EMULATOR}:{id(emulator)}", link=link, camera=frames, camera_spec=camera,
+                       calibration=calibration, emulator=emulator)
+    else:
+        if camera == EMULATOR:
+            raise ValueError(f"camera='emulator' needs port='emulator', got port={port!r}")
+        key = port if "://" in port else os.path.abspath(port)
+        with _ROBOTS_LOCK:
+            robot = _ROBOTS.get(key)
+            if robot is not None:
+                if robot.camera_spec != camera:
+                    raise ValueError(f"port {port!r} is open already with camera {robot.camera_spec!r}; "
+                                     f"one robot has one camera, got camera={camera!r}")
+                robot.users += 1
+                return robot
+        link = SerialLink(port, **link_options)
+        calibration = _load_calibration(calibration, port)
+        robot = _Robot(key=key, link=link, camera=open_camera(camera), camera_spec=camera, calibration=calibration,
+                       emulator=None)
+    try:
+        robot.link.connect()
+    except BaseException:
+        _close_robot(robot)
+        raise
+    robot.users = 1
+    with _ROBOTS_LOCK:
+        _ROBOTS[robot.key] = robot
+    return robot
+
+
+def _release_robot(robot: _Robot) -> None:
+    with _ROBOTS_LOCK:
+        robot.users -= 1
+        if robot.users > 0:
+            return
+        _ROBOTS.pop(robot.key, None)
+    _close_robot(robot)
+
+
+def _close_robot(robot: _Robot) -> None:
+    robot.link.close()
+    close_camera = getattr(robot.camera, "close", None)
+    if callable(close_camera):
+        close_camera()
+    if robot.emulator is not None:
+        robot.emulator.stop()
+
+
+def _plain(value: Any) -> Any:
+    """Mappings and sequences from a Hydra config as plain dicts and tuples."""
+    if isinstance(value, Mapping):
+        return {str(key): _plain(item) for key, item in value.items()}
+    if isinstance(value, Sequence) and not isinstance(value, (str, bytes)):
+        return tuple(_plain(item) for item in value)
+    return value
+
+
+class _ResetFailed(Exception):
+    """One reset attempt failed; the reason is the message."""
+
+
+# ---------------------------------------------------------------------- the env
+
+class MembraneHardwareEnv(gym.Env):
+    """Move the ball to a target point with the physical Membrane robot (or its emulator).
+
+    Observation (16, float64), as ``MembraneTarget-v0``: target xy, ball xy, ball velocity xy
+    (from the camera), 5 pin positions and 5 pin velocities (the firmware's setpoints, see the
+    module docstring), in u and u/s; no noise is added, the sensors bring their own. Action (5,
+    float32): pin-velocity commands in ``[-1, 1]``, 1 meaning 25 u/s up as in simulation, made
+    safe by a :class:`~envs.membrane.safety.CommandLimiter`. Reward:
+    :func:`~envs.membrane.target.target_reward` of the tracked ball and the command sent. The
+    episode never terminates; it is truncated by the time limit, or by a fault with
+    ``info["reason"]`` set.
+
+    Reset moves the pins to the bottom, strokes them up at full speed (tossing the ball), moves
+    them to a random shape (uniform over the safe travel) and waits until the camera sees the
+    ball; the target is drawn as in simulation. ``reset(options=...)`` takes ``pin_positions``,
+    ``target_xy`` and ``toss`` (bool) to override these.
+
+    Keyword Args:
+        port: the serial port (a device such as ``/dev/serial/by-id/...``, a pseudo-terminal,
+            a pyserial URL), or ``"emulator"`` to start the device emulator for a dry run.
+        camera: anything :func:`~envs.membrane.camera.open_camera` takes, or ``"emulator"`` (the
+            started emulator's camera; only with ``port="emulator"``).
+        calibration: the tracker calibration, a :class:`~envs.membrane.calibration.TrackerCalibration`
+            or its JSON file; ``None`` takes the emulator's (only with ``port="emulator"``).
+        baudrate: the serial line speed.
+        control_rate_hz: steps per second (the simulation's is 50).
+        safety: a :class:`~envs.membrane.safety.SafetyLimits`, or a mapping of its fields.
+        tracker: keyword arguments of :class:`~envs.membrane.tracker.BallTracker` (``dt`` is the
+            control period); ``max_speed`` defaults to :data:`MAX_BALL_SPEED` and ``workspace``
+            to :data:`FRAME_WORKSPACE`.
+        toss: whether reset tosses the ball before shaping the membrane.
+        reset_timeout_s: the longest each reset move, and the wait for the ball, may take.
+        reset_attempts: resets tried before :meth:`reset` raises :class:`MembraneDeviceError`.
+        connect_attempts, retry_delay_s, reply_timeout_s: the reconnection bounds, see
+            :class:`SerialLink`.
+        emulator: keyword arguments of :class:`~envs.membrane.emulator.MembraneEmulator`, used
+            only with ``port="emulator"``.
+        render_mode: ``None`` or ``"rgb_array"`` (the latest camera frame, RGB).
+
+    Envs given the same port share the robot (its link and camera): a pipeline's training and
+    evaluation envs, for instance. An env whose episode another one interrupted truncates it.
+
+    Attributes:
+        safety: the enforced :class:`~envs.membrane.safety.SafetyLimits`.
+        period: the control period, seconds.
+        overruns: steps that came after their control period had ended, since construction.
+        truncations: truncated episodes by reason category (``"serial"``, ``"tracking"``,
+            ``"camera"``, ``"timing"``, ``"shared"``), since construction.
+        emulator: the started emulator (``port="emulator"``), else None.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+
+    def __init__(self, *, port: str = EMULATOR, camera: CameraSpec = EMULATOR,
+                 calibration: str | Path | TrackerCalibration | None = None, baudrate: int = protocol.BAUD_RATE,
+                 control_rate_hz: float = 50.0, safety: SafetyLimits | Mapping[str, Any] | None = None,
+                 tracker: Mapping[str, Any] | None = None, toss: bool = True, reset_timeout_s: float = 5.0,
+                 reset_attempts: int = 3, connect_attempts: int = 3, retry_delay_s: float = 0.5,
+                 reply_timeout_s: float = 0.2, emulator: Mapping[str, Any] | None = None,
+                 render_mode: str | None = None) -> None:
+        if not 0 < control_rate_hz <= 100:
+            raise ValueError(f"control_rate_hz={control_rate_hz} must be in (0, 100]")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        if not reset_timeout_s > 0:
+            raise ValueError(f"reset_timeout_s={reset_timeout_s} must be positive")
+        if not isinstance(reset_attempts, int) or reset_attempts < 1:
+            raise ValueError(f"reset_attempts={reset_attempts!r} must be an integer >= 1")
+        self.safety = safety if isinstance(safety, SafetyLimits) else SafetyLimits(**_plain(safety or {}))
+        self.period = 1.0 / float(control_rate_hz)
+        self.metadata = {**self.metadata, "render_fps": float(control_rate_hz)}
+        self.render_mode = render_mode
+        self.toss = bool(toss)
+        self.reset_timeout_s = float(reset_timeout_s)
+        self.reset_attempts = reset_attempts
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(NUM_PINS,), dtype=np.float32)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(16,), dtype=np.float64)
+        self._limiter = CommandLimiter(self.safety)
+        self.overruns = 0
+        self.truncations: collections.Counter[str] = collections.Counter()
+        tracker_options = {"max_speed": MAX_BALL_SPEED, "workspace": FRAME_WORKSPACE, **_plain(tracker or {})}
+        link_options = {"baudrate": baudrate, "connect_attempts": connect_attempts, "retry_delay_s": retry_delay_s,
+                        "reply_timeout_s": reply_timeout_s}
+        self._robot: _Robot | None = None
+        self._robot = _open_robot(str(port), camera, calibration, link_options=link_options,
+                                  emulator_options=emulator or {})
+        try:
+            self._tracker = BallTracker(self._robot.calibration, dt=self.period, **tracker_options)
+        except BaseException:
+            self.close()
+            raise
+        self._episode_open = False
+        self._tracker_estimate: BallEstimate | None = None
+        self._observation = np.zeros(16)
+        self._target = np.zeros(2)
+        self._observed_at = self._deadline = time.monotonic()
+        self._last_frame: np.ndarray | None = None
+        self._frozen_frames = 0
+        self._found_frames = 0
+        self._missed_replies = 0
+        self._episode_steps = 0
+
+    @property
+    def emulator(self):
+        """The emulator this env started (``port="emulator"``), else None."""
+        return None if self._robot is None else self._robot.emulator
+
+    @property
+    def link(self) -> SerialLink:
+        """The serial link to the robot."""
+        return self._robot.link
+
+    # ------------------------------------------------------------------ gym API
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        pins, target, toss = self._reset_plan(dict(options or {}))
+        link = self._robot.link
+        self._robot.driver = self
+        self._episode_open = False
+        failures = []
+        try:
+            for attempt in range(1, self.reset_attempts + 1):
+                try:
+                    if not link.connected:
+                        link.connect()
+                    self._reset_robot(pins, toss)
+                    break
+                except (_ResetFailed, SerialLinkError) as error:
+                    failures.append(f"{error}")
+                    logger.warning("reset attempt %d of %d failed: %s", attempt, self.reset_attempts, error)
+                    link.stop()
+            else:
+                raise MembraneDeviceError(
+                    f"the robot could not be reset in {self.reset_attempts} attempts: " + "; ".join(failures))
+        except BaseException:
+            link.stop()
+            raise
+        self._target = target
+        self._episode_open = True
+        self._episode_steps = 0
+        self._missed_replies = 0
+        self._observation = self._observe(self._tracker_estimate, self._observed_at)
+        self._deadline = self._observed_at + self.period
+        return self._observation.copy(), {"reset_attempts": attempt}
+
+    def step(self, action: np.ndarray):
+        if not self._episode_open:
+            raise RuntimeError("the episode is over (or never started): call reset() before step()")
+        try:
+            return self._step(action)
+        except BaseException:
+            self._robot.link.stop()
+            self._episode_open = False
+            raise
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode != "rgb_array" or self._last_frame is None:
+            return None
+        return cv2.cvtColor(self._last_frame, cv2.COLOR_BGR2RGB)
+
+    def close(self) -> None:
+        """Stop the robot and release it (the last env on a port closes the link, the camera
+        and the emulator). Idempotent."""
+        robot, self._robot = self._robot, None
+        self._episode_open = False
+        if robot is not None:
+            robot.link.stop()
+            _release_robot(robot)
+        super().close()
+
+    # ------------------------------------------------------------------ stepping
+
+    def _step(self, action: np.ndarray):
+        link, safety = self._robot.link, self.safety
+        called_at = time.monotonic()
+        reasons = []
+        if self._robot.driver is not self:
+            reasons.append("shared: another env drove the robot during this episode")
+        gap = called_at - self._observed_at
+        if safety.max_step_gap_s is not None and gap > safety.max_step_gap_s:
+            reasons.append(f"timing: step came {gap:.3f} s after the last observation "
+                           f"(max_step_gap_s={safety.max_step_gap_s}): the transition spans a pause")
+        if called_at > self._deadline:
+            self.overruns += 1
+            logger.warning("control period overrun by %.1f ms (%d overruns so far)",
+                           (called_at - self._deadline) * 1e3, self.overruns)
+            self._deadline = called_at + self.period
+        setpoints, _ = link.predicted_pins(called_at)
+        command = self._limiter(action, setpoints=setpoints, dt=self.period)
+        sequence = None
+        try:
+            sequence = link.send_velocity(command)
+            reply = link.wait_for_reply(sequence, timeout=max(self._deadline - time.monotonic(), 0.0))
+        except SerialLinkError as error:
+            reply = None
+            reasons.append(f"serial: {error}")
+        _sleep_until(self._deadline)
+        estimate, camera_reason = self._read_camera()
+        observed_at = time.monotonic()
+        if camera_reason:
+            reasons.append(camera_reason)
+        if link.connected:
+            reasons.extend(self._check_replies(sequence, reply))
+        if estimate is not None and estimate.frames_lost >= safety.max_lost_frames:
+            reasons.append(f"tracking: ball lost for {estimate.frames_lost} frames ({estimate.reason})")
+        if self._frozen_frames >= safety.max_frozen_frames:
+            reasons.append(f"camera: the frame has not changed for {self._frozen_frames} reads (frozen?)")
+
+        period = observed_at - self._observed_at
+        self._observation = self._observe(estimate, observed_at)
+        self._observed_at = observed_at
+        self._deadline += self.period
+        self._episode_steps += 1
+        ball = self._observation[2:4]
+        distance = float(np.linalg.norm(ball - self._target))
+        reward = target_reward(ball, self._target, command / self._limiter.action_scale)
+        truncated = bool(reasons)
+        if truncated:
+            self._episode_open = False
+            link.stop()
+            category = reasons[0].split(":", 1)[0]
+            self.truncations[category] += 1
+            logger.warning("episode truncated after %d steps: %s", self._episode_steps, "; ".join(reasons))
+        info = {
+            "reason": "; ".join(reasons),
+            "distance": distance,
+            "at_goal": distance <= GOAL_RADIUS,
+            "command": command,
+            "sent": sequence is not None,
+            "period": period,
+            "overruns": self.overruns,
+            "ball_lost": bool(estimate is None or estimate.lost),
+            "missed_replies": self._missed_replies,
+        }
+        return self._observation.copy(), reward, False, truncated, info
+
+    def _check_replies(self, sequence: int | None, reply: Reply | None) -> list[str]:
+        """Reasons to truncate from this step's replies: missing or late."""
+        try:
+            late = [r.latency_s for r in self._robot.link.poll()]
+        except SerialLinkError as error:
+            return [f"serial: {error}"]
+        if reply is None and sequence is not None:
+            reply = self._robot.link.reply(sequence)
+        if reply is not None:
+            late.append(reply.latency_s)
+        reasons = []
+        self._missed_replies = 0 if reply is not None else self._missed_replies + 1
+        if self._missed_replies >= self.safety.max_missed_replies:
+            reasons.append(f"serial: no STATUS reply to {self._missed_replies} consecutive commands")
+        if late and max(late) > self.safety.max_reply_latency_s:
+            reasons.append(f"serial: a reply came {max(late) * 1e3:.0f} ms after its command "
+                           f"(max_reply_latency_s={self.safety.max_reply_latency_s})")
+        return reasons
+
+    def _read_camera(self) -> tuple[BallEstimate | None, str]:
+        """The tracker's estimate from the next frame, or None and why there is no frame."""
+        try:
+            frame = next(self._robot.camera)
+        except StopIteration:
+            return None, "camera: the frame source ended"
+        except Exception as error:  # the camera is opaque: whatever it raises is a camera failure
+            return None, f"camera: {type(error).__name__}: {error}"
+        frozen = self._last_frame is not None and np.array_equal(frame, self._last_frame)
+        self._frozen_frames = self._frozen_frames + 1 if frozen else 0
+        self._last_frame = np.array(frame, copy=True)
+        estimate = self._tracker.update(frame, dt=max(time.monotonic() - self._observed_at, 1e-3))
+        self._found_frames = 0 if estimate.lost else self._found_frames + 1
+        self._tracker_estimate = estimate
+        return estimate, ""
+
+    def _observe(self, estimate: BallEstimate | None, at: float) -> np.ndarray:
+        pins, pin_velocities = self._robot.link.predicted_pins(at)
+        if estimate is not None and np.all(np.isfinite(estimate.position)) and np.all(np.isfinite(estimate.velocity)):
+            ball, ball_velocity = estimate.position, estimate.velocity
+        else:  # no frame this period: the last observation's ball
+            ball, ball_velocity = self._observation[2:4], self._observation[4:6]
+        return np.concatenate([self._target, ball, ball_velocity, pins, pin_velocities])
+
+    # ------------------------------------------------------------------ resetting
+
+    def _reset_plan(self, options: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, bool]:
+        unknown = set(options) - {"pin_positions", "target_xy", "toss"}
+        if unknown:
+            raise ValueError(f"unknown reset options {sorted(unknown)}; known: pin_positions, target_xy, toss")
+        low, high = self.safety.travel
+        if options.get("pin_positions") is None:
+            pins = self.np_random.uniform(low, high, size=NUM_PINS)
+        else:
+            pins = np.asarray(options["pin_positions"], np.float64)
+            if pins.shape != (NUM_PINS,) or not np.all((pins >= low) & (pins <= high)):
+                raise ValueError(f"pin_positions must be {NUM_PINS} values within the travel [{low}, {high}], "
+                                 f"got {options['pin_positions']!r}")
+        if options.get("target_xy") is None:
+            target = np.array([self.np_random.uniform(*OBJECT_X_RANGE), self.np_random.uniform(*TARGET_Y_RANGE)])
+        else:
+            target = np.asarray(options["target_xy"], np.float64)
+            if target.shape != (2,) or not np.all(np.isfinite(target)):
+                raise ValueError(f"target_xy must be 2 finite values, got {options['target_xy']!r}")
+        # the wire carries thousandths of a unit; the arrival check compares what it carried
+        pins = np.round(pins * protocol.POSITION_SCALE) / protocol.POSITION_SCALE
+        return pins, target, bool(options.get("toss", self.toss))
+
+    def _reset_robot(self, pins: np.ndarray, toss: bool) -> None:
+        self._tracker.reset()
+        self._limiter.reset()
+        self._frozen_frames = self._found_frames = 0
+        self._last_frame = None
+        self._tracker_estimate = None
+        self._deadline = time.monotonic()
+        if toss:
+            self._move_pins(np.full(NUM_PINS, self.safety.travel[0]))
+            self._stroke_up()
+        self._move_pins(pins)
+        start = time.monotonic()
+        while self._found_frames < 2 or self._frozen_frames:
+            if time.monotonic() - start > self.reset_timeout_s:
+                reason = "" if self._tracker_estimate is None else f" ({self._tracker_estimate.reason})"
+                raise _ResetFailed(f"tracking: no moving camera image of the ball within {self.reset_timeout_s} s "
+                                   f"of the reset{reason}")
+            self._reset_period(self._robot.link.send_heartbeat())
+
+    def _reset_period(self, sequence: int) -> Reply | None:
+        """Wait out one control period of a reset after sending frame ``sequence``; its reply."""
+        link = self._robot.link
+        self._deadline = max(self._deadline + self.period, time.monotonic())
+        reply = link.wait_for_reply(sequence, timeout=max(self._deadline - time.monotonic(), 0.0))
+        _sleep_until(self._deadline)
+        estimate, reason = self._read_camera()
+        if reason:
+            raise _ResetFailed(reason)
+        self._observed_at = time.monotonic()
+        self._tracker_estimate = estimate
+        return reply or link.reply(sequence)
+
+    def _move_pins(self, targets: np.ndarray) -> None:
+        """Send RESET every period until a reply shows the setpoints at ``targets``."""
+        start = time.monotonic()
+        while True:
+            reply = self._reset_period(self._robot.link.send_reset(targets))
+            if reply is not None and np.allclose(reply.status.pin_positions, targets, atol=_WIRE_TOLERANCE, rtol=0):
+                return
+            if time.monotonic() - start > self.reset_timeout_s:
+                last = "no reply" if reply is None else f"at {list(reply.status.pin_positions)}"
+                raise _ResetFailed(f"the pins did not reach {targets.tolist()} within {self.reset_timeout_s} s ({last})")
+
+    def _stroke_up(self) -> None:
+        """All pins up at full speed to the top of the travel, stopping there: the toss."""
+        low, high = self.safety.travel
+        link = self._robot.link
+        periods = math.ceil((high - low) / self.safety.max_pin_speed / self.period) + 3
+        for _ in range(periods):
+            setpoints, _ = link.predicted_pins(time.monotonic())
+            if np.all(setpoints >= high - _WIRE_TOLERANCE):
+                break
+            command = self._limiter(np.ones(NUM_PINS), setpoints=setpoints, dt=self.period)
+            self._reset_period(link.send_velocity(command))
+        self._limiter.reset()
+
+
+def _sleep_until(deadline: float) -> None:
+    remaining = deadline - time.monotonic()
+    if remaining > 0:
+        time.sleep(remaining)

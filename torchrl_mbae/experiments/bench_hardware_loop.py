@@ -1,0 +1,210 @@
+"""Benchmark and soak of the Membrane hardware env's control loop, against the device emulator.
+
+Two measurements, both through ``MembraneHardwareEnv(port="emulator")``, which starts the
+emulator in the same process (its device thread runs beside the control loop, as the
+microcontroller would beside the host):
+
+- ``timing``: the achieved control period and its jitter at each requested rate. Per rate, it
+  runs ``--steps`` steps of uniformly random actions (resetting when an episode truncates; the
+  periods across a reset are left out) and reports the mean, standard deviation, median,
+  1st/99th percentiles and extremes of the period between consecutive observations, the
+  overruns and the truncations.
+- ``soak``: fault injection. Per episode it resets, takes a few steps, injects one fault (kind,
+  start, duration and latency at random) and steps until the episode truncates, then resets
+  at once, while the fault may still be on. It counts the faults injected, the episodes that
+  ended in a truncation with a reason (and with the reason the fault should give), the STOP
+  frames the emulator received after each fault, the transitions returned against the steps
+  taken, the reconnections, and any exception (the soak's claim: none, and no step without its
+  transition).
+
+Usage::
+
+    python -m torchrl_mbae.experiments.bench_hardware_loop timing --rates 30 40 50 --steps 500
+    python -m torchrl_mbae.experiments.bench_hardware_loop soak --episodes 120
+
+Both print a summary and write JSON (``--out``). The numbers are wall-clock on whatever machine
+runs this; on a shared machine the jitter is that machine's load as much as the loop's.
+"""
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import platform
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from envs.membrane import protocol
+from envs.membrane.emulator import FAULTS
+from envs.membrane.hardware import MembraneHardwareEnv
+
+#: Where each fault's truncation reason is expected to start.
+EXPECTED_CATEGORY = {
+    "drop_bytes": "serial",
+    "corrupt_frames": "serial",
+    "disconnect": "serial",
+    "latency": "serial",
+    "frozen_camera": "camera",
+    "lost_ball": "tracking",
+}
+
+
+def period_statistics(periods: np.ndarray, *, nominal: float) -> dict[str, float]:
+    """Summary of achieved periods (s) against the ``nominal`` one, in milliseconds.
+
+    Examples:
+        >>> stats = period_statistics(np.array([0.019, 0.020, 0.021]), nominal=0.02)
+        >>> stats["mean_ms"], stats["max_abs_error_ms"]
+        (20.0, 1.0)
+    """
+    milliseconds = periods * 1e3
+    return {
+        "nominal_ms": nominal * 1e3,
+        "mean_ms": round(float(milliseconds.mean()), 4),
+        "std_ms": round(float(milliseconds.std()), 4),
+        "median_ms": round(float(np.median(milliseconds)), 4),
+        "p01_ms": round(float(np.percentile(milliseconds, 1)), 4),
+        "p99_ms": round(float(np.percentile(milliseconds, 99)), 4),
+        "min_ms": round(float(milliseconds.min()), 4),
+        "max_ms": round(float(milliseconds.max()), 4),
+        "max_abs_error_ms": round(float(np.abs(milliseconds - nominal * 1e3).max()), 4),
+    }
+
+
+def measure_timing(*, rate_hz: float, steps: int, seed: int, emulator: dict[str, Any]) -> dict[str, Any]:
+    """Achieved period statistics of ``steps`` random-action steps at ``rate_hz``."""
+    env = MembraneHardwareEnv(port="emulator", control_rate_hz=rate_hz, emulator={"seed": seed, **emulator})
+    rng = np.random.default_rng(seed)
+    periods, resets = [], 0
+    try:
+        env.reset(seed=seed)
+        for _ in range(steps):
+            *_, truncated, info = env.step(rng.uniform(-1, 1, 5).astype(np.float32))
+            periods.append(info["period"])
+            if truncated:
+                periods.pop()  # the truncating step's period may include what truncated it
+                env.reset()
+                resets += 1
+        result = {
+            "rate_hz": rate_hz,
+            "steps": steps,
+            **period_statistics(np.asarray(periods), nominal=env.period),
+            "resets": resets,
+            "overruns": env.overruns,
+            "truncations": dict(env.truncations),
+            "emulator_late_ticks": env.emulator.late_ticks,
+            "emulator_skipped_ticks": env.emulator.skipped_ticks,
+        }
+    finally:
+        env.close()
+    return result
+
+
+def soak(*, episodes: int, seed: int, emulator: dict[str, Any]) -> dict[str, Any]:
+    """Inject one random fault per episode; count what was injected, survived and sent."""
+    rng = np.random.default_rng(seed)
+    # reconnection as in conf/env/membrane_hw_target.yaml, with shorter waits (0.1 to 0.8 s)
+    env = MembraneHardwareEnv(port="emulator", connect_attempts=5, retry_delay_s=0.1,
+                              emulator={"seed": seed, **emulator})
+    device, link = env.emulator, env.link
+    counts = collections.Counter()
+    by_fault: dict[str, collections.Counter] = {fault: collections.Counter() for fault in FAULTS}
+    exceptions: list[str] = []
+    try:
+        for _ in range(episodes):
+            fault = str(rng.choice(FAULTS))
+            tally = by_fault[fault]
+            try:
+                env.reset()
+                counts["resets"] += 1
+                for _ in range(int(rng.integers(3, 15))):
+                    counts["steps"] += 1
+                    env.step(rng.uniform(-1, 1, 5).astype(np.float32))
+                    counts["transitions"] += 1
+                duration = float(rng.uniform(0.1, 0.5))
+                injected = time.monotonic()
+                device.inject(fault, duration_s=duration, latency_s=float(rng.uniform(0.05, 0.15)))
+                tally["injected"] += 1
+                truncated, info = False, {}
+                for _ in range(100):
+                    counts["steps"] += 1
+                    *_, truncated, info = env.step(rng.uniform(-1, 1, 5).astype(np.float32))
+                    counts["transitions"] += 1
+                    if truncated:
+                        break
+                if truncated and info["reason"]:
+                    tally["truncated_with_reason"] += 1
+                    if info["reason"].startswith(EXPECTED_CATEGORY[fault] + ":"):
+                        tally["expected_reason"] += 1
+                # as a training loop does: reset at once, while the fault may still be on (a
+                # disconnect then exercises the bounded reconnection, whose first frame is a STOP)
+                env.reset()
+                counts["resets"] += 1
+                stops = [m for at, m in device.received_messages()
+                         if at >= injected and isinstance(m, protocol.StopCommand)]
+                tally["stop_received"] += bool(stops)
+                while device.active_faults():
+                    time.sleep(0.01)
+            except Exception as error:  # the soak's claim is that this never happens
+                exceptions.append(f"{fault}: {type(error).__name__}: {error}")
+    finally:
+        env.close()
+    survived = sum(t["truncated_with_reason"] for t in by_fault.values())
+    return {
+        "episodes": episodes,
+        "faults_injected": sum(t["injected"] for t in by_fault.values()),
+        "faults_survived": survived,
+        "by_fault": {fault: dict(tally) for fault, tally in by_fault.items()},
+        "steps": counts["steps"],
+        "transitions": counts["transitions"],
+        "transitions_lost": counts["steps"] - counts["transitions"],
+        "resets": counts["resets"],
+        "exceptions": exceptions,
+        "truncations": dict(env.truncations),
+        "overruns": env.overruns,
+        "reconnections": link.connections - 1,
+        "failed_connection_attempts": link.failed_attempts,
+    }
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("mode", choices=("timing", "soak"))
+    parser.add_argument("--rates", type=float, nargs="+", default=[30.0, 40.0, 50.0], help="timing: control rates, Hz")
+    parser.add_argument("--steps", type=int, default=500, help="timing: steps per rate")
+    parser.add_argument("--episodes", type=int, default=120, help="soak: episodes, one fault each")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--camera-size", type=int, nargs=2, default=(640, 480), metavar=("WIDTH", "HEIGHT"))
+    parser.add_argument("--reset-speed", type=float, default=25.0, help="the emulator's RESET speed, u/s")
+    parser.add_argument("--out", type=Path, default=None, help="JSON output (default: outputs/bench_hardware_<mode>.json)")
+    args = parser.parse_args(argv)
+    emulator = {"camera_size": tuple(args.camera_size), "reset_speed": args.reset_speed}
+    machine = {"platform": platform.platform(), "processor": platform.processor(), "python": platform.python_version()}
+    if args.mode == "timing":
+        result = {"machine": machine, "emulator": emulator,
+                  "rates": [measure_timing(rate_hz=rate, steps=args.steps, seed=args.seed, emulator=emulator)
+                            for rate in args.rates]}
+        for row in result["rates"]:
+            print(f"{row['rate_hz']:5.1f} Hz: period {row['mean_ms']:.3f} ms (nominal {row['nominal_ms']:.3f}), "
+                  f"std {row['std_ms']:.3f} ms, p01..p99 {row['p01_ms']:.3f}..{row['p99_ms']:.3f} ms, "
+                  f"max |error| {row['max_abs_error_ms']:.3f} ms, overruns {row['overruns']}, "
+                  f"truncations {row['truncations']}")
+    else:
+        result = {"machine": machine, "emulator": emulator,
+                  **soak(episodes=args.episodes, seed=args.seed, emulator=emulator)}
+        print(f"faults injected {result['faults_injected']}, survived (truncated with a reason) "
+              f"{result['faults_survived']}, transitions lost {result['transitions_lost']} of "
+              f"{result['steps']} steps, exceptions {len(result['exceptions'])}")
+        for fault, tally in result["by_fault"].items():
+            print(f"  {fault:15s} {tally}")
+    out = args.out or Path("outputs") / f"bench_hardware_{args.mode}.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=2) + "\n")
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
