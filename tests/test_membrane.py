@@ -113,6 +113,8 @@ def test_sim_rejects_bad_input():
         sim.step(np.array([0.0, np.nan, 0.0, 0.0, 0.0]))
     with pytest.raises(ValueError, match=r"travel \[0.0, 6.5\].*7"):
         sim.reset(pin_positions=[0.0, 0.0, 7.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match="offscreen buffer of 640x720 pixels, got 2000x100"):
+        sim.render(2000, 100)
     with pytest.raises(ValueError, match="inside the frame"):
         sim.reset(ball_xy=(0.5, 10.0))
     with pytest.raises(ValueError, match="stack task"):

@@ -26,5 +26,6 @@ network:
   actor_hidden: [128, 64]
   value_hidden: [128, 64]
 collector:
-  # the same budget as membrane_target; untested here (see docs/membrane.md)
+  # the same budget as membrane_target; a run stopped at 500k frames had not learned to stack
+  # yet (docs/membrane.md)
   total_frames: 1_000_000

@@ -132,7 +132,8 @@ class MembraneSim:
         Random draws: pins uniform over the travel; the ball (or each box, at least a box side
         apart) at a uniform x in ``OBJECT_X_RANGE``, dropped at rest from a height in
         ``BALL_DROP_Y_RANGE`` (``BOX_DROP_Y_RANGE``); the target uniform over ``OBJECT_X_RANGE``
-        times ``TARGET_Y_RANGE``. Pins start at rest, holding their positions.
+        times ``TARGET_Y_RANGE``. Pins start at rest, holding their positions. Given positions
+        are used as they are: an object placed inside the membrane is pushed out by the contacts.
 
         Keyword Args:
             rng: generator for the random draws (defaults to the one seeded at construction).
@@ -315,9 +316,14 @@ class MembraneSim:
             A ``(height, width, 3)`` RGB ``uint8`` image.
 
         Raises:
+            ValueError: for a size beyond the offscreen buffer set in ``membrane.xml``.
             RuntimeError: when no OpenGL context can be made (no display, no EGL/OSMesa). Use
                 :meth:`draw` there.
         """
+        max_width, max_height = self._model.vis.global_.offwidth, self._model.vis.global_.offheight
+        if not (0 < width <= max_width and 0 < height <= max_height):
+            raise ValueError(f"render size must be within the model's offscreen buffer of {max_width}x{max_height} "
+                             f"pixels, got {width}x{height}")
         if self._renderer is None or (self._renderer.width, self._renderer.height) != (width, height):
             self.close()
             try:

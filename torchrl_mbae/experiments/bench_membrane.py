@@ -4,8 +4,10 @@ Measures, for ``MembraneTarget-v0`` and ``MembraneStack-v0``:
 
 - ``sim``: bare :class:`~envs.membrane.sim.MembraneSim` control steps (what the device emulator
   drives);
-- ``gym``: ``gymnasium.make(id)`` steps with uniformly random actions, resetting at episode ends;
-- ``torchrl``: ``torchrl.envs.GymEnv(id).rollout`` with random actions;
+- ``gym``: ``gymnasium.make(id)`` steps with uniformly random actions, resetting at episode ends
+  (:func:`~torchrl_mbae.experiments.bench_envs.raw_run`);
+- ``torchrl``: ``torchrl.envs.GymEnv(id).rollout`` with random actions
+  (:func:`~torchrl_mbae.experiments.bench_envs.bare_torchrl_run`);
 - ``draw``: state-drawn 640x480 camera-view frames (the emulator's synthetic camera).
 
 Each figure is the best of ``--repeats`` timed runs (the machine may be shared; the best run is
@@ -22,14 +24,13 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 import torch
 
-import envs  # noqa: F401  (registers the gymnasium ids)
 from envs.membrane.sim import MembraneSim
 
-ENV_IDS = {"target": "MembraneTarget-v0", "stack": "MembraneStack-v0"}
+# task -> (gymnasium id, Hydra env config)
+ENVS = {"target": ("MembraneTarget-v0", "membrane_target"), "stack": ("MembraneStack-v0", "membrane_stack")}
 DEFAULT_OUTPUT = Path(__file__).resolve().parents[2] / "docs" / "membrane_benchmark.json"
 
 
@@ -62,31 +63,6 @@ def sim_run(task: str, steps: int) -> Callable[[], int]:
     return run
 
 
-def gym_run(env_id: str, steps: int) -> Callable[[], int]:
-    """A run of ``steps`` random steps of the gymnasium env (with its TimeLimit wrapper)."""
-    env = gym.make(env_id)
-    env.reset(seed=0)
-    actions = np.random.default_rng(0).uniform(-1, 1, size=(steps, 5)).astype(np.float32)
-
-    def run() -> int:
-        for action in actions:
-            _, _, terminated, truncated, _ = env.step(action)
-            if terminated or truncated:
-                env.reset()
-        return steps
-
-    return run
-
-
-def torchrl_run(env_id: str, steps: int) -> Callable[[], int]:
-    """A ``GymEnv.rollout`` of ``steps`` random steps, resetting at episode ends."""
-    from torchrl.envs import GymEnv
-
-    env = GymEnv(env_id)
-    env.set_seed(0)
-    return lambda: env.rollout(steps, break_when_any_done=False).numel()
-
-
 def draw_run(task: str, frames: int) -> Callable[[], int]:
     """A run drawing ``frames`` 640x480 camera-view frames."""
     sim = MembraneSim(task, seed=0)
@@ -107,6 +83,8 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--output", type=Path, default=DEFAULT_OUTPUT, help="JSON file to write")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
+    # imported here: bench_envs imports best_rate from this module
+    from torchrl_mbae.experiments.bench_envs import bare_torchrl_run, raw_run
 
     results: dict = {
         "unit": "steps/s (draw: frames/s), best of repeats, one thread",
@@ -114,11 +92,11 @@ def main(argv: list[str] | None = None) -> dict:
         "machine": platform.processor() or platform.machine(), "python": platform.python_version(),
         "torch": torch.__version__, "envs": {},
     }
-    for task, env_id in ENV_IDS.items():
+    for task, (env_id, config) in ENVS.items():
         results["envs"][env_id] = {
             "sim": best_rate(sim_run(task, args.steps), repeats=args.repeats),
-            "gym": best_rate(gym_run(env_id, args.steps), repeats=args.repeats),
-            "torchrl": best_rate(torchrl_run(env_id, args.steps), repeats=args.repeats),
+            "gym": best_rate(raw_run(config, args.steps), repeats=args.repeats),
+            "torchrl": best_rate(bare_torchrl_run(config, args.steps), repeats=args.repeats),
             "draw": best_rate(draw_run(task, args.frames), repeats=args.repeats),
         }
     print(f"{'env':<20}{'sim':>10}{'gym':>10}{'torchrl':>10}{'draw':>10}")
