@@ -8,3 +8,8 @@ env:
   max_episode_steps: 100
   obs_norm: true
   obs_norm_init_steps: 2_000
+eval:
+  # 50 episodes in one batched rollout: returns are heavy-tailed (a policy that walks into a wall
+  # stays there), so 10 episodes are too noisy to compare runs
+  episodes: 50
+  num_envs: 50

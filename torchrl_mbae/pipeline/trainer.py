@@ -88,6 +88,10 @@ class Trainer:
             obs_stats=observation_norm_stats(self.env),
         )
         self.agent: Agent = make_agent(cfg, self.env)
+        # a pure-torch env (the particle world) owns a torch generator, whose resets a resume continues;
+        # read from the instance dict, since batched envs forward unknown attributes to closed workers
+        generator = vars(self.env.base_env).get("rng")
+        self._env_generator = generator if isinstance(generator, torch.Generator) else None
         self.replay_buffer = TensorDictReplayBuffer(
             storage=LazyTensorStorage(cfg.replay_buffer.size, device=cfg.device),
             batch_size=cfg.replay_buffer.batch_size,
@@ -119,12 +123,6 @@ class Trainer:
         self.recent_fps = 0.0
 
     # ---------------------------------------------------------------- state
-    @property
-    def _env_generator(self) -> torch.Generator | None:
-        """The torch generator of a pure-torch env (the particle world), whose resets a resume continues."""
-        generator = getattr(self.env.base_env, "rng", None)
-        return generator if isinstance(generator, torch.Generator) else None
-
     def state_dict(self) -> dict[str, Any]:
         """Everything a resumed run needs to continue where this one is."""
         return {
