@@ -230,3 +230,18 @@ def test_mbae_pipeline_logs_its_metrics(tmp_path, world_model):
     saved = torch.load(tmp_path / "checkpoints" / "last.pt", weights_only=False)
     assert saved["modules"]["mbae"]["frames"].item() == 1500
     assert saved["modules"]["mbae"]["action_lr"].item() == pytest.approx(0.1)
+
+
+def test_load_run_gives_back_the_trained_policy(tmp_path):
+    result = run_train_cli(*SHORT, "mbae=off", "algo.std=0.3", f"hydra.run.dir={tmp_path}")
+    assert result.returncode == 0, result.stderr
+    from torchrl_mbae.pipeline.load import load_run
+
+    env, agent = load_run(tmp_path, num_envs=3)
+    saved = torch.load(tmp_path / "checkpoints" / "last.pt", weights_only=False)
+    for name, parameter in agent.actor.named_parameters():
+        assert torch.equal(parameter, saved["modules"]["actor"][name])
+    # the run's own overrides come back (the std), and its observation statistics
+    assert agent.actor.module[0].module[1].log_std.exp()[0].item() == pytest.approx(0.3)
+    assert torch.equal(env.transform[-1].loc, saved["obs_stats"][0])
+    assert env.batch_size == (3,)

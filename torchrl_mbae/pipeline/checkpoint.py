@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import torch
 
-__all__ = ["save_checkpoint", "load_checkpoint", "rng_state", "set_rng_state"]
+__all__ = ["save_checkpoint", "load_checkpoint", "load_modules", "rng_state", "set_rng_state"]
 
 
 def save_checkpoint(path: str | Path, state: dict[str, Any]) -> Path:
@@ -33,6 +33,14 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     """Reads a checkpoint written by :func:`save_checkpoint` (on the CPU)."""
     # checkpoints hold numpy and python RNG states besides tensors
     return torch.load(Path(path), map_location="cpu", weights_only=False)
+
+
+def load_modules(modules: dict[str, torch.nn.Module], state: dict[str, Any], names) -> None:
+    """Loads ``state["modules"][name]`` into ``modules[name]`` for each name; a missing one is an error."""
+    for name in names:
+        if name not in state["modules"]:
+            raise KeyError(f"the checkpoint has no module {name!r}; it has {sorted(state['modules'])}")
+        modules[name].load_state_dict(state["modules"][name])
 
 
 def rng_state() -> dict[str, Any]:

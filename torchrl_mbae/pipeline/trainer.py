@@ -17,7 +17,13 @@ from torchrl.record.loggers import Logger, get_logger
 from tqdm import tqdm
 
 from torchrl_mbae.pipeline.agent import Agent, make_agent
-from torchrl_mbae.pipeline.checkpoint import load_checkpoint, rng_state, save_checkpoint, set_rng_state
+from torchrl_mbae.pipeline.checkpoint import (
+    load_checkpoint,
+    load_modules,
+    rng_state,
+    save_checkpoint,
+    set_rng_state,
+)
 from torchrl_mbae.pipeline.config import CHECKPOINT_NAME, checkpoint_path, validate_config
 from torchrl_mbae.pipeline.env import make_env, observation_norm_stats
 from torchrl_mbae.pipeline.evaluate import evaluate
@@ -109,7 +115,7 @@ class Trainer:
         elif init is not None:
             # a module the source run did not have (a world model, after a CACLA-only sim run) starts fresh
             self.init_loaded = [name for name in self.agent.transferable if name in init["modules"]]
-            self._load_modules(init, self.init_loaded)
+            load_modules(self.agent.modules, init, self.init_loaded)
             # the target networks start from the loaded weights, not the random ones
             for step in self.agent.loss_steps.values():
                 if step.target_updater is not None:
@@ -140,14 +146,8 @@ class Trainer:
             "config": OmegaConf.to_container(self.cfg, resolve=True),
         }
 
-    def _load_modules(self, state: dict[str, Any], names) -> None:
-        for name in names:
-            if name not in state["modules"]:
-                raise KeyError(f"the checkpoint has no module {name!r}; it has {sorted(state['modules'])}")
-            self.agent.modules[name].load_state_dict(state["modules"][name])
-
     def _load_state(self, state: dict[str, Any]) -> None:
-        self._load_modules(state, self.agent.modules)
+        load_modules(self.agent.modules, state, self.agent.modules)
         for name, step in self.agent.loss_steps.items():
             step.optimizer.load_state_dict(state["optimizers"][name])
         if state["replay_buffer"] is not None:

@@ -1,0 +1,56 @@
+"""Loading a finished (or running) training run back: its env and its trained agent."""
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+from omegaconf import OmegaConf
+from torchrl.envs import TransformedEnv
+
+from torchrl_mbae.pipeline.agent import Agent, make_agent
+from torchrl_mbae.pipeline.checkpoint import load_checkpoint, load_modules
+from torchrl_mbae.pipeline.compose import compose_config
+from torchrl_mbae.pipeline.config import checkpoint_path
+from torchrl_mbae.pipeline.env import make_env
+
+__all__ = ["load_run"]
+
+
+def _run_overrides(path: Path) -> list[str]:
+    """The command-line overrides a run was started with (from Hydra's ``.hydra/overrides.yaml``)."""
+    run_dir = path if path.is_dir() else path.parent.parent
+    saved = run_dir / ".hydra" / "overrides.yaml"
+    if not saved.is_file():
+        raise FileNotFoundError(f"{saved} is missing: {run_dir} is not a train.py run directory")
+    skipped = ("hydra.", "resume=", "init_from=")
+    return [o for o in OmegaConf.load(saved) if not o.startswith(skipped)]
+
+
+def load_run(
+    path: str | Path, *, overrides: Sequence[str] = (), num_envs: int = 1, seed: int | None = None
+) -> tuple[TransformedEnv, Agent]:
+    """The env (with the run's observation statistics) and the agent, with every trained module loaded.
+
+    Args:
+        path: a run directory, or a checkpoint file inside one.
+
+    Keyword Args:
+        overrides: config overrides applied after the run's own (for example ``env.kwargs.obs_noise_std=0``).
+        num_envs: the env's batch size.
+        seed: the env's seed; defaults to the run's.
+
+    Examples:
+        >>> from torchrl.envs.utils import ExplorationType, set_exploration_type
+        >>> env, agent = load_run("outputs/my_run")  # doctest: +SKIP
+        >>> with set_exploration_type(ExplorationType.DETERMINISTIC):  # doctest: +SKIP
+        ...     episode = env.rollout(1000, agent.actor)
+    """
+    path = Path(path)
+    cfg = compose_config([*_run_overrides(path), *overrides])
+    state = load_checkpoint(checkpoint_path(path))
+    env = make_env(
+        cfg.env, num_envs=num_envs, seed=cfg.seed if seed is None else seed, device=cfg.device, obs_stats=state["obs_stats"]
+    )
+    agent = make_agent(cfg, env)
+    load_modules(agent.modules, state, agent.modules)
+    return env, agent
