@@ -14,17 +14,20 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from torchrl_mbae.pipeline.compose import CONFIG_DIR
-from torchrl_mbae.pipeline.config import ConfigError, validate_group_choices
-from torchrl_mbae.pipeline.trainer import train
+from torchrl_mbae.pipeline.config import ConfigError, validate_config, validate_group_choices
 
 
 @hydra.main(config_path=str(CONFIG_DIR), config_name="config", version_base=None)
 def main(cfg: DictConfig) -> None:
     run_dir = HydraConfig.get().runtime.output_dir
     try:
-        summary = train(cfg, run_dir)
+        validate_config(cfg)
     except ConfigError as error:
         sys.exit(f"config error: {error}")
+    # torch and torchrl load only once the config is known to be good, so a bad one fails fast
+    from torchrl_mbae.pipeline.trainer import train
+
+    summary = train(cfg, run_dir)
     print(json.dumps(summary, indent=2))
 
 
