@@ -237,7 +237,8 @@ def test_load_run_gives_back_the_trained_policy(tmp_path):
     assert result.returncode == 0, result.stderr
     from torchrl_mbae.pipeline.load import load_run
 
-    env, agent = load_run(tmp_path, num_envs=3)
+    env, agent, cfg = load_run(tmp_path, num_envs=3)
+    assert cfg.algo.std == 0.3
     saved = torch.load(tmp_path / "checkpoints" / "last.pt", weights_only=False)
     for name, parameter in agent.actor.named_parameters():
         assert torch.equal(parameter, saved["modules"]["actor"][name])

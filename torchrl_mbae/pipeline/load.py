@@ -4,7 +4,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from omegaconf import OmegaConf
+from omegaconf import DictConfig, OmegaConf
 from torchrl.envs import TransformedEnv
 
 from torchrl_mbae.pipeline.agent import Agent, make_agent
@@ -28,8 +28,8 @@ def _run_overrides(path: Path) -> list[str]:
 
 def load_run(
     path: str | Path, *, overrides: Sequence[str] = (), num_envs: int = 1, seed: int | None = None
-) -> tuple[TransformedEnv, Agent]:
-    """The env (with the run's observation statistics) and the agent, with every trained module loaded.
+) -> tuple[TransformedEnv, Agent, DictConfig]:
+    """The env (with the run's observation statistics), the agent with every trained module loaded, and the config.
 
     Args:
         path: a run directory, or a checkpoint file inside one.
@@ -41,9 +41,9 @@ def load_run(
 
     Examples:
         >>> from torchrl.envs.utils import ExplorationType, set_exploration_type
-        >>> env, agent = load_run("outputs/my_run")  # doctest: +SKIP
+        >>> env, agent, cfg = load_run("outputs/my_run")  # doctest: +SKIP
         >>> with set_exploration_type(ExplorationType.DETERMINISTIC):  # doctest: +SKIP
-        ...     episode = env.rollout(1000, agent.actor)
+        ...     episode = env.rollout(cfg.env.max_episode_steps, agent.actor)
     """
     path = Path(path)
     cfg = compose_config([*_run_overrides(path), *overrides])
@@ -53,4 +53,4 @@ def load_run(
     )
     agent = make_agent(cfg, env)
     load_modules(agent.modules, state, agent.modules)
-    return env, agent
+    return env, agent, cfg
