@@ -149,13 +149,16 @@ def test_every_frame_gets_a_status_reply_with_its_sequence(port):
 
 
 def test_velocity_commands_move_the_simulated_pins(emulator, port):
-    reply_to(port, protocol.encode_reset([1.0] * 5, sequence=1))
+    reply_to(port, protocol.encode_reset([3.0] * 5, sequence=1))
     time.sleep(0.4)
-    start = emulator.state()
+    start, started = emulator.state(), time.monotonic()
     drive(port, [5.0, 0, 0, 0, -5.0], seconds=0.2, start_sequence=2)
-    moved = emulator.state().pin_positions - start.pin_positions
-    # 10 periods of 5 u/s; the servos lag their setpoints by about two periods
-    assert 0.5 < moved[0] < 1.05 and -1.0 < moved[4] < -0.5 and np.all(np.abs(moved[1:4]) < 0.05)
+    end, elapsed = emulator.state(), time.monotonic() - started
+    # the setpoints advance at 5 u/s from the first command's arrival, in 10 ms steps
+    np.testing.assert_allclose((end.setpoints - start.setpoints)[[0, 4]], [5 * elapsed, -5 * elapsed], atol=0.1)
+    np.testing.assert_array_equal(end.setpoints[1:4], start.setpoints[1:4])
+    # the servos follow, lagging by about two periods at 5 u/s
+    assert np.all(np.abs(end.pin_positions - end.setpoints) < np.array([0.3, 0.05, 0.05, 0.05, 0.3]))
 
 
 def test_the_watchdog_stops_the_pins_when_commands_stop(emulator, port):
@@ -200,27 +203,27 @@ def test_the_calibration_maps_pixels_to_model_units(emulator):
 
 def test_a_lost_ball_fault_draws_frames_without_the_ball(emulator):
     tracker = BallTracker(emulator.calibration)
-    emulator.inject("lost_ball", duration_s=0.3)
+    emulator.inject("lost_ball", duration_s=10.0)
     assert tracker.update(next(emulator.camera)).lost
-    time.sleep(0.35)
+    emulator.clear_faults()
     assert not tracker.update(next(emulator.camera)).lost
 
 
 def test_a_frozen_camera_repeats_one_frame(emulator):
-    emulator.inject("frozen_camera", duration_s=0.3)
+    emulator.inject("frozen_camera", duration_s=10.0)
     frozen = next(emulator.camera)
     time.sleep(0.05)
     assert np.array_equal(next(emulator.camera), frozen)
-    time.sleep(0.3)
+    emulator.clear_faults()
     assert not np.array_equal(next(emulator.camera), frozen)
 
 
 @pytest.mark.parametrize("fault", ["drop_bytes", "corrupt_frames"])
 def test_link_faults_lose_the_reply_and_recover(emulator, port, fault):
     errors_before = reply_to(port, protocol.encode_heartbeat(sequence=1)).rx_errors
-    emulator.inject(fault, duration_s=0.3)
+    emulator.inject(fault, duration_s=10.0)
     assert reply_to(port, protocol.encode_heartbeat(sequence=2), timeout=0.1) is None
-    time.sleep(0.3)
+    emulator.clear_faults()
     reply = reply_to(port, protocol.encode_heartbeat(sequence=3))
     assert reply is not None
     if fault == "corrupt_frames":  # the device counted the corrupted command
@@ -236,14 +239,18 @@ def test_latency_delays_the_replies(emulator, port):
 
 def test_a_disconnect_breaks_the_port_and_a_new_one_appears_behind_the_link(emulator):
     opened = serial.serial_for_url(emulator.port, protocol.BAUD_RATE, timeout=0)
-    emulator.inject("disconnect", duration_s=0.3)
+    emulator.inject("disconnect", duration_s=10.0)
     time.sleep(0.1)
     assert not Path(emulator.port).exists()
     with pytest.raises(serial.SerialException):
         opened.write(protocol.encode_heartbeat(sequence=1))
         opened.read(100)
     opened.close()
-    time.sleep(0.35)
+    emulator.clear_faults()
+    for _ in range(100):  # the device thread brings the port back within a tick
+        if Path(emulator.port).exists():
+            break
+        time.sleep(0.01)
     reopened = serial.serial_for_url(emulator.port, protocol.BAUD_RATE, timeout=0)
     reply = reply_to(reopened, protocol.encode_heartbeat(sequence=2))
     reopened.close()

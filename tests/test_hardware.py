@@ -4,6 +4,7 @@ from __future__ import annotations
 import dataclasses
 import doctest
 import logging
+import re
 import subprocess
 import sys
 import textwrap
@@ -29,6 +30,9 @@ from envs.membrane.target import target_reward
 REPO = Path(__file__).resolve().parents[1]
 SMALL_CAMERA = (320, 240)
 FAST_EMULATOR = {"seed": 0, "camera_size": SMALL_CAMERA, "reset_speed": 25.0}
+# the timing limits, loosened so that a stall of this shared machine does not end a test's episode;
+# the tests of those limits set them back
+PATIENT = {"max_step_gap_s": 0.5, "max_reply_latency_s": 0.2, "max_missed_replies": 5}
 
 
 def test_doctests():
@@ -108,7 +112,7 @@ def make_env(emulator):
 
     def make(**kwargs) -> MembraneHardwareEnv:
         options = {"port": emulator.port, "camera": emulator.camera, "calibration": emulator.calibration,
-                   "toss": False, "retry_delay_s": 0.1, **kwargs}
+                   "toss": False, "retry_delay_s": 0.1, **kwargs, "safety": {**PATIENT, **kwargs.get("safety", {})}}
         made.append(MembraneHardwareEnv(**options))
         return made[-1]
 
@@ -133,7 +137,7 @@ def test_the_spaces_are_those_of_the_simulated_task(make_env):
 
 def test_a_full_episode_runs_and_each_step_sends_its_command(emulator):
     env = gym.make("MembraneHardware-v0", max_episode_steps=25, port=emulator.port, camera=emulator.camera,
-                   calibration=emulator.calibration)
+                   calibration=emulator.calibration, safety=PATIENT)
     try:
         before = time.monotonic()
         observation, _ = env.reset(seed=3)
@@ -238,12 +242,14 @@ def test_each_fault_truncates_the_episode_with_a_reason_and_a_stop(emulator, mak
 
 
 def test_a_pause_of_the_loop_truncates_and_counts_an_overrun(make_env):
-    env = make_env()
+    env = make_env(safety={"max_step_gap_s": 0.1})
     env.reset()
     env.step(np.zeros(5, np.float32))
+    overruns = env.overruns
     time.sleep(0.15)
     *_, truncated, info = env.step(np.zeros(5, np.float32))
-    assert truncated and info["reason"].startswith("timing: step came 0.1") and info["overruns"] == 1
+    assert truncated and info["overruns"] == overruns + 1
+    assert re.match(r"timing: step came 0\.\d+ s after the last observation \(max_step_gap_s=0.1\)", info["reason"])
 
 
 def test_a_stop_is_sent_on_close(emulator, make_env):
@@ -354,7 +360,7 @@ def test_configuration_errors_name_the_problem(tmp_path):
 
 def test_gymnasium_check_env_passes(emulator):
     env = gym.make("MembraneHardware-v0", port=emulator.port, camera=emulator.camera,
-                   calibration=emulator.calibration, toss=False)
+                   calibration=emulator.calibration, toss=False, safety=PATIENT)
     # a robot is not deterministic; the registration does not say so (see the report), the test does
     env.unwrapped.spec = dataclasses.replace(env.unwrapped.spec, nondeterministic=True)
     try:
@@ -367,7 +373,7 @@ def test_torchrl_gym_env_specs_with_the_emulator_started_by_the_env():
     from torchrl.envs import GymEnv
     from torchrl.envs.utils import check_env_specs
 
-    env = GymEnv("MembraneHardware-v0", port="emulator", emulator=FAST_EMULATOR, toss=False)
+    env = GymEnv("MembraneHardware-v0", port="emulator", emulator=FAST_EMULATOR, toss=False, safety=PATIENT)
     try:
         assert env.observation_spec["observation"].shape == (16,) and env.action_spec.shape == (5,)
         check_env_specs(env, seed=0)

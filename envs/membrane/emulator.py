@@ -37,8 +37,10 @@ Examples:
 from __future__ import annotations
 
 import argparse
+import atexit
 import collections
 import logging
+import math
 import os
 import select
 import shutil
@@ -47,6 +49,7 @@ import tempfile
 import threading
 import time
 import tty
+import weakref
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
@@ -86,6 +89,15 @@ _NOISE_PATTERNS = 8
 _RECEIVED_LOG_SIZE = 50_000
 _SEQUENCE_MODULUS = 2**16
 _UPTIME_MODULUS = 2**32
+
+_RUNNING: weakref.WeakSet[MembraneEmulator] = weakref.WeakSet()
+
+
+@atexit.register
+def _stop_at_exit() -> None:
+    # a process that forgets stop() still removes its pseudo-terminals and temporary files
+    for emulator in list(_RUNNING):
+        emulator.stop()
 
 
 class EmulatedFirmware:
@@ -217,6 +229,10 @@ class EmulatorState:
         ball_position, ball_velocity: the simulated ball, ``(2,)`` each.
         flags: the STATUS flags the device would report now.
         connected: whether the pseudo-terminal is up (False during a disconnect fault).
+
+    Examples:
+        >>> MembraneEmulator(seed=0, camera_size=(64, 48)).state().connected  # not started
+        False
     """
 
     uptime_ms: int
@@ -338,6 +354,7 @@ class MembraneEmulator:
         self._open_terminal()
         self._thread = threading.Thread(target=self._run, name="membrane-emulator", daemon=True)
         self._thread.start()
+        _RUNNING.add(self)
         return self
 
     def stop(self) -> None:
@@ -346,6 +363,7 @@ class MembraneEmulator:
         if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join()
         self._close_terminal()
+        _RUNNING.discard(self)
         if self._owns_directory:
             shutil.rmtree(self.directory, ignore_errors=True)
 
@@ -467,6 +485,11 @@ class MembraneEmulator:
         elif not disconnected and self._master is None:
             self._open_terminal()
             logger.info("emulator: reconnected %s", self.port)
+        else:
+            return
+        state = self._snapshot()
+        with self._lock:
+            self._state = state
 
     def _open_terminal(self) -> None:
         master, slave = os.openpty()
@@ -642,7 +665,15 @@ def _parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """The ``python -m envs.membrane.emulator`` command."""
+    """The ``python -m envs.membrane.emulator`` command.
+
+    Examples:
+        >>> main(["--duration", "0.2", "--camera-size", "64", "48"])  # doctest: +ELLIPSIS
+        port: .../tty
+        camera: .../frame.bmp
+        calibration: .../calibration.json
+        faults injected: {}
+    """
     args = _parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     emulator = MembraneEmulator(seed=args.seed, camera_size=tuple(args.camera_size), camera_noise=args.camera_noise,
@@ -650,22 +681,22 @@ def main(argv: list[str] | None = None) -> None:
     calibration_path = emulator.directory / "calibration.json"
     emulator.calibration.save(calibration_path)
     stopped = threading.Event()
-    signal.signal(signal.SIGTERM, lambda signum, frame: stopped.set())
+    previous_handler = signal.signal(signal.SIGTERM, lambda signum, frame: stopped.set())
     emulator.start()
     print(f"port: {emulator.port}\ncamera: {emulator.frames_path}\ncalibration: {calibration_path}", flush=True)
     rng = np.random.default_rng(args.seed)
-    deadline = None if args.duration is None else time.monotonic() + args.duration
+    end = math.inf if args.duration is None else time.monotonic() + args.duration
     try:
-        while not stopped.is_set() and (deadline is None or time.monotonic() < deadline):
+        while not stopped.is_set() and time.monotonic() < end:
+            # faults come after exponential waits (a Poisson process); without faults, just wait
             wait = rng.exponential(args.fault_every) if args.faults else 1.0
-            if stopped.wait(wait if deadline is None else max(min(wait, deadline - time.monotonic()), 0.0)):
-                break
-            if args.faults and (deadline is None or time.monotonic() < deadline):
+            if not stopped.wait(min(wait, max(end - time.monotonic(), 0.0))) and args.faults and time.monotonic() < end:
                 emulator.inject(str(rng.choice(args.faults)), duration_s=args.fault_duration)
     except KeyboardInterrupt:
         pass
     finally:
         emulator.stop()
+        signal.signal(signal.SIGTERM, previous_handler)
         print(f"faults injected: {dict(emulator.injected)}", flush=True)
 
 

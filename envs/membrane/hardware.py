@@ -62,6 +62,7 @@ import serial
 from envs.membrane import protocol
 from envs.membrane.calibration import TrackerCalibration
 from envs.membrane.camera import CameraSpec, open_camera
+from envs.membrane.emulator import MembraneEmulator
 from envs.membrane.protocol import StatusFlag
 from envs.membrane.safety import FIRMWARE_TRAVEL, CommandLimiter, SafetyLimits
 from envs.membrane.sim import NUM_PINS, OBJECT_X_RANGE, TARGET_Y_RANGE
@@ -112,6 +113,10 @@ class Reply:
         latency_s: seconds from sending the acknowledged command to receiving this reply (an
             upper bound when the host was not waiting for it).
         received_at: ``time.monotonic()`` at reception.
+
+    Examples:
+        >>> Reply(status=protocol.Status(sequence=0, ack_sequence=3), latency_s=0.004, received_at=0.0).status.ack_sequence
+        3
     """
 
     status: protocol.Status
@@ -339,11 +344,6 @@ class SerialLink:
         else:
             select.select([fd], [], [], timeout)
 
-    @property
-    def status(self) -> protocol.Status | None:
-        """The latest STATUS received."""
-        return self._status
-
     def predicted_pins(self, at: float) -> tuple[np.ndarray, np.ndarray]:
         """The firmware's setpoints and their velocities at time ``at`` (``time.monotonic()``).
 
@@ -382,7 +382,7 @@ class _Robot:
     """
 
     def __init__(self, key: str, link: SerialLink, camera: Iterator[np.ndarray], camera_spec: Any,
-                 calibration: TrackerCalibration, emulator: Any) -> None:
+                 calibration: TrackerCalibration, emulator: MembraneEmulator | None) -> None:
         self.key, self.link, self.camera, self.camera_spec = key, link, camera, camera_spec
         self.calibration, self.emulator = calibration, emulator
         self.users = 0
@@ -407,8 +407,6 @@ def _load_calibration(calibration: str | Path | TrackerCalibration | None, port:
 def _open_robot(port: str, camera: CameraSpec, calibration: Any, *, link_options: dict[str, Any],
                 emulator_options: Mapping[str, Any]) -> _Robot:
     if port == EMULATOR:
-        from envs.membrane.emulator import MembraneEmulator
-
         emulator = MembraneEmulator(**_plain(emulator_options)).start()
         try:
             link = SerialLink(emulator.port, **link_options)
@@ -426,7 +424,9 @@ def _open_robot(port: str, camera: CameraSpec, calibration: Any, *, link_options
         with _ROBOTS_LOCK:
             robot = _ROBOTS.get(key)
             if robot is not None:
-                if robot.camera_spec != camera:
+                same_camera = robot.camera_spec is camera or (
+                    isinstance(camera, (str, int, Path)) and robot.camera_spec == camera)
+                if not same_camera:
                     raise ValueError(f"port {port!r} is open already with camera {robot.camera_spec!r}; "
                                      f"one robot has one camera, got camera={camera!r}")
                 robot.users += 1
@@ -491,6 +491,13 @@ class MembraneHardwareEnv(gym.Env):
     episode never terminates; it is truncated by the time limit, or by a fault with
     ``info["reason"]`` set.
 
+    ``info`` of a step: ``reason`` (``""``, or why the episode was truncated: one or more
+    ``"<category>: <what>"``, the categories those of :attr:`truncations`), ``distance`` (u)
+    and ``at_goal`` as in simulation, ``command`` (the pin velocities, u/s, after the safety
+    layer), ``sent`` (whether the command was written to the port), ``period`` (seconds since
+    the previous observation), ``overruns`` (so far), ``ball_lost`` (this frame) and
+    ``missed_replies`` (consecutive commands without a reply).
+
     Reset moves the pins to the bottom, strokes them up at full speed (tossing the ball), moves
     them to a random shape (uniform over the safe travel) and waits until the camera sees the
     ball; the target is drawn as in simulation. ``reset(options=...)`` takes ``pin_positions``,
@@ -528,6 +535,16 @@ class MembraneHardwareEnv(gym.Env):
         truncations: truncated episodes by reason category (``"serial"``, ``"tracking"``,
             ``"camera"``, ``"timing"``, ``"shared"``), since construction.
         emulator: the started emulator (``port="emulator"``), else None.
+
+    Examples:
+        >>> import numpy as np
+        >>> env = MembraneHardwareEnv(port="emulator", toss=False,
+        ...                           emulator={"seed": 0, "camera_size": (320, 240), "reset_speed": 25.0})
+        >>> _ = env.reset(seed=0, options={"pin_positions": [3.0] * 5})
+        >>> *_, truncated, info = env.step(np.array([np.nan, 1e9, -1e9, 0.5, 0.0], np.float32))
+        >>> info["command"].tolist(), truncated
+        ([0.0, 25.0, -25.0, 12.5, 0.0], False)
+        >>> env.close()
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
@@ -562,8 +579,7 @@ class MembraneHardwareEnv(gym.Env):
         tracker_options = {"max_speed": MAX_BALL_SPEED, "workspace": FRAME_WORKSPACE, **_plain(tracker or {})}
         link_options = {"baudrate": baudrate, "connect_attempts": connect_attempts, "retry_delay_s": retry_delay_s,
                         "reply_timeout_s": reply_timeout_s}
-        self._robot: _Robot | None = None
-        self._robot = _open_robot(str(port), camera, calibration, link_options=link_options,
+        self._robot: _Robot | None = _open_robot(str(port), camera, calibration, link_options=link_options,
                                   emulator_options=emulator or {})
         try:
             self._tracker = BallTracker(self._robot.calibration, dt=self.period, **tracker_options)
@@ -582,7 +598,7 @@ class MembraneHardwareEnv(gym.Env):
         self._episode_steps = 0
 
     @property
-    def emulator(self):
+    def emulator(self) -> MembraneEmulator | None:
         """The emulator this env started (``port="emulator"``), else None."""
         return None if self._robot is None else self._robot.emulator
 
@@ -641,12 +657,13 @@ class MembraneHardwareEnv(gym.Env):
         return cv2.cvtColor(self._last_frame, cv2.COLOR_BGR2RGB)
 
     def close(self) -> None:
-        """Stop the robot and release it (the last env on a port closes the link, the camera
-        and the emulator). Idempotent."""
+        """Stop the robot if this env drives it, and release it (the last env on a port stops
+        it and closes the link, the camera and the emulator). Idempotent."""
         robot, self._robot = self._robot, None
         self._episode_open = False
         if robot is not None:
-            robot.link.stop()
+            if robot.driver is self:  # another env's running episode is not this one's to stop
+                robot.link.stop()
             _release_robot(robot)
         super().close()
 

@@ -13,8 +13,10 @@ microcontroller would beside the host):
   start, duration and latency at random) and steps until the episode truncates, then resets
   at once, while the fault may still be on. It counts the faults injected, the episodes that
   ended in a truncation with a reason (and with the reason the fault should give), the STOP
-  frames the emulator received after each fault, the transitions returned against the steps
-  taken, the reconnections, and any exception (the soak's claim: none, and no step without its
+  frames the emulator received after each fault, the faults ridden out without a truncation
+  (shorter than their limit, such as a freeze of under 5 frames), the transitions returned
+  against the steps taken, the reconnections, truncations that came before the fault (an
+  episode with one gets no fault), and any exception (the soak's claim: none, and no step without its
   transition).
 
 Usage::
@@ -75,7 +77,13 @@ def period_statistics(periods: np.ndarray, *, nominal: float) -> dict[str, float
 
 
 def measure_timing(*, rate_hz: float, steps: int, seed: int, emulator: dict[str, Any]) -> dict[str, Any]:
-    """Achieved period statistics of ``steps`` random-action steps at ``rate_hz``."""
+    """Achieved period statistics of ``steps`` random-action steps at ``rate_hz``.
+
+    Examples:
+        >>> fast = {"camera_size": (320, 240), "reset_speed": 25.0}
+        >>> measure_timing(rate_hz=50.0, steps=5, seed=0, emulator=fast)["nominal_ms"]
+        20.0
+    """
     env = MembraneHardwareEnv(port="emulator", control_rate_hz=rate_hz, emulator={"seed": seed, **emulator})
     rng = np.random.default_rng(seed)
     periods, resets = [], 0
@@ -104,7 +112,13 @@ def measure_timing(*, rate_hz: float, steps: int, seed: int, emulator: dict[str,
 
 
 def soak(*, episodes: int, seed: int, emulator: dict[str, Any]) -> dict[str, Any]:
-    """Inject one random fault per episode; count what was injected, survived and sent."""
+    """Inject one random fault per episode; count what was injected, survived and sent.
+
+    Examples:
+        >>> result = soak(episodes=1, seed=0, emulator={"camera_size": (320, 240), "reset_speed": 25.0})
+        >>> result["faults_injected"], result["transitions_lost"], result["exceptions"]
+        (1, 0, [])
+    """
     rng = np.random.default_rng(seed)
     # reconnection as in conf/env/membrane_hw_target.yaml, with shorter waits (0.1 to 0.8 s)
     env = MembraneHardwareEnv(port="emulator", connect_attempts=5, retry_delay_s=0.1,
@@ -113,6 +127,7 @@ def soak(*, episodes: int, seed: int, emulator: dict[str, Any]) -> dict[str, Any
     counts = collections.Counter()
     by_fault: dict[str, collections.Counter] = {fault: collections.Counter() for fault in FAULTS}
     exceptions: list[str] = []
+    unprovoked: list[str] = []  # truncations before the episode's fault was injected
     try:
         for _ in range(episodes):
             fault = str(rng.choice(FAULTS))
@@ -120,10 +135,16 @@ def soak(*, episodes: int, seed: int, emulator: dict[str, Any]) -> dict[str, Any
             try:
                 env.reset()
                 counts["resets"] += 1
+                truncated = False
                 for _ in range(int(rng.integers(3, 15))):
                     counts["steps"] += 1
-                    env.step(rng.uniform(-1, 1, 5).astype(np.float32))
+                    *_, truncated, info = env.step(rng.uniform(-1, 1, 5).astype(np.float32))
                     counts["transitions"] += 1
+                    if truncated:  # before any fault: the machine stalled the loop, say
+                        unprovoked.append(info["reason"])
+                        break
+                if truncated:
+                    continue
                 duration = float(rng.uniform(0.1, 0.5))
                 injected = time.monotonic()
                 device.inject(fault, duration_s=duration, latency_s=float(rng.uniform(0.05, 0.15)))
@@ -135,7 +156,9 @@ def soak(*, episodes: int, seed: int, emulator: dict[str, Any]) -> dict[str, Any
                     counts["transitions"] += 1
                     if truncated:
                         break
-                if truncated and info["reason"]:
+                if not truncated:  # a fault shorter than its limit (a brief freeze, say) is ridden out
+                    tally["tolerated"] += 1
+                elif info["reason"]:
                     tally["truncated_with_reason"] += 1
                     if info["reason"].startswith(EXPECTED_CATEGORY[fault] + ":"):
                         tally["expected_reason"] += 1
@@ -152,25 +175,36 @@ def soak(*, episodes: int, seed: int, emulator: dict[str, Any]) -> dict[str, Any
                 exceptions.append(f"{fault}: {type(error).__name__}: {error}")
     finally:
         env.close()
-    survived = sum(t["truncated_with_reason"] for t in by_fault.values())
     return {
         "episodes": episodes,
         "faults_injected": sum(t["injected"] for t in by_fault.values()),
-        "faults_survived": survived,
+        "faults_truncated_with_reason": sum(t["truncated_with_reason"] for t in by_fault.values()),
+        "faults_tolerated": sum(t["tolerated"] for t in by_fault.values()),
         "by_fault": {fault: dict(tally) for fault, tally in by_fault.items()},
         "steps": counts["steps"],
         "transitions": counts["transitions"],
         "transitions_lost": counts["steps"] - counts["transitions"],
         "resets": counts["resets"],
         "exceptions": exceptions,
+        "truncations_before_the_fault": unprovoked,
         "truncations": dict(env.truncations),
         "overruns": env.overruns,
         "reconnections": link.connections - 1,
         "failed_connection_attempts": link.failed_attempts,
+        "host_decode_errors": link.decode_errors,
     }
 
 
 def main(argv: list[str] | None = None) -> None:
+    """The command line (see the module docstring).
+
+    Examples:
+        >>> import tempfile
+        >>> main(["timing", "--rates", "50", "--steps", "5", "--camera-size", "320", "240",
+        ...       "--out", tempfile.mkdtemp() + "/timing.json"])  # doctest: +ELLIPSIS
+         50.0 Hz: period ...
+        wrote .../timing.json
+    """
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("mode", choices=("timing", "soak"))
     parser.add_argument("--rates", type=float, nargs="+", default=[30.0, 40.0, 50.0], help="timing: control rates, Hz")
@@ -195,9 +229,11 @@ def main(argv: list[str] | None = None) -> None:
     else:
         result = {"machine": machine, "emulator": emulator,
                   **soak(episodes=args.episodes, seed=args.seed, emulator=emulator)}
-        print(f"faults injected {result['faults_injected']}, survived (truncated with a reason) "
-              f"{result['faults_survived']}, transitions lost {result['transitions_lost']} of "
-              f"{result['steps']} steps, exceptions {len(result['exceptions'])}")
+        print(f"faults injected {result['faults_injected']}: truncated with a reason "
+              f"{result['faults_truncated_with_reason']}, ridden out {result['faults_tolerated']}; "
+              f"transitions lost {result['transitions_lost']} of {result['steps']} steps, "
+              f"exceptions {len(result['exceptions'])}, reconnections {result['reconnections']}, "
+              f"truncations before the fault {len(result['truncations_before_the_fault'])}")
         for fault, tally in result["by_fault"].items():
             print(f"  {fault:15s} {tally}")
     out = args.out or Path("outputs") / f"bench_hardware_{args.mode}.json"
