@@ -94,6 +94,9 @@ _WATCHDOG_S = protocol.WATCHDOG_MS / 1000
 _SEQUENCE_MODULUS = 2**16
 _REMEMBERED_FRAMES = 256  # sent frames and replies the link remembers, for matching late replies
 _WIRE_TOLERANCE = 1.5 / protocol.POSITION_SCALE  # a reported setpoint equals a target to within this
+# A frame takes 2 ms at 115200 baud, so a write that blocks this long has a port that does not
+# drain. pyserial also fails a write that was merely descheduled this long, hence not shorter.
+_WRITE_TIMEOUT_S = 0.5
 
 
 class MembraneDeviceError(RuntimeError):
@@ -207,7 +210,7 @@ class SerialLink:
         start, reasons = time.monotonic(), []
         for attempt in range(1, self.connect_attempts + 1):
             try:
-                self._serial = serial.serial_for_url(self.port, self.baudrate, timeout=0, write_timeout=0.1)
+                self._serial = serial.serial_for_url(self.port, self.baudrate, timeout=0, write_timeout=_WRITE_TIMEOUT_S)
                 self._serial.reset_input_buffer()  # replies to a previous session's frames
                 self._sent.clear()
                 self._replies.clear()

@@ -8,7 +8,10 @@ microcontroller would beside the host):
   runs ``--steps`` steps of uniformly random actions (resetting when an episode truncates; the
   periods across a reset are left out) and reports the mean, standard deviation, median,
   1st/99th percentiles and extremes of the period between consecutive observations, the
-  overruns and the truncations.
+  overruns and the truncations; and the same statistics of the period between consecutive
+  commands as the emulator read them off the pseudo-terminal. For scale, it also times a
+  bare ``time.sleep`` loop at the highest rate: the jitter the machine allows before the loop
+  does any work.
 - ``soak``: fault injection. Per episode it resets, takes a few steps, injects one fault (kind,
   start, duration and latency at random) and steps until the episode truncates, then resets
   at once, while the fault may still be on. It counts the faults injected, the episodes that
@@ -22,6 +25,8 @@ microcontroller would beside the host):
 Usage::
 
     python -m torchrl_mbae.experiments.bench_hardware_loop timing --rates 30 40 50 --steps 500
+    python -m torchrl_mbae.experiments.bench_hardware_loop timing --port /tmp/membrane/tty \
+        --camera /tmp/membrane/frame.bmp --calibration /tmp/membrane/calibration.json   # any robot
     python -m torchrl_mbae.experiments.bench_hardware_loop soak --episodes 120
 
 Both print a summary and write JSON (``--out``). The numbers are wall-clock on whatever machine
@@ -76,15 +81,58 @@ def period_statistics(periods: np.ndarray, *, nominal: float) -> dict[str, float
     }
 
 
-def measure_timing(*, rate_hz: float, steps: int, seed: int, emulator: dict[str, Any]) -> dict[str, Any]:
-    """Achieved period statistics of ``steps`` random-action steps at ``rate_hz``.
+def sleep_baseline(*, rate_hz: float, steps: int) -> dict[str, float]:
+    """Period statistics of a bare ``time.sleep`` loop at ``rate_hz``: what the machine itself allows.
 
     Examples:
-        >>> fast = {"camera_size": (320, 240), "reset_speed": 25.0}
-        >>> measure_timing(rate_hz=50.0, steps=5, seed=0, emulator=fast)["nominal_ms"]
+        >>> sleep_baseline(rate_hz=100.0, steps=5)["nominal_ms"]
+        10.0
+    """
+    period = 1.0 / rate_hz
+    deadline = time.monotonic()
+    woke = [deadline]
+    for _ in range(steps):
+        deadline += period
+        remaining = deadline - time.monotonic()
+        if remaining > 0:
+            time.sleep(remaining)
+        woke.append(time.monotonic())
+    return {"rate_hz": rate_hz, "steps": steps, **period_statistics(np.diff(woke), nominal=period)}
+
+
+def command_periods(received: list[tuple[float, protocol.Message]]) -> np.ndarray:
+    """Seconds between consecutive VELOCITY frames as the device read them, none spanning
+    another frame (a reset's, a STOP).
+
+    Examples:
+        >>> v = protocol.VelocityCommand(velocities=[0] * 5, sequence=0)
+        >>> command_periods([(0.0, v), (0.02, v), (0.03, protocol.StopCommand(sequence=1)), (0.5, v), (0.52, v)]).round(3).tolist()
+        [0.02, 0.02]
+    """
+    periods, previous = [], None
+    for at, message in received:
+        if isinstance(message, protocol.VelocityCommand):
+            if previous is not None:
+                periods.append(at - previous)
+            previous = at
+        else:
+            previous = None
+    return np.asarray(periods)
+
+
+def measure_timing(*, rate_hz: float, steps: int, seed: int, robot: dict[str, Any]) -> dict[str, Any]:
+    """Achieved period statistics of ``steps`` random-action steps at ``rate_hz``.
+
+    ``robot`` holds the env's ``port``, ``camera``, ``calibration`` and ``emulator`` options.
+    With ``port="emulator"`` the commands' periods as the device read them are reported too.
+
+    Examples:
+        >>> fast = {"port": "emulator", "emulator": {"camera_size": (320, 240), "reset_speed": 25.0}}
+        >>> measure_timing(rate_hz=50.0, steps=5, seed=0, robot=fast)["nominal_ms"]
         20.0
     """
-    env = MembraneHardwareEnv(port="emulator", control_rate_hz=rate_hz, emulator={"seed": seed, **emulator})
+    # no toss: a reset then sends no VELOCITY frames, so the wire holds the steps' commands only
+    env = MembraneHardwareEnv(control_rate_hz=rate_hz, toss=False, **robot)
     rng = np.random.default_rng(seed)
     periods, resets = [], 0
     try:
@@ -103,9 +151,12 @@ def measure_timing(*, rate_hz: float, steps: int, seed: int, emulator: dict[str,
             "resets": resets,
             "overruns": env.overruns,
             "truncations": dict(env.truncations),
-            "emulator_late_ticks": env.emulator.late_ticks,
-            "emulator_skipped_ticks": env.emulator.skipped_ticks,
         }
+        if env.emulator is not None:
+            wire = command_periods(env.emulator.received_messages())
+            result["command_period_on_the_wire"] = period_statistics(wire, nominal=env.period)
+            result["emulator_late_ticks"] = env.emulator.late_ticks
+            result["emulator_skipped_ticks"] = env.emulator.skipped_ticks
     finally:
         env.close()
     return result
@@ -202,6 +253,7 @@ def main(argv: list[str] | None = None) -> None:
         >>> import tempfile
         >>> main(["timing", "--rates", "50", "--steps", "5", "--camera-size", "320", "240",
         ...       "--out", tempfile.mkdtemp() + "/timing.json"])  # doctest: +ELLIPSIS
+        bare sleep loop at 50.0 Hz: ...
          50.0 Hz: period ...
         wrote .../timing.json
     """
@@ -213,19 +265,34 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--camera-size", type=int, nargs=2, default=(640, 480), metavar=("WIDTH", "HEIGHT"))
     parser.add_argument("--reset-speed", type=float, default=25.0, help="the emulator's RESET speed, u/s")
+    parser.add_argument("--port", default="emulator",
+                        help="timing: the robot's port; the default starts the emulator in this process")
+    parser.add_argument("--camera", default="emulator", help="timing: the camera, with --port")
+    parser.add_argument("--calibration", default=None, help="timing: the calibration file, with --port")
     parser.add_argument("--out", type=Path, default=None, help="JSON output (default: outputs/bench_hardware_<mode>.json)")
     args = parser.parse_args(argv)
     emulator = {"camera_size": tuple(args.camera_size), "reset_speed": args.reset_speed}
     machine = {"platform": platform.platform(), "processor": platform.processor(), "python": platform.python_version()}
     if args.mode == "timing":
-        result = {"machine": machine, "emulator": emulator,
-                  "rates": [measure_timing(rate_hz=rate, steps=args.steps, seed=args.seed, emulator=emulator)
-                            for rate in args.rates]}
+        robot = {"port": args.port, "camera": args.camera, "calibration": args.calibration,
+                 "emulator": {"seed": args.seed, **emulator}}
+        result = {"machine": machine, "robot": {key: value for key, value in robot.items() if key != "emulator"},
+                  "emulator": emulator if args.port == "emulator" else None,
+                  "rates": [measure_timing(rate_hz=rate, steps=args.steps, seed=args.seed, robot=robot)
+                            for rate in args.rates],
+                  "sleep_baseline": sleep_baseline(rate_hz=max(args.rates), steps=args.steps)}
+        baseline = result["sleep_baseline"]
+        print(f"bare sleep loop at {baseline['rate_hz']:.1f} Hz: std {baseline['std_ms']:.3f} ms, "
+              f"p01..p99 {baseline['p01_ms']:.3f}..{baseline['p99_ms']:.3f} ms, "
+              f"max |error| {baseline['max_abs_error_ms']:.3f} ms")
         for row in result["rates"]:
+            wire = row.get("command_period_on_the_wire")
             print(f"{row['rate_hz']:5.1f} Hz: period {row['mean_ms']:.3f} ms (nominal {row['nominal_ms']:.3f}), "
                   f"std {row['std_ms']:.3f} ms, p01..p99 {row['p01_ms']:.3f}..{row['p99_ms']:.3f} ms, "
                   f"max |error| {row['max_abs_error_ms']:.3f} ms, overruns {row['overruns']}, "
-                  f"truncations {row['truncations']}")
+                  f"truncations {row['truncations']}"
+                  + (f"; commands on the wire: std {wire['std_ms']:.3f} ms, "
+                     f"max |error| {wire['max_abs_error_ms']:.3f} ms" if wire else ""))
     else:
         result = {"machine": machine, "emulator": emulator,
                   **soak(episodes=args.episodes, seed=args.seed, emulator=emulator)}
