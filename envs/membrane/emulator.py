@@ -85,7 +85,7 @@ FIRMWARE_CONTROL_PERIOD = 0.01
 _MAX_CATCH_UP_TICKS = 5
 #: Distinct sensor-noise patterns, cycled so that two consecutive frames never share one.
 _NOISE_PATTERNS = 8
-#: Messages the emulator remembers having received (about 5 minutes at 50 Hz with replies polled).
+#: Messages the emulator remembers having received (a quarter of an hour of one command per 50 Hz period).
 _RECEIVED_LOG_SIZE = 50_000
 _SEQUENCE_MODULUS = 2**16
 _UPTIME_MODULUS = 2**32
