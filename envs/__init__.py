@@ -5,13 +5,19 @@ module is only imported when ``gymnasium.make`` builds it.
 """
 from gymnasium.envs.registration import register, registry
 
+# id: (entry point, episode length, whether seeded resets can differ: a real robot's do)
 _GYM_ENVS = {
-    "MembraneTarget-v0": ("envs.membrane.target:MembraneTargetEnv", 256),
-    "MembraneStack-v0": ("envs.membrane.stack:MembraneStackEnv", 256),
-    "MembraneHardware-v0": ("envs.membrane.hardware:MembraneHardwareEnv", 256),
-    "Biped2DImitation-v0": ("envs.biped2d:Biped2DImitationEnv", 1000),
+    "MembraneTarget-v0": ("envs.membrane.target:MembraneTargetEnv", 256, False),
+    "MembraneStack-v0": ("envs.membrane.stack:MembraneStackEnv", 256, False),
+    "MembraneHardware-v0": ("envs.membrane.hardware:MembraneHardwareEnv", 256, True),
+    "Biped2DImitation-v0": ("envs.biped2d:Biped2DImitationEnv", 1000, False),
 }
 
-for _env_id, (_entry_point, _max_steps) in _GYM_ENVS.items():
+for _env_id, (_entry_point, _max_steps, _nondeterministic) in _GYM_ENVS.items():
     if _env_id not in registry:
-        register(id=_env_id, entry_point=_entry_point, max_episode_steps=_max_steps)
+        register(
+            id=_env_id,
+            entry_point=_entry_point,
+            max_episode_steps=_max_steps,
+            nondeterministic=_nondeterministic,
+        )

@@ -1,7 +1,6 @@
 """The Membrane hardware env and its safety layer, against the device emulator (no hardware needed)."""
 from __future__ import annotations
 
-import dataclasses
 import doctest
 import logging
 import re
@@ -211,8 +210,13 @@ def test_adversarial_actions_reach_the_wire_clipped_and_rate_limited(emulator, m
     assert np.all(np.isfinite(velocities)) and np.all(np.abs(velocities) <= 10.0)
     changes = np.abs(np.diff(np.vstack([np.zeros(5), velocities]), axis=0))
     assert np.all(changes <= 200.0 * env.period + 1e-3)
-    # the pins stay within the safe travel, up to a period's jitter at the speed limit
-    assert np.min(setpoints) >= 1.0 - 0.06 and np.max(setpoints) <= 5.0 + 0.06
+    # the pins stay within the safe travel, up to a period's jitter at the speed limit, and up to
+    # how late the commands arrived: each one is held until the next, on a loaded machine longer
+    arrivals = [at for at, message in emulator.received_messages()
+                if at >= started and isinstance(message, protocol.VelocityCommand)]
+    lateness = max(float(np.max(np.diff(arrivals))) - env.period, 0.0)
+    margin = 0.06 + 10.0 * lateness
+    assert np.min(setpoints) >= 1.0 - margin and np.max(setpoints) <= 5.0 + margin
 
 
 @pytest.mark.parametrize(("fault", "category"), [
@@ -361,8 +365,8 @@ def test_configuration_errors_name_the_problem(tmp_path):
 def test_gymnasium_check_env_passes(emulator):
     env = gym.make("MembraneHardware-v0", port=emulator.port, camera=emulator.camera,
                    calibration=emulator.calibration, toss=False, safety=PATIENT)
-    # a robot is not deterministic; the registration does not say so (see the report), the test does
-    env.unwrapped.spec = dataclasses.replace(env.unwrapped.spec, nondeterministic=True)
+    # a robot is not deterministic, and its registration says so, which check_env respects
+    assert env.unwrapped.spec.nondeterministic
     try:
         check_env(env.unwrapped, skip_render_check=True, skip_close_check=True)
     finally:

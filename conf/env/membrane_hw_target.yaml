@@ -60,12 +60,14 @@ env:
   obs_norm_init_steps: 250
   parallel: false
 # one robot. Each batch ends with updates, which pause the control loop for longer than
-# max_step_gap_s, so an episode runs at most frames_per_batch steps: 1 s at 50 Hz, little to lose
-# on an abort
+# max_step_gap_s (the robot stands still meanwhile, and the episode in progress truncates). A batch
+# of one episode's length puts the pauses between episodes, where the robot resets anyway; the
+# batch reaches the transition log (and a checkpoint) as soon as it ends, so a session that dies
+# outright (power, SIGKILL) loses at most the episode in progress, and Ctrl-C loses nothing.
 collector:
   num_envs: 1
-  frames_per_batch: 50
-  total_frames: 15_000
+  frames_per_batch: 256
+  total_frames: 15_104
   # a transferred policy acts from the first step; from scratch, raise it
   init_random_frames: 0
 replay_buffer:
@@ -75,10 +77,10 @@ optim:
   # the reference code's one update per 8 env steps
   utd_ratio: 0.125
 checkpoint:
-  every_frames: 50
+  every_frames: 256
 # the evaluation env shares the robot with the training env
 eval:
-  every_frames: 2_500
+  every_frames: 2_560
   episodes: 2
   num_envs: 1
 # as membrane_target, so that its checkpoints load

@@ -35,13 +35,12 @@ from typing import Any, Sequence
 
 import numpy as np
 
-__all__ = ["BALL_COLOR_BGR", "DEFAULT_HSV_LOW", "DEFAULT_HSV_HIGH", "TrackerCalibration"]
+# the ball's colour and its HSV range are defined once, with the drawing the emulator's camera shows
+from envs.membrane.drawing import BALL_COLOR_BGR
+from envs.membrane.drawing import BALL_HSV_LOWER as DEFAULT_HSV_LOW
+from envs.membrane.drawing import BALL_HSV_UPPER as DEFAULT_HSV_HIGH
 
-#: The ball's colour in the emulator's camera frames (orange), BGR.
-BALL_COLOR_BGR = (0, 140, 255)
-#: The default ``cv2.inRange`` HSV bounds: :data:`BALL_COLOR_BGR` is HSV (16, 255, 255).
-DEFAULT_HSV_LOW = (8, 150, 150)
-DEFAULT_HSV_HIGH = (24, 255, 255)
+__all__ = ["BALL_COLOR_BGR", "DEFAULT_HSV_LOW", "DEFAULT_HSV_HIGH", "TrackerCalibration"]
 
 _FORMAT = "membrane-tracker-calibration"
 _VERSION = 1
