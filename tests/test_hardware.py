@@ -397,7 +397,7 @@ SIM_RUN = ["env=membrane_target", "collector.total_frames=200", "collector.frame
            "collector.num_envs=1", "collector.init_random_frames=100", "replay_buffer.batch_size=32",
            "optim.utd_ratio=0.05", "eval.every_frames=0", "eval.episodes=1", "eval.num_envs=1",
            "env.obs_norm_init_steps=100", "env.max_episode_steps=20", "progress_bar=false"]
-HARDWARE_RUN = ["env=membrane_hw_target", "env.port=emulator", "collector.total_frames=100",
+HARDWARE_RUN = ["env=membrane_hw_target", "env.port=emulator", "collector.total_frames=100", "collector.frames_per_batch=50",
                 "env.max_episode_steps=20", "eval.every_frames=0", "eval.episodes=1", "replay_buffer.batch_size=32",
                 "env.kwargs.emulator.reset_speed=25.0", "env.kwargs.emulator.camera_size=[320,240]",
                 "progress_bar=false"]
