@@ -29,6 +29,10 @@ class ParticleEnv(EnvBase):
     (``2 · 2^N`` points). Collision is tested against the nearest corner, ``sign(p) · c``, so the test is
     O(N) however many corners there are.
 
+    The observation does not show the walls: a refused move depends on the position, which it
+    hides. ``observe_position=True`` appends the position to the observation (``2N`` dimensions),
+    which makes the state Markov for the wall penalty.
+
     The env is stateless: the position, the target and the elapsed step count travel in the
     tensordict (``"position"``, ``"target"``, ``"elapsed"``). ``env.reset(td, set_state=True)`` starts
     from the positions and targets given in ``td``.
@@ -39,6 +43,8 @@ class ParticleEnv(EnvBase):
     Keyword Args:
         batch_size (sequence of int): number of independent environments. Defaults to ``()``.
         obstacles (bool): whether the point obstacles exist. Defaults to ``True``.
+        observe_position (bool): append the position to the observation. Defaults to ``False``
+            (the paper's state, ``target - position``).
         max_steps (int): episode length before truncation. Defaults to 100.
         bound (float): half-width of the box. Defaults to 8.
         goal_radius (float): distance to the target that counts as reached. Defaults to 0.1.
@@ -70,6 +76,7 @@ class ParticleEnv(EnvBase):
         *,
         batch_size: Sequence[int] | torch.Size = (),
         obstacles: bool = True,
+        observe_position: bool = False,
         max_steps: int = 100,
         bound: float = 8.0,
         goal_radius: float = 0.1,
@@ -87,6 +94,7 @@ class ParticleEnv(EnvBase):
         super().__init__(device=device, batch_size=torch.Size(batch_size))
         self.n_dims = int(n_dims)
         self.obstacles = bool(obstacles)
+        self.observe_position = bool(observe_position)
         self.max_steps = int(max_steps)
         self.bound = float(bound)
         self.goal_radius = float(goal_radius)
@@ -97,9 +105,10 @@ class ParticleEnv(EnvBase):
 
     def _make_specs(self) -> None:
         shape = (*self.batch_size, self.n_dims)
+        observation_shape = (*self.batch_size, self.n_dims * (2 if self.observe_position else 1))
         bounded_position = Bounded(-self.bound, self.bound, shape=shape, device=self.device)
         self.observation_spec = Composite(
-            observation=Unbounded(shape=shape, device=self.device),
+            observation=Unbounded(shape=observation_shape, device=self.device),
             position=bounded_position,
             target=bounded_position.clone(),
             elapsed=Unbounded(shape=(*self.batch_size, 1), dtype=torch.int64, device=self.device),
@@ -167,10 +176,19 @@ class ParticleEnv(EnvBase):
         else:
             elapsed = torch.zeros((*shape, 1), dtype=torch.int64, device=self.device)
         return TensorDict(
-            {"observation": target - position, "position": position, "target": target, "elapsed": elapsed},
+            {
+                "observation": self._observe(position, target),
+                "position": position,
+                "target": target,
+                "elapsed": elapsed,
+            },
             batch_size=shape,
             device=self.device,
         )
+
+    def _observe(self, position: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+        offset = target - position
+        return torch.cat([offset, position], -1) if self.observe_position else offset
 
     def _check_placed_state(self, position: torch.Tensor, target: torch.Tensor) -> None:
         for name, value in (("position", position), ("target", target)):
@@ -203,7 +221,7 @@ class ParticleEnv(EnvBase):
         truncated = (elapsed >= self.max_steps) & ~reached
         return TensorDict(
             {
-                "observation": target - position,
+                "observation": self._observe(position, target),
                 "position": position,
                 "target": target,
                 "elapsed": elapsed,

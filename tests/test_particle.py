@@ -200,3 +200,12 @@ def test_placed_state_outside_the_box_is_rejected():
     env = ParticleEnv(n_dims=2, seed=0)
     with pytest.raises(ValueError, match=r"position=\[9.0, 0.0\].*within \[-8.0, 8.0\]"):
         place(env, [9.0, 0.0], [0.0, 0.0])
+
+
+def test_observe_position_appends_the_position():
+    env = ParticleEnv(n_dims=3, observe_position=True, batch_size=[2], seed=0)
+    check_env_specs(env)
+    td = env.rollout(3)
+    assert td["observation"].shape == (2, 3, 6)
+    assert torch.equal(td["observation"][..., :3], td["target"] - td["position"])
+    assert torch.equal(td["observation"][..., 3:], td["position"])

@@ -5,6 +5,8 @@ env:
   backend: particle
   n_dims: 10
   obstacles: true
+  # append the position to the observation (not the paper's state; makes the walls observable)
+  observe_position: false
   max_episode_steps: 100
   obs_norm: true
   obs_norm_init_steps: 2_000

@@ -49,6 +49,7 @@ def _make_base_env(env_cfg: DictConfig, num_envs: int, device: str) -> EnvBase:
             env_cfg.n_dims,
             batch_size=[num_envs],
             obstacles=env_cfg.obstacles,
+            observe_position=env_cfg.get("observe_position", False),
             max_steps=env_cfg.max_episode_steps,
             device=device,
             **kwargs,
