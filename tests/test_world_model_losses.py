@@ -346,3 +346,18 @@ def test_dyna_uses_fresh_generator_samples():
 def test_docstring_examples_run(module):
     result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert result.attempted > 0 and result.failed == 0
+
+
+def test_dyna_leaves_out_terminal_transitions():
+    value, world, loss = make_dyna()
+    data = transitions()
+    terminated = torch.zeros(data.shape[0], 1, dtype=torch.bool)
+    terminated[: data.shape[0] // 2] = True
+    data["next", "terminated"] = terminated
+    weight = value.module.weight.detach()
+    keep = ~terminated.squeeze(-1)
+    target = (data["next", "observation"][keep] * weight).sum(-1)
+    prediction = ((data["observation"][keep] + 1.0) * weight).sum(-1)
+    torch.testing.assert_close(loss(data)["loss_dyna"], (target - prediction).pow(2).mean())
+    data["next", "terminated"] = torch.ones_like(terminated)
+    assert loss(data)["loss_dyna"].item() == 0.0

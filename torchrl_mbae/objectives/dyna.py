@@ -24,7 +24,10 @@ class DynaValueLoss(LossModule):
 
         L = \big(V_{target}(s') - V(ŝ')\big)^2,
 
-    averaged over the value's dimensions and reduced over the batch. The model
+    averaged over the value's dimensions and reduced over the batch. Transitions
+    whose ``s'`` is terminal are left out (when the batch has the ``terminated``
+    key): the value of a terminal state is never trained by TD(0), so it is no
+    target for anything. The model
     samples are drawn without gradient and the target comes from the target
     parameters, so only the value network's parameters get gradient. The
     target parameters are created with ``create_target_params=True``; update
@@ -73,9 +76,12 @@ class DynaValueLoss(LossModule):
         Attributes:
             next_observation (NestedKey): the real next observation ``s'``.
                 Defaults to ``("next", "observation")``.
+            terminated (NestedKey): whether ``s'`` is terminal; rows where it
+                is True are left out. Defaults to ``("next", "terminated")``.
         """
 
         next_observation: NestedKey = ("next", "observation")
+        terminated: NestedKey = ("next", "terminated")
 
     tensor_keys: _AcceptedKeys
     default_keys = _AcceptedKeys
@@ -122,4 +128,6 @@ class DynaValueLoss(LossModule):
             TensorDict({value_key: model_next}, batch_size),
         )
         error = squared_error(prediction, target.detach(), tensordict.batch_dims)
-        return TensorDict({"loss_dyna": self._reduce_loss(error, tensordict)})
+        terminated = tensordict.get(self.tensor_keys.terminated, None)
+        mask = None if terminated is None else ~terminated.reshape(error.shape)
+        return TensorDict({"loss_dyna": self._reduce_loss(error, tensordict, mask=mask)})
