@@ -89,7 +89,7 @@ class Biped2DImitationEnv(MujocoEnv, utils.EzPickle):
     - **Reward**: ``Σ w_i · exp(−k_i · e_i²)`` over the terms pose (root pitch and joint angles),
       velocity (all generalised velocities, so also the forward speed), torque (actuator torques
       relative to their limits, against zero) and height (pelvis height), each compared with the
-      reference at the current phase. It is 1 at most.
+      reference at the current phase. With the default weights it is at most 1.
     - **Termination**: a fall, when the pelvis drops below ``min_root_height`` or the torso pitches
       beyond ``max_root_pitch``. The registered time limit is 1000 steps (20 s, DeepMimic's
       episode horizon).
@@ -146,6 +146,8 @@ class Biped2DImitationEnv(MujocoEnv, utils.EzPickle):
             reference_path=reference_path,
             **kwargs,
         )
+        if not isinstance(frame_skip, int) or frame_skip < 1:
+            raise ValueError(f"frame_skip must be a positive integer, got {frame_skip!r}")
         self.reward_weights = _reward_table(reward_weights, REWARD_WEIGHTS, "reward_weights")
         self.reward_scales = _reward_table(reward_scales, REWARD_SCALES, "reward_scales")
         self.min_root_height = min_root_height

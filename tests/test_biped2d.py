@@ -210,6 +210,7 @@ def test_time_limit_is_registered():
         ({"reward_scales": {"pose": 1, "velocity": 1, "torque": 1, "speed": 1}}, "reward_scales must have"),
         ({"kp": (100.0, 100.0)}, "kp must be three non-negative gains"),
         ({"kd": (1.0, -1.0, 1.0)}, "kd must be three non-negative gains"),
+        ({"frame_skip": 0}, "frame_skip must be a positive integer, got 0"),
     ],
 )
 def test_bad_arguments_name_the_value(kwargs, message):

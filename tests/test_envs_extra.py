@@ -30,7 +30,7 @@ def _env(name: str, *overrides: str, num_envs: int = 1, seed: int = 0):
 
 @pytest.mark.parametrize("name", ENVS)
 def test_config_composes_with_its_own_defaults(name):
-    backend, *_ , limit = ENVS[name]
+    backend, _, _, limit = ENVS[name]
     assert (CONFIG_DIR / "env" / f"{name}.yaml").is_file()
     cfg = compose_config([f"env={name}"])
     assert cfg.env.name == name and cfg.env.backend == backend
@@ -148,14 +148,18 @@ def _read_scalar(run_dir: Path, name: str) -> list[tuple[int, float]]:
         return [(int(step), float(value)) for step, value in csv.reader(file)]
 
 
-@pytest.mark.parametrize("name", ENVS)
-def test_short_training_writes_eval_reward(name, tmp_path):
+@pytest.mark.parametrize(
+    ("name", "num_envs"),
+    # one batched run: a SerialEnv collector, checkpointed at the end
+    [(name, 1) for name in ENVS] + [("reacher", 2)],
+)
+def test_short_training_writes_eval_reward(name, num_envs, tmp_path):
     cfg = compose_config([
         f"env={name}",
         FEW_NORM_STEPS,
         "collector.total_frames=200",
         "collector.frames_per_batch=100",
-        "collector.num_envs=1",
+        f"collector.num_envs={num_envs}",
         "collector.init_random_frames=100",
         "optim.utd_ratio=0.02",
         "replay_buffer.batch_size=32",
@@ -167,6 +171,7 @@ def test_short_training_writes_eval_reward(name, tmp_path):
     ])
     summary = Trainer(cfg, tmp_path).train()
     assert summary["frames"] == 200
+    assert Path(summary["checkpoint"]).is_file()
     rewards = _read_scalar(tmp_path, "eval/reward")
     assert [step for step, _ in rewards] == [0, 100, 200]
     assert all(torch.isfinite(torch.tensor(value)) for _, value in rewards)
