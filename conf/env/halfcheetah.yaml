@@ -8,7 +8,7 @@ env:
   backend: gym
   id: HalfCheetah-v5
   kwargs: {}
-  # Gymnasium's own limit for HalfCheetah-v5 (20 s at 50 Hz); written out so it can be overridden
+  # Gymnasium's own limit for HalfCheetah-v5 (50 s at 20 Hz); written out so it can be overridden
   max_episode_steps: 1000
   # the reference code normalised states; joint velocities reach tens of rad/s
   obs_norm: true
