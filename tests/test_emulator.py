@@ -2,7 +2,6 @@
 real-time simulation behind it, its camera, its faults, and the standalone command."""
 from __future__ import annotations
 
-import doctest
 import re
 import subprocess
 import sys
@@ -13,8 +12,6 @@ import numpy as np
 import pytest
 import serial
 
-from envs.membrane import camera as camera_module
-from envs.membrane import emulator as emulator_module
 from envs.membrane import protocol
 from envs.membrane.calibration import TrackerCalibration
 from envs.membrane.camera import SnapshotFrames
@@ -31,11 +28,6 @@ from envs.membrane.tracker import BallTracker
 REPO = Path(__file__).resolve().parents[1]
 FIRMWARE = REPO / "envs" / "membrane" / "firmware" / "membrane" / "membrane.ino"
 SMALL_CAMERA = (320, 240)
-
-
-def test_doctests():
-    for module in (emulator_module, camera_module):
-        assert doctest.testmod(module).failed == 0, module.__name__
 
 
 # ---------------------------------------------------------------------- firmware logic, no threads

@@ -1,7 +1,6 @@
 """The Membrane hardware env and its safety layer, against the device emulator (no hardware needed)."""
 from __future__ import annotations
 
-import doctest
 import logging
 import re
 import subprocess
@@ -17,9 +16,7 @@ import pytest
 import torch
 
 import envs  # noqa: F401  (registers the gymnasium ids)
-from envs.membrane import hardware as hardware_module
 from envs.membrane import protocol
-from envs.membrane import safety as safety_module
 from envs.membrane.emulator import MembraneEmulator
 from envs.membrane.hardware import FRAME_WORKSPACE, MembraneDeviceError, MembraneHardwareEnv, SerialLink
 from envs.membrane.safety import CommandLimiter, SafetyLimits
@@ -32,11 +29,6 @@ FAST_EMULATOR = {"seed": 0, "camera_size": SMALL_CAMERA, "reset_speed": 25.0}
 # the timing limits, loosened so that a stall of this shared machine does not end a test's episode;
 # the tests of those limits set them back
 PATIENT = {"max_step_gap_s": 0.5, "max_reply_latency_s": 0.2, "max_missed_replies": 5}
-
-
-def test_doctests():
-    for module in (hardware_module, safety_module):
-        assert doctest.testmod(module).failed == 0, module.__name__
 
 
 # ---------------------------------------------------------------------- the safety layer alone

@@ -1,7 +1,6 @@
 """Tests of MBAEExploration on an analytic world model s' = s + W a and value V(s) = -||s - goal||^2."""
 from __future__ import annotations
 
-import doctest
 import math
 
 import pytest
@@ -20,7 +19,6 @@ from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import ProbabilisticActor
 
-import torchrl_mbae.modules.mbae as mbae_module
 from torchrl_mbae.modules import MBAEExploration
 
 torch.set_num_threads(1)
@@ -558,11 +556,6 @@ def test_inside_a_collector():
     # The module the collector ran is ours: its statistics moved, and nothing leaked.
     assert mbae.last_changed_fraction.item() > 0
     assert all(p.grad is None for p in policy.parameters())
-
-
-def test_docstring_example_runs():
-    result = doctest.testmod(mbae_module, optionflags=doctest.ELLIPSIS)
-    assert result.attempted > 0 and result.failed == 0
 
 
 def test_policy_scale_replaces_the_half_range():

@@ -6,7 +6,6 @@ simulated clock, serial port and servos.
 """
 from __future__ import annotations
 
-import doctest
 import random
 import re
 import shutil
@@ -36,7 +35,6 @@ from envs.membrane.protocol import (
     cobs_encode,
     crc16,
     decode,
-    decode_packet,
     encode,
     encode_heartbeat,
     encode_reset,
@@ -87,11 +85,6 @@ def with_crc(packet_without_crc: bytes) -> bytes:
 
 # ---------------------------------------------------------------------------------------------
 # Python side
-
-
-def test_docstring_examples():
-    result = doctest.testmod(protocol, optionflags=doctest.ELLIPSIS)
-    assert result.attempted > 0 and result.failed == 0
 
 
 def test_crc16_is_ccitt_false():

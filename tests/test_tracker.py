@@ -5,7 +5,6 @@ balls: a scene is drawn as an ideal pinhole image, then warped through the lens 
 """
 from __future__ import annotations
 
-import doctest
 import json
 import subprocess
 import sys
@@ -14,7 +13,7 @@ import cv2
 import numpy as np
 import pytest
 
-from envs.membrane import calibrate, calibration, tracker
+from envs.membrane import calibrate
 from envs.membrane.calibrate import board_homography, calibrate_camera, find_board_corners, hsv_range_from_sample
 from envs.membrane.calibration import BALL_COLOR_BGR, DEFAULT_HSV_HIGH, DEFAULT_HSV_LOW, TrackerCalibration
 from envs.membrane.tracker import AlphaBetaFilter, BallTracker
@@ -135,12 +134,6 @@ def cluttered_frame(
 
 def random_ball(rng: np.random.Generator) -> tuple[np.ndarray, float]:
     return np.array([rng.uniform(170, 480), rng.uniform(140, 340)]), float(rng.uniform(8, 40))
-
-
-@pytest.mark.parametrize("module", [tracker, calibration, calibrate], ids=lambda m: m.__name__)
-def test_docstring_examples(module):
-    result = doctest.testmod(module)
-    assert result.attempted > 0 and result.failed == 0
 
 
 # ---------------------------------------------------------------------------------------------

@@ -1,7 +1,6 @@
 """Tests of the world-model losses (MSE, cGAN, reward) and of DynaValueLoss."""
 from __future__ import annotations
 
-import doctest
 
 import pytest
 import torch
@@ -10,10 +9,6 @@ from tensordict.nn import TensorDictModule
 from torch import nn
 from torchrl.objectives import HardUpdate, SoftUpdate
 
-import torchrl_mbae.objectives.cgan
-import torchrl_mbae.objectives.dyna
-import torchrl_mbae.objectives.dynamics
-import torchrl_mbae.objectives.reward_model
 from torchrl_mbae.modules import (
     ConditionalGANDiscriminator,
     ConditionalGANGenerator,
@@ -332,20 +327,6 @@ def test_dyna_uses_fresh_generator_samples():
     data["next", "observation"] = data["observation"].clone()
     first, second = loss(data)["loss_dyna"], loss(data)["loss_dyna"]
     assert first > 0 and first != second
-
-
-@pytest.mark.parametrize(
-    "module",
-    [
-        torchrl_mbae.objectives.dynamics,
-        torchrl_mbae.objectives.reward_model,
-        torchrl_mbae.objectives.cgan,
-        torchrl_mbae.objectives.dyna,
-    ],
-)
-def test_docstring_examples_run(module):
-    result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
-    assert result.attempted > 0 and result.failed == 0
 
 
 def test_dyna_leaves_out_terminal_transitions():

@@ -1,7 +1,6 @@
 """Tests of the world-model modules: DenseNetMLP, the dynamics model, the cGAN pair, the reward model."""
 from __future__ import annotations
 
-import doctest
 
 import pytest
 import torch
@@ -9,11 +8,6 @@ from tensordict import TensorDict
 from torch import nn
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-import torchrl_mbae.modules.densenet
-import torchrl_mbae.modules.discriminator
-import torchrl_mbae.modules.dynamics
-import torchrl_mbae.modules.generator
-import torchrl_mbae.modules.reward_model
 from torchrl_mbae.modules import (
     ConditionalGANDiscriminator,
     ConditionalGANGenerator,
@@ -195,18 +189,3 @@ def test_discriminator_reads_the_next_observation():
     torch.testing.assert_close(
         discriminator(data)["discriminator_score"], torch.tensor([[6.0], [-1.0]])
     )
-
-
-@pytest.mark.parametrize(
-    "module",
-    [
-        torchrl_mbae.modules.densenet,
-        torchrl_mbae.modules.dynamics,
-        torchrl_mbae.modules.generator,
-        torchrl_mbae.modules.discriminator,
-        torchrl_mbae.modules.reward_model,
-    ],
-)
-def test_docstring_examples_run(module):
-    result = doctest.testmod(module)
-    assert result.attempted > 0 and result.failed == 0

@@ -10,7 +10,6 @@ robot), velocities in u/s. See docs/membrane.md.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
