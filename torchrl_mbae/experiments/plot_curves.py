@@ -63,8 +63,9 @@ def frames_to_reach(frames: np.ndarray, returns: np.ndarray, threshold: float) -
     return int(frames[reached[0]]) if reached.size else None
 
 
-def summarize(curves, *, baseline: str, final_window: int) -> dict:
-    """Per arm: seeds, final mean ± std (mean of the last ``final_window`` evals), frames to the baseline's final."""
+def summarize(curves, *, baseline: str, final_window: int, thresholds: tuple[float, ...] = ()) -> dict:
+    """Per arm: seeds, final mean ± std (mean of the last ``final_window`` evals), frames to the baseline's
+    final return and to each of ``thresholds``."""
     means = {arm: mean_curve(runs) for arm, runs in curves.items()}
     if baseline not in means:
         raise ValueError(f"baseline {baseline!r} is not among the arms {sorted(means)}")
@@ -79,6 +80,7 @@ def summarize(curves, *, baseline: str, final_window: int) -> dict:
             "first_return_mean": float(mean[0]),
             "frames": int(frames[-1]),
             "frames_to_baseline_final": frames_to_reach(frames, mean, baseline_final),
+            "frames_to_threshold": {str(t): frames_to_reach(frames, mean, t) for t in thresholds},
         }
     return summary
 
@@ -111,22 +113,27 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--baseline", required=True, help="the arm whose final return is the threshold")
     parser.add_argument("--final-window", type=int, default=3, help="evals averaged for a final return")
     parser.add_argument("--title", default=None)
+    parser.add_argument("--thresholds", type=float, nargs="*", default=[], help="further returns to time")
     args = parser.parse_args(argv)
     curves = read_curves(args.results / "curves")
-    summary = summarize(curves, baseline=args.baseline, final_window=args.final_window)
+    summary = summarize(curves, baseline=args.baseline, final_window=args.final_window,
+                        thresholds=tuple(args.thresholds))
     plot(curves, summary, args.results / "learning_curves.png", title=args.title or args.results.name)
     (args.results / "summary.json").write_text(json.dumps(summary, indent=2))
+    def frames(value: int | None) -> str:
+        return "not reached" if value is None else f"{value:,}"
+
+    extra = "".join(f" frames to reach {t:g} |" for t in args.thresholds)
     lines = [
-        f"| arm | seeds | first eval return | final return (mean ± std over seeds, last {args.final_window} evals) "
-        f"| frames to reach {args.baseline}'s final ({summary['baseline_final_return']:.1f}) |",
-        "|---|---|---|---|---|",
+        f"| arm | seeds | final return (mean ± std over seeds, last {args.final_window} evals) "
+        f"| frames to reach {args.baseline}'s final ({summary['baseline_final_return']:.1f}) |{extra}",
+        "|---|---|---|---|" + "---|" * len(args.thresholds),
     ]
-    for arm, row in summary["arms"].items():
-        reach = row["frames_to_baseline_final"]
+    for arm, row in sorted(summary["arms"].items()):
+        reached = "".join(f" {frames(row['frames_to_threshold'][str(t)])} |" for t in args.thresholds)
         lines.append(
-            f"| {arm} | {len(row['seeds'])} | {row['first_return_mean']:.1f} | "
-            f"{row['final_return_mean']:.1f} ± {row['final_return_std']:.1f} | "
-            f"{reach if reach is not None else 'not reached'} |"
+            f"| {arm} | {len(row['seeds'])} | {row['final_return_mean']:.1f} ± {row['final_return_std']:.1f} | "
+            f"{frames(row['frames_to_baseline_final'])} |{reached}"
         )
     (args.results / "summary.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

@@ -52,6 +52,9 @@ def run_one(run_dir: Path, overrides: list[str], total_frames: int, log: Path) -
     """Runs one training to completion (or skips it); returns its wall-clock seconds."""
     if finished(run_dir, total_frames):
         return 0.0
+    # an unfinished run starts again from scratch: its CSV logs would otherwise be appended to
+    shutil.rmtree(run_dir, ignore_errors=True)
+    run_dir.mkdir(parents=True)
     start = time.perf_counter()
     command = [sys.executable, str(REPO / "train.py"), *overrides, "progress_bar=false", f"hydra.run.dir={run_dir}"]
     with open(log, "w") as output:
@@ -85,7 +88,7 @@ def main(argv: list[str] | None = None) -> None:
 
     def execute(job):
         name, seed, run_dir, overrides, total_frames = job
-        seconds = run_one(run_dir, overrides, total_frames, run_dir / "stdout.log")
+        seconds = run_one(run_dir, overrides, total_frames, run_dir.parent / f"{run_dir.name}.stdout.log")
         shutil.copy(run_dir / "logs" / "scalars" / "eval" / "reward.csv", curves / f"{name}_seed{seed}.csv")
         print(f"{name} seed {seed}: done in {seconds:.0f} s ({run_dir})", flush=True)
 

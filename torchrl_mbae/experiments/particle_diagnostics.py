@@ -1,0 +1,100 @@
+"""What a trained particle-world agent has learned: its value landscape, MBAE's direction, where it gets stuck.
+
+For each run directory (loaded with :func:`torchrl_mbae.pipeline.load.load_run`) it measures, over
+``--episodes`` deterministic evaluation episodes:
+
+- ``value_along_rays``: the mean of ``V(α·u)`` over random unit directions ``u`` in the normalised
+  observation space, for ``α`` in 0..3 (a good critic is highest at 0, where the target is);
+- ``cos_value_gradient``: the mean cosine between ``−∂V/∂s`` and ``target − position`` at the
+  evaluation start states (1: the critic's slope points at the target);
+- ``cos_mbae_delta``: the same for MBAE's ``Δ`` at the policy mean (runs with MBAE only);
+- ``refused_fraction``, ``stuck_episodes`` (episodes with over half their moves refused),
+  ``median_final_distance``, ``mean_abs_action``.
+
+Usage::
+
+    python -m torchrl_mbae.experiments.particle_diagnostics outputs/sweeps/particle10d/*/seed_0 \\
+        --out docs/results/particle10d/diagnostics.json
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import torch
+from tensordict import TensorDict
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from torchrl_mbae.pipeline.load import load_run
+
+
+def value_along_rays(value, observation_dim: int, *, radii=(0.0, 0.5, 1.0, 2.0, 3.0), directions: int = 64):
+    """``{α: mean V(α·u)}`` over random unit directions ``u``."""
+    units = torch.nn.functional.normalize(torch.randn(directions, observation_dim), dim=-1)
+    with torch.no_grad():
+        return {
+            float(radius): value(TensorDict(observation=radius * units, batch_size=[directions]))["state_value"]
+            .mean()
+            .item()
+            for radius in radii
+        }
+
+
+def diagnose(run_dir: Path, *, episodes: int, seed: int) -> dict:
+    """The measurements above for one run."""
+    torch.manual_seed(seed)
+    env, agent, cfg = load_run(run_dir, num_envs=episodes, seed=seed)
+    start = env.reset()
+    to_target = start["target"] - start["position"]
+    observation = start["observation"].clone().requires_grad_(True)
+    value = agent.value(TensorDict(observation=observation, batch_size=observation.shape[:1]))["state_value"]
+    (value_gradient,) = torch.autograd.grad(value.sum(), observation)
+    # the first n_dims entries of the observation are target - position, with or without observe_position
+    offset_gradient = value_gradient[..., : to_target.shape[-1]]
+    result = {
+        "run": str(run_dir),
+        "episodes": episodes,
+        "value_along_rays": value_along_rays(agent.value, start["observation"].shape[-1]),
+        "cos_value_gradient": torch.cosine_similarity(-offset_gradient, to_target, dim=-1).mean().item(),
+    }
+    with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
+        loc = agent.actor(start.clone())["loc"]
+    if agent.exploration is not None:
+        delta = agent.exploration.action_delta(start["observation"], loc, policy_scale=torch.ones_like(loc))
+        result["cos_mbae_delta"] = torch.cosine_similarity(delta, to_target, dim=-1).mean().item()
+    with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
+        rollout = env.rollout(cfg.env.max_episode_steps, agent.actor, tensordict=start.clone(),
+                              auto_reset=False, break_when_any_done=False)
+    refused = (rollout["next", "reward"].squeeze(-1) < -1.9).float()
+    final_distance = (rollout["next", "target"] - rollout["next", "position"])[:, -1].norm(dim=-1)
+    result.update(
+        refused_fraction=refused.mean().item(),
+        stuck_episodes=(refused.mean(-1) > 0.5).float().mean().item(),
+        median_final_distance=final_distance.median().item(),
+        mean_abs_action=rollout["action"].abs().mean().item(),
+    )
+    return result
+
+
+def main(argv: list[str] | None = None) -> list[dict]:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", type=Path, nargs="+")
+    parser.add_argument("--episodes", type=int, default=200)
+    parser.add_argument("--seed", type=int, default=10_000)
+    parser.add_argument("--out", type=Path, default=Path("outputs/particle_diagnostics.json"))
+    args = parser.parse_args(argv)
+    results = [diagnose(run, episodes=args.episodes, seed=args.seed) for run in args.runs]
+    for result in results:
+        rays = ", ".join(f"{radius:g}: {value:.1f}" for radius, value in result["value_along_rays"].items())
+        print(f"{result['run']}\n  V along rays {{{rays}}}; cos(-dV/ds, to target) {result['cos_value_gradient']:.2f}; "
+              f"cos(MBAE delta, to target) {result.get('cos_mbae_delta', float('nan')):.2f}\n"
+              f"  refused {result['refused_fraction']:.2f}, stuck episodes {result['stuck_episodes']:.2f}, "
+              f"median final distance {result['median_final_distance']:.2f}, mean |a| {result['mean_abs_action']:.2f}")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(results, indent=2))
+    return results
+
+
+if __name__ == "__main__":
+    main()
