@@ -246,3 +246,15 @@ def test_load_run_gives_back_the_trained_policy(tmp_path):
     assert agent.actor.module[0].module[1].log_std.exp()[0].item() == pytest.approx(0.3)
     assert torch.equal(env.transform[-1].loc, saved["obs_stats"][0])
     assert env.batch_size == (3,)
+
+
+@pytest.mark.parametrize("backend", ["tensorboard", "wandb"])
+def test_optional_logger_backends_need_their_package(backend, tmp_path):
+    import importlib.util
+
+    cfg = compose_config([*SHORT, f"logger={backend}"])
+    if importlib.util.find_spec(backend) is None:
+        with pytest.raises(ConfigError, match=f"logger.backend={backend} needs the {backend} package: pip install"):
+            validate_config(cfg)
+    else:
+        validate_config(cfg)
