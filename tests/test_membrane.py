@@ -361,14 +361,14 @@ def test_draw_rejects_unknown_view():
 
 
 def test_train_py_runs_membrane_target(tmp_path):
-    """A short ``train.py env=membrane_target`` run writes the eval reward log."""
+    """A short run of the headline command, ``train.py env=membrane_target mbae.p=0.25``, writes its logs."""
     import subprocess
     import sys
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
     command = [
-        sys.executable, "train.py", "env=membrane_target", "mbae=off",
+        sys.executable, "train.py", "env=membrane_target", "mbae.p=0.25",
         "collector.total_frames=1000", "collector.frames_per_batch=500", "collector.init_random_frames=500",
         "collector.num_envs=2", "env.obs_norm_init_steps=256", "optim.utd_ratio=0.02",
         "eval.every_frames=500", "eval.episodes=2", "eval.num_envs=2", "progress_bar=false",
@@ -380,3 +380,7 @@ def test_train_py_runs_membrane_target(tmp_path):
     assert [int(frames) for frames, _ in rows] == [0, 500, 1000]
     # two 256-step episodes: per step, the reward is at most 5 and at least -(27/13.35)^2*2 - 2
     assert all(-256 * 11 < float(value) < 256 * 5 for _, value in rows)
+    # MBAE explored (after the random warm-up batch) and the world model trained
+    fractions = (tmp_path / "logs/scalars/mbae/fraction.csv").read_text().split()
+    assert float(fractions[-1].split(",")[1]) > 0
+    assert (tmp_path / "logs/scalars/world_model/loss_generator.csv").is_file()
