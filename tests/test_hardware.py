@@ -17,7 +17,7 @@ import torch
 
 import envs  # noqa: F401  (registers the gymnasium ids)
 from envs.membrane import protocol
-from envs.membrane.emulator import MembraneEmulator
+from envs.membrane.emulator import FIRMWARE_CONTROL_PERIOD, MembraneEmulator
 from envs.membrane.hardware import FRAME_WORKSPACE, MembraneDeviceError, MembraneHardwareEnv, SerialLink
 from envs.membrane.safety import CommandLimiter, SafetyLimits
 from envs.membrane.sim import MembraneSim
@@ -202,12 +202,13 @@ def test_adversarial_actions_reach_the_wire_clipped_and_rate_limited(emulator, m
     assert np.all(np.isfinite(velocities)) and np.all(np.abs(velocities) <= 10.0)
     changes = np.abs(np.diff(np.vstack([np.zeros(5), velocities]), axis=0))
     assert np.all(changes <= 200.0 * env.period + 1e-3)
-    # the pins stay within the safe travel, up to a period's jitter at the speed limit, and up to
-    # how late the commands arrived: each one is held until the next, on a loaded machine longer
+    # the pins stay within the safe travel, up to what the speed limit covers while a command is held
+    # longer than planned: until the firmware's next tick (it applies commands every 10 ms), and
+    # for as long as the next command came late (on a loaded machine)
     arrivals = [at for at, message in emulator.received_messages()
                 if at >= started and isinstance(message, protocol.VelocityCommand)]
     lateness = max(float(np.max(np.diff(arrivals))) - env.period, 0.0)
-    margin = 0.06 + 10.0 * lateness
+    margin = 10.0 * (FIRMWARE_CONTROL_PERIOD + lateness)
     assert np.min(setpoints) >= 1.0 - margin and np.max(setpoints) <= 5.0 + margin
 
 
