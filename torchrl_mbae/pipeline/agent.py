@@ -49,7 +49,6 @@ class Agent:
         modules: every module with state, by name, for checkpoints.
         transferable: the names in ``modules`` that ``init_from`` loads.
         exploration: the MBAE module, or ``None``.
-        world_model: the world model MBAE differentiates, or ``None``.
     """
 
     actor: ProbabilisticActor
@@ -60,7 +59,6 @@ class Agent:
     modules: dict[str, nn.Module]
     transferable: tuple[str, ...]
     exploration: MBAEExploration | None = None
-    world_model: TensorDictModuleBase | None = None
 
 
 class _WithParams(TensorDictModuleBase):
@@ -235,5 +233,4 @@ def make_agent(cfg: DictConfig, env: EnvBase) -> Agent:
         modules=modules,
         transferable=("actor", "value", *world_model_modules, *(("reward_model",) if reward_model else ())),
         exploration=mbae,
-        world_model=world_model,
     )

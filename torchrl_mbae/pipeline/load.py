@@ -48,9 +48,8 @@ def load_run(
     path = Path(path)
     cfg = compose_config([*_run_overrides(path), *overrides])
     state = load_checkpoint(checkpoint_path(path))
-    env = make_env(
-        cfg.env, num_envs=num_envs, seed=cfg.seed if seed is None else seed, device=cfg.device, obs_stats=state["obs_stats"]
-    )
+    seed = cfg.seed if seed is None else seed
+    env = make_env(cfg.env, num_envs=num_envs, seed=seed, device=cfg.device, obs_stats=state["obs_stats"])
     agent = make_agent(cfg, env)
     load_modules(agent.modules, state, agent.modules)
     return env, agent, cfg

@@ -109,13 +109,12 @@ class Trainer:
         self.updates = 0
         # fractional updates owed to the collected frames (optim.utd_ratio)
         self.update_credit = 0.0
-        self.init_loaded: list[str] = []
         if resume is not None:
             self._load_state(resume)
         elif init is not None:
             # a module the source run did not have (a world model, after a CACLA-only sim run) starts fresh
-            self.init_loaded = [name for name in self.agent.transferable if name in init["modules"]]
-            load_modules(self.agent.modules, init, self.init_loaded)
+            available = [name for name in self.agent.transferable if name in init["modules"]]
+            load_modules(self.agent.modules, init, available)
             # the target networks start from the loaded weights, not the random ones
             for step in self.agent.loss_steps.values():
                 if step.target_updater is not None:
@@ -126,7 +125,6 @@ class Trainer:
         self.last_eval: float | None = None
         self.last_eval_frames: int | None = None
         self._stop_requested = False
-        self.recent_fps = 0.0
 
     # ---------------------------------------------------------------- state
     def state_dict(self) -> dict[str, Any]:
@@ -247,8 +245,8 @@ class Trainer:
         self.frames += data.numel()
         if self.agent.exploration is not None:
             self.agent.exploration.step(data.numel())
-        warm = self.frames >= cfg.collector.init_random_frames and len(self.replay_buffer) >= cfg.replay_buffer.batch_size
-        if warm:
+        warm = self.frames >= cfg.collector.init_random_frames
+        if warm and len(self.replay_buffer) >= cfg.replay_buffer.batch_size:
             self.update_credit += data.numel() * cfg.optim.utd_ratio
             num_updates = int(self.update_credit)
             self.update_credit -= num_updates
@@ -256,7 +254,7 @@ class Trainer:
                 update_start = time.perf_counter()
                 metrics.update(self._update(num_updates))
                 metrics["train/updates_per_s"] = num_updates / max(time.perf_counter() - update_start, 1e-9)
-        metrics["train/fps"] = self.recent_fps
+        metrics["train/fps"] = (self.frames - self._run_start_frames) / (time.perf_counter() - self._run_start)
         self._log_batch(data, metrics)
 
     def evaluate(self) -> dict[str, float]:
@@ -286,8 +284,8 @@ class Trainer:
             disable=not cfg.progress_bar,
             dynamic_ncols=True,
         )
-        start = time.perf_counter()
-        start_frames = self.frames
+        start = self._run_start = time.perf_counter()
+        start_frames = self._run_start_frames = self.frames
         if self.frames == 0:
             self.evaluate()
         next_eval = self._next_multiple(cfg.eval.every_frames)
@@ -297,7 +295,6 @@ class Trainer:
             for data in collector:
                 collect_time = time.perf_counter() - collect_start
                 self._process_batch(data.reshape(-1), collect_time)
-                self.recent_fps = (self.frames - start_frames) / (time.perf_counter() - start)
                 if next_eval and self.frames >= next_eval:
                     self.evaluate()
                     next_eval = self._next_multiple(cfg.eval.every_frames)
