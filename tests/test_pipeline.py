@@ -137,6 +137,9 @@ def test_sigint_writes_a_checkpoint_and_exits_cleanly(tmp_path):
         (["algo.weighting=adv"], "algo.weighting='adv' is invalid: must be one of none, td, var"),
         (["env.backend=unity"], "env.backend='unity' is invalid: must be one of particle, gym, dmc"),
         (["optim.actor_lr=0"], "optim.actor_lr=0 is invalid: must be a positive number"),
+        (["mbae.p=1.5"], "mbae.p=1.5 is invalid: must be a number in [0, 1]"),
+        (["mbae.normalize=unit"], "mbae.normalize='unit' is invalid: must be one of std, l2, none"),
+        (["world_model.noise_dim=0"], "world_model.noise_dim=0 is invalid: must be a positive integer"),
     ],
 )
 def test_bad_config_is_rejected_with_one_clear_line(overrides, message):
@@ -258,3 +261,9 @@ def test_optional_logger_backends_need_their_package(backend, tmp_path):
             validate_config(cfg)
     else:
         validate_config(cfg)
+
+
+@pytest.mark.parametrize("env", sorted(p.stem for p in (REPO / "conf" / "env").glob("*.yaml")))
+@pytest.mark.parametrize("mbae", ["on", "off"])
+def test_every_shipped_config_validates(env, mbae):
+    validate_config(compose_config([f"env={env}", f"mbae={mbae}"]))

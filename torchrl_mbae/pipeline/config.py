@@ -107,6 +107,41 @@ _CHECKS: tuple[tuple[str, Callable[[Any], str | None]], ...] = (
 )
 
 
+# checked only with mbae=on, the only time these sections are read
+_MBAE_CHECKS: tuple[tuple[str, Callable[[Any], str | None]], ...] = (
+    ("mbae.p", _in_unit_interval),
+    ("mbae.action_lr_init", _non_negative_number),
+    ("mbae.action_lr_end", _non_negative_number),
+    ("mbae.annealing_num_steps", _optional(_positive_int)),
+    ("mbae.schedule", _one_of(("linear", "temperature"))),
+    ("mbae.temperature_exponent", _positive_number),
+    ("mbae.temperature_min", _in_unit_interval),
+    ("mbae.normalize", _one_of(("std", "l2", "none"))),
+    ("mbae.random_length", _boolean),
+    ("mbae.num_samples", _positive_int),
+    ("mbae.start_from", _one_of(("sample", "mean"))),
+    ("mbae.step_scale", _one_of(("policy_std", "range"))),
+    ("mbae.use_reward_model", _boolean),
+    ("mbae.value_use_target", _boolean),
+    ("world_model.type", _one_of(("gan", "mse"))),
+    ("world_model.hidden", _positive_int_list),
+    ("world_model.dropout", lambda v: None if isinstance(v, (int, float)) and 0 <= v < 1 else "must be in [0, 1)"),
+    ("world_model.lr", _positive_number),
+    ("world_model.every", _positive_int),
+    ("world_model.pretrain_frames", _non_negative_int),
+    ("world_model.reward_hidden", _positive_int_list),
+    ("world_model.reward_lr", _positive_number),
+    ("dyna.every", _non_negative_int),
+)
+_GAN_CHECKS: tuple[tuple[str, Callable[[Any], str | None]], ...] = (
+    ("world_model.noise_dim", _positive_int),
+    ("world_model.discriminator_hidden", _positive_int_list),
+    ("world_model.discriminator_lr", _positive_number),
+    ("world_model.mse_coeff", _non_negative_number),
+    ("world_model.adversarial_coeff", _non_negative_number),
+)
+
+
 def _fail(key: str, value: Any, reason: str) -> ConfigError:
     return ConfigError(f"{key}={value!r} is invalid: {reason}")
 
@@ -155,7 +190,12 @@ def validate_config(cfg: DictConfig) -> None:
         ...
         torchrl_mbae.pipeline.config.ConfigError: collector.total_frames=-5 is invalid: must be a positive integer
     """
-    for key, check in _CHECKS:
+    checks = list(_CHECKS)
+    if OmegaConf.select(cfg, "mbae.enabled", default=False):
+        checks += _MBAE_CHECKS
+        if OmegaConf.select(cfg, "world_model.type") == "gan":
+            checks += _GAN_CHECKS
+    for key, check in checks:
         value = OmegaConf.select(cfg, key, default="<missing>")
         if value == "<missing>":
             raise ConfigError(f"{key} is missing from the config")
