@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from torchrl_mbae.experiments.bench_membrane import best_rate
+from torchrl_mbae.experiments.timing import best_rate
 from torchrl_mbae.pipeline.compose import compose_config
 from torchrl_mbae.pipeline.env import make_env
 

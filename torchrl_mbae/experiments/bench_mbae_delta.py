@@ -18,9 +18,6 @@ from __future__ import annotations
 import argparse
 import json
 import platform
-import statistics
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import torch
@@ -28,6 +25,7 @@ from tensordict import TensorDict
 from tensordict.nn import TensorDictSequential
 from torchrl.data import Bounded
 
+from torchrl_mbae.experiments.timing import median_seconds
 from torchrl_mbae.modules import (
     ConditionalGANGenerator,
     DenseNetMLP,
@@ -36,24 +34,6 @@ from torchrl_mbae.modules import (
 )
 from torchrl_mbae.modules.actor import make_gaussian_actor
 from torchrl_mbae.modules.value import make_value_network
-
-
-def median_seconds(call: Callable[[], object], *, repeats: int, number: int) -> float:
-    """Median over ``repeats`` runs of the mean time of ``number`` calls, after a warm-up.
-
-    Examples:
-        >>> median_seconds(lambda: sum(range(100)), repeats=3, number=10) > 0
-        True
-    """
-    for _ in range(number):
-        call()
-    runs = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        for _ in range(number):
-            call()
-        runs.append((time.perf_counter() - start) / number)
-    return statistics.median(runs)
 
 
 def run(*, batch: int, dim: int, noise_dim: int, repeats: int, number: int) -> dict[str, float]:

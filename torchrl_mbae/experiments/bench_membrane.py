@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import json
 import platform
-import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -28,24 +27,12 @@ import numpy as np
 import torch
 
 from envs.membrane.sim import MembraneSim
+from torchrl_mbae.experiments.bench_envs import bare_torchrl_run, raw_run
+from torchrl_mbae.experiments.timing import best_rate
 
 # task -> (gymnasium id, Hydra env config)
 ENVS = {"target": ("MembraneTarget-v0", "membrane_target"), "stack": ("MembraneStack-v0", "membrane_stack")}
 DEFAULT_OUTPUT = Path(__file__).resolve().parents[2] / "docs" / "membrane_benchmark.json"
-
-
-def best_rate(run: Callable[[], int], *, repeats: int) -> float:
-    """Best items per second over ``repeats`` calls of ``run``, which returns how many it did.
-
-    >>> best_rate(lambda: 10, repeats=2) > 0
-    True
-    """
-    rates = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        count = run()
-        rates.append(count / (time.perf_counter() - start))
-    return max(rates)
 
 
 def sim_run(task: str, steps: int) -> Callable[[], int]:
@@ -83,8 +70,6 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--output", type=Path, default=DEFAULT_OUTPUT, help="JSON file to write")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
-    # imported here: bench_envs imports best_rate from this module
-    from torchrl_mbae.experiments.bench_envs import bare_torchrl_run, raw_run
 
     results: dict = {
         "unit": "steps/s (draw: frames/s), best of repeats, one thread",
