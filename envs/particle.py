@@ -54,7 +54,7 @@ class ParticleEnv(EnvBase):
 
     Examples:
         >>> import torch
-        >>> from envs.particle import ParticleEnv
+        >>> from torchrl_mbae_envs.particle import ParticleEnv
         >>> env = ParticleEnv(n_dims=3, batch_size=[4], seed=0)
         >>> td = env.rollout(5)
         >>> td["next", "reward"].shape

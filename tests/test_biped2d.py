@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import envs  # noqa: F401  (registers the gymnasium ids)
-from envs.biped2d import REWARD_SCALES, REWARD_WEIGHTS, Biped2DImitationEnv, BipedReference
+import torchrl_mbae_envs  # noqa: F401  (registers the gymnasium ids)
+from torchrl_mbae_envs.biped2d import REWARD_SCALES, REWARD_WEIGHTS, Biped2DImitationEnv, BipedReference
 from torchrl_mbae.experiments.make_biped_reference import lowest_foot_points, make_reference
 
 
@@ -45,7 +45,7 @@ def test_reference_matches_its_generator(reference):
 
 
 def test_reference_feet_alternate_on_the_ground(reference):
-    model = mujoco.MjModel.from_xml_path(str(envs.biped2d.MODEL_PATH))
+    model = mujoco.MjModel.from_xml_path(str(torchrl_mbae_envs.biped2d.MODEL_PATH))
     feet = lowest_foot_points(model, reference.qpos)
     # some foot touches the ground in every frame, and none sinks into it
     assert np.abs(feet.min(axis=1)).max() < 5e-3
@@ -59,7 +59,7 @@ def test_reference_feet_alternate_on_the_ground(reference):
 
 
 def test_stance_foot_does_not_slide(reference):
-    model = mujoco.MjModel.from_xml_path(str(envs.biped2d.MODEL_PATH))
+    model = mujoco.MjModel.from_xml_path(str(torchrl_mbae_envs.biped2d.MODEL_PATH))
     data = mujoco.MjData(model)
     foot = model.body("foot_right").id
     positions = []

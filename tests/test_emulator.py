@@ -12,18 +12,18 @@ import numpy as np
 import pytest
 import serial
 
-from envs.membrane import protocol
-from envs.membrane.calibration import TrackerCalibration
-from envs.membrane.camera import SnapshotFrames
-from envs.membrane.emulator import (
+from torchrl_mbae_envs.membrane import protocol
+from torchrl_mbae_envs.membrane.calibration import TrackerCalibration
+from torchrl_mbae_envs.membrane.camera import SnapshotFrames
+from torchrl_mbae_envs.membrane.emulator import (
     FAULTS,
     FIRMWARE_CONTROL_PERIOD,
     FIRMWARE_RESET_SPEED,
     EmulatedFirmware,
     MembraneEmulator,
 )
-from envs.membrane.protocol import StatusFlag
-from envs.membrane.tracker import BallTracker
+from torchrl_mbae_envs.membrane.protocol import StatusFlag
+from torchrl_mbae_envs.membrane.tracker import BallTracker
 
 REPO = Path(__file__).resolve().parents[1]
 FIRMWARE = REPO / "envs" / "membrane" / "firmware" / "membrane" / "membrane.ino"
@@ -263,7 +263,7 @@ def test_every_fault_name_can_be_injected():
 
 def test_the_command_serves_the_port_the_frames_and_the_calibration(tmp_path):
     process = subprocess.Popen(
-        [sys.executable, "-m", "envs.membrane.emulator", "--directory", str(tmp_path), "--seed", "1",
+        [sys.executable, "-m", "torchrl_mbae_envs.membrane.emulator", "--directory", str(tmp_path), "--seed", "1",
          "--camera-size", "320", "240", "--duration", "20"],
         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )

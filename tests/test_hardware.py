@@ -15,13 +15,13 @@ import numpy as np
 import pytest
 import torch
 
-import envs  # noqa: F401  (registers the gymnasium ids)
-from envs.membrane import protocol
-from envs.membrane.emulator import FIRMWARE_CONTROL_PERIOD, MembraneEmulator
-from envs.membrane.hardware import FRAME_WORKSPACE, MembraneDeviceError, MembraneHardwareEnv, SerialLink
-from envs.membrane.safety import CommandLimiter, SafetyLimits
-from envs.membrane.sim import MembraneSim
-from envs.membrane.target import target_reward
+import torchrl_mbae_envs  # noqa: F401  (registers the gymnasium ids)
+from torchrl_mbae_envs.membrane import protocol
+from torchrl_mbae_envs.membrane.emulator import FIRMWARE_CONTROL_PERIOD, MembraneEmulator
+from torchrl_mbae_envs.membrane.hardware import FRAME_WORKSPACE, MembraneDeviceError, MembraneHardwareEnv, SerialLink
+from torchrl_mbae_envs.membrane.safety import CommandLimiter, SafetyLimits
+from torchrl_mbae_envs.membrane.sim import MembraneSim
+from torchrl_mbae_envs.membrane.target import target_reward
 
 REPO = Path(__file__).resolve().parents[1]
 SMALL_CAMERA = (320, 240)
@@ -288,7 +288,7 @@ def test_a_stop_is_sent_at_interpreter_exit(tmp_path):
     script = textwrap.dedent("""
         import sys
         import numpy as np
-        from envs.membrane.hardware import MembraneHardwareEnv
+        from torchrl_mbae_envs.membrane.hardware import MembraneHardwareEnv
         env = MembraneHardwareEnv(port=sys.argv[1], camera=sys.argv[2], calibration=sys.argv[3], toss=False)
         env.reset()
         for _ in range(5):
@@ -323,7 +323,7 @@ def test_envs_on_one_port_share_the_robot_and_an_interrupted_episode_truncates(e
 
 def test_reconnection_is_bounded_and_logged(tmp_path, caplog):
     calibration = MembraneEmulator(camera_size=SMALL_CAMERA).calibration
-    with caplog.at_level(logging.WARNING, logger="envs.membrane.hardware"):
+    with caplog.at_level(logging.WARNING, logger="torchrl_mbae_envs.membrane.hardware"):
         with pytest.raises(MembraneDeviceError, match="cannot reach the robot on .*: 3 attempts over"):
             MembraneHardwareEnv(port=str(tmp_path / "nothing"), camera=iter(()), calibration=calibration,
                                 connect_attempts=3, retry_delay_s=0.01)

@@ -8,11 +8,11 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 from gymnasium.utils.passive_env_checker import env_render_passive_checker
 
-import envs  # noqa: F401  (registers the gymnasium ids)
-from envs.membrane import drawing
-from envs.membrane.sim import MembraneSim
-from envs.membrane.stack import REST_SPEED, stack_reward
-from envs.membrane.target import GOAL_RADIUS, MembraneTargetEnv, target_reward
+import torchrl_mbae_envs  # noqa: F401  (registers the gymnasium ids)
+from torchrl_mbae_envs.membrane import drawing
+from torchrl_mbae_envs.membrane.sim import MembraneSim
+from torchrl_mbae_envs.membrane.stack import REST_SPEED, stack_reward
+from torchrl_mbae_envs.membrane.target import GOAL_RADIUS, MembraneTargetEnv, target_reward
 
 ENV_IDS = {"target": "MembraneTarget-v0", "stack": "MembraneStack-v0"}
 OBS_SIZES = {"target": 16, "stack": 18}

@@ -4,7 +4,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.envs.utils import check_env_specs
 
-from envs.particle import ParticleEnv
+from torchrl_mbae_envs.particle import ParticleEnv
 
 
 def place(env: ParticleEnv, position, target):

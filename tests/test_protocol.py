@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from envs.membrane import protocol
-from envs.membrane.protocol import (
+from torchrl_mbae_envs.membrane import protocol
+from torchrl_mbae_envs.membrane.protocol import (
     BadCRC,
     BadFraming,
     BadLength,

@@ -13,10 +13,10 @@ import cv2
 import numpy as np
 import pytest
 
-from envs.membrane import calibrate
-from envs.membrane.calibrate import board_homography, calibrate_camera, find_board_corners, hsv_range_from_sample
-from envs.membrane.calibration import BALL_COLOR_BGR, DEFAULT_HSV_HIGH, DEFAULT_HSV_LOW, TrackerCalibration
-from envs.membrane.tracker import AlphaBetaFilter, BallTracker
+from torchrl_mbae_envs.membrane import calibrate
+from torchrl_mbae_envs.membrane.calibrate import board_homography, calibrate_camera, find_board_corners, hsv_range_from_sample
+from torchrl_mbae_envs.membrane.calibration import BALL_COLOR_BGR, DEFAULT_HSV_HIGH, DEFAULT_HSV_LOW, TrackerCalibration
+from torchrl_mbae_envs.membrane.tracker import AlphaBetaFilter, BallTracker
 
 WIDTH, HEIGHT = 640, 480
 CAMERA_MATRIX = np.array([[520.0, 0.0, 330.0], [0.0, 515.0, 235.0], [0.0, 0.0, 1.0]])
@@ -408,7 +408,7 @@ def test_calibration_command_recovers_the_camera_and_the_tracker_then_finds_the_
 
     output = tmp_path / "calibration.json"
     command = [
-        sys.executable, "-m", "envs.membrane.calibrate", "--output", str(output), "--board", "9x6",
+        sys.executable, "-m", "torchrl_mbae_envs.membrane.calibrate", "--output", str(output), "--board", "9x6",
         "--images", str(tmp_path / "board_*.png"),
         "--plane-image", str(tmp_path / "plane.png"), "--plane-origin", *map(str, PLANE_ORIGIN),
         "--plane-col-step", *map(str, PLANE_COL_STEP), "--plane-row-step", *map(str, PLANE_ROW_STEP),
@@ -429,7 +429,7 @@ def test_calibration_command_recovers_the_camera_and_the_tracker_then_finds_the_
     # --base keeps what is not recomputed.
     updated = tmp_path / "updated.json"
     subprocess.run(
-        [sys.executable, "-m", "envs.membrane.calibrate", "--output", str(updated), "--base", str(output)],
+        [sys.executable, "-m", "torchrl_mbae_envs.membrane.calibrate", "--output", str(updated), "--base", str(output)],
         check=True, capture_output=True, text=True, timeout=60,
     )  # fmt: skip
     assert TrackerCalibration.load(updated).to_dict() == fitted.to_dict()

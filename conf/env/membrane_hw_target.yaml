@@ -13,7 +13,7 @@ env:
   # the camera: a device index (0), a device path or stream URL OpenCV opens, an image file another
   # process keeps replacing (the standalone emulator's frame.bmp), or "emulator" (port=emulator only)
   camera: emulator
-  # the tracker calibration file (python -m envs.membrane.calibrate); null takes the emulator's
+  # the tracker calibration file (python -m torchrl_mbae_envs.membrane.calibrate); null takes the emulator's
   calibration: null
   kwargs:
     port: ${env.port}

@@ -12,7 +12,7 @@ from torchrl.envs import ObservationNorm, RewardSum, StepCounter, TransformedEnv
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.objectives import SoftUpdate
 
-from envs.particle import ParticleEnv
+from torchrl_mbae_envs.particle import ParticleEnv
 from torchrl_mbae.modules import (
     DenseNetMLP,
     DeterministicDynamicsModel,

@@ -7,7 +7,7 @@ import cv2
 import gymnasium as gym
 import numpy as np
 
-from envs.membrane.sim import NUM_PINS, MembraneSim
+from torchrl_mbae_envs.membrane.sim import NUM_PINS, MembraneSim
 
 #: Distances in the task rewards are measured in units of half the frame's width (13.35 u), the
 #: normalisation of the original Box2D model's observations; this keeps the distance terms of
@@ -16,7 +16,7 @@ REWARD_LENGTH_SCALE = 13.35
 
 
 class MembraneEnv(gym.Env):
-    """Base of the Membrane tasks: a :class:`~envs.membrane.sim.MembraneSim` behind the gym API.
+    """Base of the Membrane tasks: a :class:`~torchrl_mbae_envs.membrane.sim.MembraneSim` behind the gym API.
 
     Subclasses set :attr:`task` and :attr:`observation_size`, and implement :meth:`_observe` and
     :meth:`_reward`. Actions are the five pin-velocity commands in ``[-1, 1]``.

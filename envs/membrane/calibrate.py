@@ -1,4 +1,4 @@
-"""Calibrate the tracking camera: write the calibration file that :class:`~envs.membrane.tracker.BallTracker` reads.
+"""Calibrate the tracking camera: write the calibration file that :class:`~torchrl_mbae_envs.membrane.tracker.BallTracker` reads.
 
 Three independent parts, each from its own input; a part not given is kept from ``--base``:
 
@@ -12,7 +12,7 @@ Three independent parts, each from its own input; a part not given is kept from 
 
 Usage::
 
-    python -m envs.membrane.calibrate --output calibration.json --board 9x6 \\
+    python -m torchrl_mbae_envs.membrane.calibrate --output calibration.json --board 9x6 \\
         --images 'calib/*.png' \\
         --plane-image plane.png --plane-origin 2 28 --plane-col-step 2.5 0 --plane-row-step 0 -2.5 \\
         --hsv-sample ball.png --hsv-roi 310 230 12 12
@@ -34,7 +34,7 @@ from typing import Sequence
 import cv2
 import numpy as np
 
-from envs.membrane.calibration import DEFAULT_HSV_HIGH, DEFAULT_HSV_LOW, TrackerCalibration
+from torchrl_mbae_envs.membrane.calibration import DEFAULT_HSV_HIGH, DEFAULT_HSV_LOW, TrackerCalibration
 
 __all__ = ["find_board_corners", "calibrate_camera", "board_homography", "hsv_range_from_sample", "main"]
 
@@ -187,7 +187,7 @@ def _board_size(text: str) -> tuple[int, int]:
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="python -m envs.membrane.calibrate", description=__doc__.split("\n\n")[0]
+        prog="python -m torchrl_mbae_envs.membrane.calibrate", description=__doc__.split("\n\n")[0]
     )
     parser.add_argument("--output", required=True, help="the calibration file to write (JSON)")
     parser.add_argument("--base", help="an existing calibration file; parts not recomputed are kept from it")

@@ -15,7 +15,7 @@ File format (``"format": "membrane-tracker-calibration"``, ``"version": 1``)::
       "reprojection_error_px": 0.12                # RMS of the intrinsic fit, or null
     }
 
-``python -m envs.membrane.calibrate`` writes it (see :mod:`envs.membrane.calibrate`).
+``python -m torchrl_mbae_envs.membrane.calibrate`` writes it (see :mod:`torchrl_mbae_envs.membrane.calibrate`).
 
 Examples:
     >>> import numpy as np
@@ -36,9 +36,9 @@ from typing import Any, Sequence
 import numpy as np
 
 # the ball's colour and its HSV range are defined once, with the drawing the emulator's camera shows
-from envs.membrane.drawing import BALL_COLOR_BGR
-from envs.membrane.drawing import BALL_HSV_LOWER as DEFAULT_HSV_LOW
-from envs.membrane.drawing import BALL_HSV_UPPER as DEFAULT_HSV_HIGH
+from torchrl_mbae_envs.membrane.drawing import BALL_COLOR_BGR
+from torchrl_mbae_envs.membrane.drawing import BALL_HSV_LOWER as DEFAULT_HSV_LOW
+from torchrl_mbae_envs.membrane.drawing import BALL_HSV_UPPER as DEFAULT_HSV_HIGH
 
 __all__ = ["BALL_COLOR_BGR", "DEFAULT_HSV_LOW", "DEFAULT_HSV_HIGH", "TrackerCalibration"]
 
@@ -64,7 +64,7 @@ def _hsv(value: Sequence[int], name: str) -> tuple[int, int, int]:
 
 @dataclass(frozen=True, eq=False, kw_only=True)
 class TrackerCalibration:
-    """A camera calibration for :class:`~envs.membrane.tracker.BallTracker`.
+    """A camera calibration for :class:`~torchrl_mbae_envs.membrane.tracker.BallTracker`.
 
     Args:
         image_size: ``(width, height)`` of the frames, in pixels.

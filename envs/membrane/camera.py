@@ -56,7 +56,7 @@ class VideoCaptureFrames:
         >>> VideoCaptureFrames("/nonexistent/camera%03d.png")
         Traceback (most recent call last):
         ...
-        envs.membrane.camera.CameraError: cannot open camera '/nonexistent/camera%03d.png' with OpenCV
+        torchrl_mbae_envs.membrane.camera.CameraError: cannot open camera '/nonexistent/camera%03d.png' with OpenCV
     """
 
     def __init__(self, capture: int | str | cv2.VideoCapture, *, buffer_size: int | None = 1) -> None:

@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 
 if TYPE_CHECKING:
-    from envs.membrane.sim import MembraneGeometry
+    from torchrl_mbae_envs.membrane.sim import MembraneGeometry
 
 View = Literal["schematic", "camera"]
 VIEWS = ("schematic", "camera")
@@ -59,7 +59,7 @@ def schematic_homography(geometry: MembraneGeometry, width: int, height: int) ->
     """Map world ``(x, y, 1)`` to pixels for the schematic view: uniform scale, y up, centred.
 
     Examples:
-        >>> from envs.membrane.sim import MembraneSim
+        >>> from torchrl_mbae_envs.membrane.sim import MembraneSim
         >>> h = schematic_homography(MembraneSim("target").geometry, 300, 400)
         >>> h.shape
         (3, 3)
@@ -81,7 +81,7 @@ def camera_homography(geometry: MembraneGeometry, width: int, height: int) -> np
 
     Examples:
         >>> import numpy as np
-        >>> from envs.membrane.sim import MembraneSim
+        >>> from torchrl_mbae_envs.membrane.sim import MembraneSim
         >>> geometry = MembraneSim("target").geometry
         >>> h = camera_homography(geometry, 640, 480)
         >>> corner = h @ np.array([geometry.frame_x[0], geometry.frame_y[0], 1.0])
@@ -121,7 +121,7 @@ def draw_scene(geometry: MembraneGeometry, *, pin_positions: np.ndarray,
 
     Examples:
         >>> import numpy as np
-        >>> from envs.membrane.sim import MembraneSim
+        >>> from torchrl_mbae_envs.membrane.sim import MembraneSim
         >>> sim = MembraneSim("target")
         >>> image = draw_scene(sim.geometry, pin_positions=np.zeros(5), ball_position=np.array([13.35, 2.5]))
         >>> image.shape, image.dtype

@@ -2,16 +2,16 @@
 
 :class:`MembraneEmulator` stands in for the robot. A thread
 
-- opens a pseudo-terminal and speaks the serial protocol of :mod:`envs.membrane.protocol` on it,
+- opens a pseudo-terminal and speaks the serial protocol of :mod:`torchrl_mbae_envs.membrane.protocol` on it,
   behaving as the firmware does (:class:`EmulatedFirmware`: STATUS replies, velocity and reset
   motion, the travel and speed clamps, STOP, the watchdog);
-- steps the same :class:`~envs.membrane.sim.MembraneSim` as ``MembraneTarget-v0`` in real time,
+- steps the same :class:`~torchrl_mbae_envs.membrane.sim.MembraneSim` as ``MembraneTarget-v0`` in real time,
   one 1/50 s period at a time, driving its pins with the firmware's setpoints (which advance
   every 10 ms, as on the microcontroller), so observations mean the same as in simulation;
 - serves camera frames drawn from the simulation's state with OpenCV (the camera view of
-  :mod:`envs.membrane.drawing`, plus a little sensor noise), in-process as the iterator
+  :mod:`torchrl_mbae_envs.membrane.drawing`, plus a little sensor noise), in-process as the iterator
   :attr:`MembraneEmulator.camera` and, with ``write_frames=True``, as an image file that it
-  replaces every tick (for a host in another process; see :class:`~envs.membrane.camera.SnapshotFrames`);
+  replaces every tick (for a host in another process; see :class:`~torchrl_mbae_envs.membrane.camera.SnapshotFrames`);
 - injects faults on request (:meth:`MembraneEmulator.inject`): dropped bytes, corrupted frames,
   a disconnect, a frozen camera, a lost ball, added latency.
 
@@ -19,12 +19,12 @@ The serial port is a symbolic link to the pseudo-terminal (:attr:`MembraneEmulat
 a disconnect removes and the reconnection points at a new pseudo-terminal, as udev's
 ``/dev/serial/by-id/`` links do for a USB device that comes back.
 
-Run standalone with ``python -m envs.membrane.emulator`` (``--help`` lists the options); it
+Run standalone with ``python -m torchrl_mbae_envs.membrane.emulator`` (``--help`` lists the options); it
 prints the port, the frame file and the calibration file to give the hardware env.
 
 Examples:
     >>> import serial
-    >>> from envs.membrane import protocol
+    >>> from torchrl_mbae_envs.membrane import protocol
     >>> with MembraneEmulator(seed=0, camera_size=(320, 240)) as emulator:
     ...     port = serial.serial_for_url(emulator.port, protocol.BAUD_RATE, timeout=1.0)
     ...     _ = port.write(protocol.encode_heartbeat(sequence=7))
@@ -57,11 +57,11 @@ from typing import Iterator
 import cv2
 import numpy as np
 
-from envs.membrane import protocol
-from envs.membrane.calibration import TrackerCalibration
-from envs.membrane.drawing import camera_homography, draw_scene
-from envs.membrane.protocol import StatusFlag
-from envs.membrane.sim import MembraneSim
+from torchrl_mbae_envs.membrane import protocol
+from torchrl_mbae_envs.membrane.calibration import TrackerCalibration
+from torchrl_mbae_envs.membrane.drawing import camera_homography, draw_scene
+from torchrl_mbae_envs.membrane.protocol import StatusFlag
+from torchrl_mbae_envs.membrane.sim import MembraneSim
 
 __all__ = [
     "FAULTS",
@@ -115,7 +115,7 @@ class EmulatedFirmware:
 
     Examples:
         >>> import numpy as np
-        >>> from envs.membrane import protocol
+        >>> from torchrl_mbae_envs.membrane import protocol
         >>> firmware = EmulatedFirmware(np.zeros(5))
         >>> reply = firmware.handle(protocol.VelocityCommand(velocities=[30, 1, 0, 0, -1], sequence=4), now_ms=0)
         >>> reply.ack_sequence, reply.flags  # 30 u/s was clamped to 25
@@ -279,7 +279,7 @@ class MembraneEmulator:
     Attributes:
         port: the serial port to open, a link to the current pseudo-terminal.
         camera: the camera, an endless iterator of ``(height, width, 3)`` BGR frames.
-        calibration: the camera's :class:`~envs.membrane.calibration.TrackerCalibration`
+        calibration: the camera's :class:`~torchrl_mbae_envs.membrane.calibration.TrackerCalibration`
             (an ideal camera whose homography maps pixels to model units).
         frames_path: the frame file (written only with ``write_frames``).
         injected: how many faults of each kind were injected.
@@ -645,7 +645,7 @@ class MembraneEmulator:
 
 def _parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
-        prog="python -m envs.membrane.emulator",
+        prog="python -m torchrl_mbae_envs.membrane.emulator",
         description="Emulate the Membrane robot on a pseudo-terminal: its serial protocol, MuJoCo physics "
                     "and a camera that writes frames to a file.",
     )
@@ -665,7 +665,7 @@ def _parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """The ``python -m envs.membrane.emulator`` command.
+    """The ``python -m torchrl_mbae_envs.membrane.emulator`` command.
 
     Examples:
         >>> main(["--duration", "0.2", "--camera-size", "64", "48"])  # doctest: +ELLIPSIS

@@ -5,18 +5,18 @@ so a policy trained in simulation runs on the robot unchanged. It owns
 
 - a serial link to the microcontroller (:class:`SerialLink`, over pyserial's
   ``serial_for_url``: a device path, a pseudo-terminal or a URL such as ``loop://``), and
-- a camera (anything :func:`envs.membrane.camera.open_camera` takes: an OpenCV
+- a camera (anything :func:`torchrl_mbae_envs.membrane.camera.open_camera` takes: an OpenCV
   ``VideoCapture`` or a device index, a snapshot file, any iterator of BGR frames), whose frames
-  a :class:`~envs.membrane.tracker.BallTracker` turns into the ball's position and velocity.
+  a :class:`~torchrl_mbae_envs.membrane.tracker.BallTracker` turns into the ball's position and velocity.
 
-With ``port="emulator"`` it starts a :class:`~envs.membrane.emulator.MembraneEmulator` for a dry
+With ``port="emulator"`` it starts a :class:`~torchrl_mbae_envs.membrane.emulator.MembraneEmulator` for a dry
 run, uses its camera and calibration, and stops it on :meth:`MembraneHardwareEnv.close`.
 
 Each step sends the action's pin-velocity command, waits for the end of the control period and
 observes. The observation is the target, the tracked ball, and the pins: hobby servos report no
 position, so the pins are the firmware's setpoints, from the latest STATUS reply moved on by the
 acknowledged command to the moment of observation. The safety layer (docs/hardware.md,
-section 6): commands pass a :class:`~envs.membrane.safety.CommandLimiter`; a STOP is sent on every
+section 6): commands pass a :class:`~torchrl_mbae_envs.membrane.safety.CommandLimiter`; a STOP is sent on every
 exception, on truncation, on close and at interpreter exit; overruns of the control period are
 counted and logged; tracking loss, a frozen camera, a camera or serial failure, missing or late
 replies and pauses of the loop truncate the episode with ``info["reason"]`` saying why, instead
@@ -59,15 +59,15 @@ import gymnasium as gym
 import numpy as np
 import serial
 
-from envs.membrane import protocol
-from envs.membrane.calibration import TrackerCalibration
-from envs.membrane.camera import CameraSpec, open_camera
-from envs.membrane.emulator import MembraneEmulator
-from envs.membrane.protocol import StatusFlag
-from envs.membrane.safety import FIRMWARE_TRAVEL, CommandLimiter, SafetyLimits
-from envs.membrane.sim import NUM_PINS, OBJECT_X_RANGE, TARGET_Y_RANGE
-from envs.membrane.target import GOAL_RADIUS, target_reward
-from envs.membrane.tracker import BallEstimate, BallTracker
+from torchrl_mbae_envs.membrane import protocol
+from torchrl_mbae_envs.membrane.calibration import TrackerCalibration
+from torchrl_mbae_envs.membrane.camera import CameraSpec, open_camera
+from torchrl_mbae_envs.membrane.emulator import MembraneEmulator
+from torchrl_mbae_envs.membrane.protocol import StatusFlag
+from torchrl_mbae_envs.membrane.safety import FIRMWARE_TRAVEL, CommandLimiter, SafetyLimits
+from torchrl_mbae_envs.membrane.sim import NUM_PINS, OBJECT_X_RANGE, TARGET_Y_RANGE
+from torchrl_mbae_envs.membrane.target import GOAL_RADIUS, target_reward
+from torchrl_mbae_envs.membrane.tracker import BallEstimate, BallTracker
 
 __all__ = [
     "EMULATOR",
@@ -153,7 +153,7 @@ class SerialLink:
     Open links are sent a STOP and closed at interpreter exit.
 
     Examples:
-        >>> from envs.membrane.emulator import MembraneEmulator
+        >>> from torchrl_mbae_envs.membrane.emulator import MembraneEmulator
         >>> with MembraneEmulator(seed=0, camera_size=(64, 48)) as emulator:
         ...     link = SerialLink(emulator.port)
         ...     link.connect()
@@ -402,7 +402,7 @@ def _load_calibration(calibration: str | Path | TrackerCalibration | None, port:
     if calibration is None:
         raise ValueError(
             f"calibration is needed with port={port!r}: a tracker calibration file written by "
-            "`python -m envs.membrane.calibrate` (only port='emulator' brings its own)"
+            "`python -m torchrl_mbae_envs.membrane.calibrate` (only port='emulator' brings its own)"
         )
     return TrackerCalibration.load(calibration)
 
@@ -489,8 +489,8 @@ class MembraneHardwareEnv(gym.Env):
     (from the camera), 5 pin positions and 5 pin velocities (the firmware's setpoints, see the
     module docstring), in u and u/s; no noise is added, the sensors bring their own. Action (5,
     float32): pin-velocity commands in ``[-1, 1]``, 1 meaning 25 u/s up as in simulation, made
-    safe by a :class:`~envs.membrane.safety.CommandLimiter`. Reward:
-    :func:`~envs.membrane.target.target_reward` of the tracked ball and the command sent. The
+    safe by a :class:`~torchrl_mbae_envs.membrane.safety.CommandLimiter`. Reward:
+    :func:`~torchrl_mbae_envs.membrane.target.target_reward` of the tracked ball and the command sent. The
     episode never terminates; it is truncated by the time limit, or by a fault with
     ``info["reason"]`` set.
 
@@ -509,14 +509,14 @@ class MembraneHardwareEnv(gym.Env):
     Keyword Args:
         port: the serial port (a device such as ``/dev/serial/by-id/...``, a pseudo-terminal,
             a pyserial URL), or ``"emulator"`` to start the device emulator for a dry run.
-        camera: anything :func:`~envs.membrane.camera.open_camera` takes, or ``"emulator"`` (the
+        camera: anything :func:`~torchrl_mbae_envs.membrane.camera.open_camera` takes, or ``"emulator"`` (the
             started emulator's camera; only with ``port="emulator"``).
-        calibration: the tracker calibration, a :class:`~envs.membrane.calibration.TrackerCalibration`
+        calibration: the tracker calibration, a :class:`~torchrl_mbae_envs.membrane.calibration.TrackerCalibration`
             or its JSON file; ``None`` takes the emulator's (only with ``port="emulator"``).
         baudrate: the serial line speed.
         control_rate_hz: steps per second (the simulation's is 50).
-        safety: a :class:`~envs.membrane.safety.SafetyLimits`, or a mapping of its fields.
-        tracker: keyword arguments of :class:`~envs.membrane.tracker.BallTracker` (``dt`` is the
+        safety: a :class:`~torchrl_mbae_envs.membrane.safety.SafetyLimits`, or a mapping of its fields.
+        tracker: keyword arguments of :class:`~torchrl_mbae_envs.membrane.tracker.BallTracker` (``dt`` is the
             control period); ``max_speed`` defaults to :data:`MAX_BALL_SPEED` and ``workspace``
             to :data:`FRAME_WORKSPACE`.
         toss: whether reset tosses the ball before shaping the membrane.
@@ -524,7 +524,7 @@ class MembraneHardwareEnv(gym.Env):
         reset_attempts: resets tried before :meth:`reset` raises :class:`MembraneDeviceError`.
         connect_attempts, retry_delay_s, reply_timeout_s: the reconnection bounds, see
             :class:`SerialLink`.
-        emulator: keyword arguments of :class:`~envs.membrane.emulator.MembraneEmulator`, used
+        emulator: keyword arguments of :class:`~torchrl_mbae_envs.membrane.emulator.MembraneEmulator`, used
             only with ``port="emulator"``.
         render_mode: ``None`` or ``"rgb_array"`` (the latest camera frame, RGB).
 
@@ -532,7 +532,7 @@ class MembraneHardwareEnv(gym.Env):
     evaluation envs, for instance. An env whose episode another one interrupted truncates it.
 
     Attributes:
-        safety: the enforced :class:`~envs.membrane.safety.SafetyLimits`.
+        safety: the enforced :class:`~torchrl_mbae_envs.membrane.safety.SafetyLimits`.
         period: the control period, seconds.
         overruns: steps that came after their control period had ended, since construction.
         truncations: truncated episodes by reason category (``"serial"``, ``"tracking"``,

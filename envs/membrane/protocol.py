@@ -528,7 +528,7 @@ def decode_packet(packet: bytes) -> Message:
         >>> decode_packet(bytes.fromhex("01 04 01 00 00 00 00"))
         Traceback (most recent call last):
         ...
-        envs.membrane.protocol.BadCRC: bad CRC: got 0x0000, computed 0x469c
+        torchrl_mbae_envs.membrane.protocol.BadCRC: bad CRC: got 0x0000, computed 0x469c
     """
     if len(packet) < HEADER_SIZE + CRC_SIZE:
         raise ShortFrame(
@@ -567,7 +567,7 @@ def decode(frame: bytes) -> Message:
         >>> decode(b"\\x00\\x03ab\\x00")
         Traceback (most recent call last):
         ...
-        envs.membrane.protocol.ShortFrame: short frame: 2 bytes, a packet has at least 7 (5 header + 2 CRC)
+        torchrl_mbae_envs.membrane.protocol.ShortFrame: short frame: 2 bytes, a packet has at least 7 (5 header + 2 CRC)
     """
     frame = bytes(frame)
     if len(frame) < 2 or frame[0] != FRAME_DELIMITER or frame[-1] != FRAME_DELIMITER:

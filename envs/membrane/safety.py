@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from envs.membrane import protocol
+from torchrl_mbae_envs.membrane import protocol
 
 __all__ = ["FIRMWARE_TRAVEL", "FIRMWARE_MAX_PIN_SPEED", "SafetyLimits", "CommandLimiter", "stoppable_speed"]
 

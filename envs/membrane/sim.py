@@ -17,7 +17,7 @@ from typing import Literal
 import mujoco
 import numpy as np
 
-from envs.membrane.drawing import View, draw_scene
+from torchrl_mbae_envs.membrane.drawing import View, draw_scene
 
 MODEL_PATH = Path(__file__).with_name("membrane.xml")
 
@@ -293,7 +293,7 @@ class MembraneSim:
         Keyword Args:
             view: ``"schematic"`` (frame, pins, links, objects and the target on white) or
                 ``"camera"`` (what the fixed tracking camera sees: no target, a perspective
-                given by :func:`envs.membrane.drawing.camera_homography`).
+                given by :func:`torchrl_mbae_envs.membrane.drawing.camera_homography`).
 
         Returns:
             A ``(height, width, 3)`` BGR ``uint8`` image.

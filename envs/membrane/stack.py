@@ -5,7 +5,7 @@ from typing import Any
 
 import numpy as np
 
-from envs.membrane.base_env import REWARD_LENGTH_SCALE, MembraneEnv
+from torchrl_mbae_envs.membrane.base_env import REWARD_LENGTH_SCALE, MembraneEnv
 
 ACTION_COST = 0.05
 STACKED_BONUS = 10.0
@@ -19,7 +19,7 @@ def stack_reward(box_positions: np.ndarray, box_velocities: np.ndarray, action: 
 
     With the higher box as the top one, ``dx`` is its horizontal offset from the lower box and
     ``dy`` its height above the lower box minus one box side, both in units of
-    :data:`~envs.membrane.base_env.REWARD_LENGTH_SCALE`. The reward is
+    :data:`~torchrl_mbae_envs.membrane.base_env.REWARD_LENGTH_SCALE`. The reward is
     ``-|dx| - |dy| - 0.05 sum|a|``; *nearly stacked* (offsets within half a side horizontally and
     a quarter side vertically) adds ``2 - |dx|``; *stacked at rest* (nearly stacked with both
     boxes slower than :data:`REST_SPEED`) adds 10 and ends the episode.
@@ -63,7 +63,7 @@ class MembraneStackEnv(MembraneEnv):
     termination: :func:`stack_reward`; ``gymnasium.make`` truncates at 256 steps. Each reset
     drops the two boxes at random, non-overlapping places onto a random membrane shape.
 
-    Keyword arguments are those of :class:`~envs.membrane.base_env.MembraneEnv`.
+    Keyword arguments are those of :class:`~torchrl_mbae_envs.membrane.base_env.MembraneEnv`.
 
     Examples:
         >>> import gymnasium as gym

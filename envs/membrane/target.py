@@ -5,7 +5,7 @@ from typing import Any
 
 import numpy as np
 
-from envs.membrane.base_env import REWARD_LENGTH_SCALE, MembraneEnv
+from torchrl_mbae_envs.membrane.base_env import REWARD_LENGTH_SCALE, MembraneEnv
 
 #: The goal is reached when the ball's centre is within this distance (u) of the target: the
 #: ball's radius, i.e. when the ball covers the target point.
@@ -19,7 +19,7 @@ def target_reward(ball_xy: np.ndarray, target_xy: np.ndarray, action: np.ndarray
     """The move-to-target reward: ``-dx^2 - dy^2 + 5 [within goal_radius] - 2 mean|a|``.
 
     ``dx, dy`` are the ball's offsets from the target in units of
-    :data:`~envs.membrane.base_env.REWARD_LENGTH_SCALE`; ``goal_radius`` is in model units.
+    :data:`~torchrl_mbae_envs.membrane.base_env.REWARD_LENGTH_SCALE`; ``goal_radius`` is in model units.
 
     Examples:
         >>> import numpy as np
@@ -44,7 +44,7 @@ class MembraneTargetEnv(MembraneEnv):
     :func:`target_reward`. The episode never terminates; ``gymnasium.make`` truncates it at 256
     steps (5.12 s). Each reset draws a new ball start, target and membrane shape.
 
-    Keyword arguments are those of :class:`~envs.membrane.base_env.MembraneEnv`.
+    Keyword arguments are those of :class:`~torchrl_mbae_envs.membrane.base_env.MembraneEnv`.
 
     Examples:
         >>> import gymnasium as gym

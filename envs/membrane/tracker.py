@@ -14,7 +14,7 @@ Per frame, :class:`BallTracker`:
 
 Examples:
     >>> import cv2, numpy as np
-    >>> from envs.membrane.calibration import BALL_COLOR_BGR, TrackerCalibration
+    >>> from torchrl_mbae_envs.membrane.calibration import BALL_COLOR_BGR, TrackerCalibration
     >>> homography = np.array([[0.05, 0, 0], [0, -0.05, 24], [0, 0, 1]])  # 20 px per unit, y up
     >>> tracker = BallTracker(TrackerCalibration.for_ideal_camera(image_size=(640, 480), homography=homography))
     >>> frame = np.full((480, 640, 3), 200, np.uint8)
@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from envs.membrane.calibration import TrackerCalibration
+from torchrl_mbae_envs.membrane.calibration import TrackerCalibration
 
 __all__ = ["AlphaBetaFilter", "BallEstimate", "BallTracker"]
 
@@ -158,7 +158,7 @@ class BallTracker:
 
     Examples:
         >>> import numpy as np
-        >>> from envs.membrane.calibration import TrackerCalibration
+        >>> from torchrl_mbae_envs.membrane.calibration import TrackerCalibration
         >>> calibration = TrackerCalibration.for_ideal_camera(image_size=(64, 48), homography=np.eye(3))
         >>> BallTracker(calibration, workspace=((0, 0), (64, 48))).update(np.zeros((48, 64, 3), np.uint8)).frames_lost
         1

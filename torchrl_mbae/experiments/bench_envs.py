@@ -64,7 +64,7 @@ def raw_run(name: str, steps: int) -> Callable[[], int]:
 
     import gymnasium as gym
 
-    import envs  # noqa: F401  (registers the project's gymnasium ids)
+    import torchrl_mbae_envs  # noqa: F401  (registers the project's gymnasium ids)
 
     env = gym.make(env_cfg.id, **env_cfg.kwargs)
     env.reset(seed=0)
@@ -95,7 +95,7 @@ def bare_torchrl_run(name: str, steps: int) -> Callable[[], int]:
     else:
         from torchrl.envs import GymEnv
 
-        import envs  # noqa: F401  (registers the project's gymnasium ids)
+        import torchrl_mbae_envs  # noqa: F401  (registers the project's gymnasium ids)
 
         env = GymEnv(env_cfg.id, **env_cfg.kwargs)
     env.set_seed(0)

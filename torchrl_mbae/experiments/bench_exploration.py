@@ -32,7 +32,7 @@ def collector_fps(env, policy, *, frames: int, frames_per_batch: int) -> float:
     """Frames per second of a Collector running ``policy`` in ``env`` for ``frames`` frames.
 
     Examples:
-        >>> from envs.particle import ParticleEnv
+        >>> from torchrl_mbae_envs.particle import ParticleEnv
         >>> from torchrl.envs.utils import RandomPolicy
         >>> env = ParticleEnv(n_dims=2, batch_size=[4], seed=0)
         >>> collector_fps(env, RandomPolicy(env.action_spec), frames=80, frames_per_batch=40) > 0

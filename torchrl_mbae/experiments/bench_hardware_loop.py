@@ -44,9 +44,9 @@ from typing import Any
 
 import numpy as np
 
-from envs.membrane import protocol
-from envs.membrane.emulator import FAULTS
-from envs.membrane.hardware import MembraneHardwareEnv
+from torchrl_mbae_envs.membrane import protocol
+from torchrl_mbae_envs.membrane.emulator import FAULTS
+from torchrl_mbae_envs.membrane.hardware import MembraneHardwareEnv
 
 #: Where each fault's truncation reason is expected to start.
 EXPECTED_CATEGORY = {

@@ -2,7 +2,7 @@
 
 Measures, for ``MembraneTarget-v0`` and ``MembraneStack-v0``:
 
-- ``sim``: bare :class:`~envs.membrane.sim.MembraneSim` control steps (what the device emulator
+- ``sim``: bare :class:`~torchrl_mbae_envs.membrane.sim.MembraneSim` control steps (what the device emulator
   drives);
 - ``gym``: ``gymnasium.make(id)`` steps with uniformly random actions, resetting at episode ends
   (:func:`~torchrl_mbae.experiments.bench_envs.raw_run`);
@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from envs.membrane.sim import MembraneSim
+from torchrl_mbae_envs.membrane.sim import MembraneSim
 from torchrl_mbae.experiments.bench_envs import bare_torchrl_run, raw_run
 from torchrl_mbae.experiments.timing import best_rate
 

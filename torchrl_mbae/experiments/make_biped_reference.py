@@ -31,7 +31,7 @@ import mujoco
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from envs.biped2d import MODEL_PATH, REFERENCE_PATH, Biped2DImitationEnv, BipedReference
+from torchrl_mbae_envs.biped2d import MODEL_PATH, REFERENCE_PATH, Biped2DImitationEnv, BipedReference
 
 GAIT_PERIOD_S = 1.0  # a cadence of 120 steps per minute, normal for adults
 STRIDE_M = 1.0  # two steps; 1 m/s, a slow adult walk

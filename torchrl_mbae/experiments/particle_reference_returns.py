@@ -18,7 +18,7 @@ import torch
 from tensordict.nn import TensorDictModule
 from torchrl.envs.utils import RandomPolicy
 
-from envs.particle import ParticleEnv
+from torchrl_mbae_envs.particle import ParticleEnv
 from torchrl_mbae.pipeline.evaluate import evaluate
 
 

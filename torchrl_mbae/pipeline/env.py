@@ -25,7 +25,7 @@ _MIN_OBSERVATION_SCALE = 1e-3
 
 
 def _make_gym_env(env_id: str, kwargs: dict, device: str):
-    import envs  # noqa: F401  (registers the project's gymnasium ids)
+    import torchrl_mbae_envs  # noqa: F401  (registers the project's gymnasium ids)
     from torchrl.envs import GymEnv
 
     return GymEnv(env_id, device=device, **kwargs)
@@ -43,7 +43,7 @@ def _make_dmc_env(domain: str, task: str, kwargs: dict, device: str):
 def _make_base_env(env_cfg: DictConfig, num_envs: int, device: str) -> EnvBase:
     kwargs = dict(env_cfg.get("kwargs") or {})
     if env_cfg.backend == "particle":
-        from envs.particle import ParticleEnv
+        from torchrl_mbae_envs.particle import ParticleEnv
 
         return ParticleEnv(
             env_cfg.n_dims,
@@ -68,7 +68,7 @@ def observation_stats(env: EnvBase, *, steps: int, key: str = "observation") -> 
     """Mean and standard deviation of ``key`` over about ``steps`` frames of uniformly random actions.
 
     Examples:
-        >>> from envs.particle import ParticleEnv
+        >>> from torchrl_mbae_envs.particle import ParticleEnv
         >>> loc, scale = observation_stats(ParticleEnv(n_dims=2, batch_size=[8], seed=0), steps=800)
         >>> loc.shape, bool((scale > 3).all())
         (torch.Size([2]), True)

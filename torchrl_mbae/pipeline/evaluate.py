@@ -26,7 +26,7 @@ def evaluate(
     ``max_steps`` steps counts as ended there.
 
     Examples:
-        >>> from envs.particle import ParticleEnv
+        >>> from torchrl_mbae_envs.particle import ParticleEnv
         >>> from torchrl.envs.utils import RandomPolicy
         >>> env = ParticleEnv(n_dims=2, batch_size=[4], max_steps=20, seed=0)
         >>> result = evaluate(env, RandomPolicy(env.action_spec), episodes=6, max_steps=20)
