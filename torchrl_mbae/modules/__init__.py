@@ -7,6 +7,8 @@ from torchrl_mbae.modules.dynamics import DeterministicDynamicsModel
 from torchrl_mbae.modules.generator import ConditionalGANGenerator
 from torchrl_mbae.modules.mbae import MBAEExploration
 from torchrl_mbae.modules.reward_model import RewardModel
+from torchrl_mbae.modules.schedules import log_temperature
+from torchrl_mbae.modules.temperature_gate import TemperatureGateModule
 from torchrl_mbae.modules.value import make_value_network
 
 __all__ = [
@@ -17,6 +19,8 @@ __all__ = [
     "GaussianHead",
     "MBAEExploration",
     "RewardModel",
+    "TemperatureGateModule",
+    "log_temperature",
     "make_gaussian_actor",
     "make_value_network",
 ]

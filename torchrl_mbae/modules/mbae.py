@@ -10,6 +10,8 @@ from tensordict.utils import NestedKey
 from torchrl.data.tensor_specs import Bounded, Composite, TensorSpec, Unbounded
 from torchrl.envs.utils import exploration_type, ExplorationType
 
+from torchrl_mbae.modules.schedules import log_temperature
+
 __all__ = ["MBAEExploration"]
 
 _NORMALIZATIONS = ("std", "l2", "none")
@@ -133,6 +135,12 @@ class MBAEExploration(TensorDictModuleBase):
         temperature_exponent (float): ``c``. Defaults to ``3.0``.
         temperature_min (float): ``τ_min`` (the reference code used 0.35 on the
             particle task and 0.25 on membrane-target). Defaults to ``0.25``.
+        mask_key (NestedKey, optional): a bool ``[*batch, 1]`` entry; when given,
+            only samples where it is True can be chosen, each with probability
+            ``p``. After :class:`~torchrl_mbae.modules.TemperatureGateModule`
+            (``mask_key="exploratory"``) this makes ``p`` the share of the
+            *exploring* actions that MBAE sets, as in the reference code.
+            Defaults to ``None`` (every sample can be chosen).
 
     Attributes:
         frames (Tensor): buffer, frames passed to :meth:`step` so far.
@@ -198,6 +206,7 @@ class MBAEExploration(TensorDictModuleBase):
         schedule: str = "linear",
         temperature_exponent: float = 3.0,
         temperature_min: float = 0.25,
+        mask_key: NestedKey | None = None,
     ) -> None:
         _check_choice("normalize", normalize, _NORMALIZATIONS)
         _check_choice("start_from", start_from, _STARTS)
@@ -227,11 +236,14 @@ class MBAEExploration(TensorDictModuleBase):
         self.mbae_key = mbae_key
         self.loc_key = loc_key
         self.policy_scale_key = policy_scale_key
+        self.mask_key = mask_key
         in_keys = [observation_key, action_key]
         if start_from == "mean":
             in_keys.append(loc_key)
         if policy_scale_key is not None:
             in_keys.append(policy_scale_key)
+        if mask_key is not None:
+            in_keys.append(mask_key)
         self.in_keys = in_keys
         self.out_keys = [action_key, mbae_key]
         super().__init__()
@@ -307,10 +319,12 @@ class MBAEExploration(TensorDictModuleBase):
             fraction = min(progress, 1.0)
             lr = self.action_lr_init + (self.action_lr_end - self.action_lr_init) * fraction
         else:
-            # 1 - log(1 + x) turns negative past x = e - 1, where a fractional
-            # power is undefined; tau is clamped to temperature_min there anyway.
-            base = max(1.0 - math.log1p(progress), 0.0)
-            tau = min(max(base**self.temperature_exponent, self.temperature_min), 1.0)
+            tau = log_temperature(
+                int(self.frames),
+                self.annealing_num_steps,
+                exponent=self.temperature_exponent,
+                minimum=self.temperature_min,
+            )
             self.temperature.fill_(tau)
             lr = self.action_lr_init * tau
         self.action_lr.fill_(lr)
@@ -333,9 +347,16 @@ class MBAEExploration(TensorDictModuleBase):
         batch_shape = action.shape[:-1]
         flat_action = action.reshape(-1, action.shape[-1])
         num_total = flat_action.shape[0]
-        chosen = (
-            (torch.rand(num_total, device=action.device) < self.p).nonzero().squeeze(-1)
-        )
+        chosen = torch.rand(num_total, device=action.device) < self.p
+        if self.mask_key is not None:
+            mask = tensordict.get(self.mask_key, None)
+            if mask is None:
+                raise KeyError(
+                    f"MBAEExploration(mask_key={self.mask_key!r}) found no {self.mask_key!r} "
+                    "entry; put the module that writes it (e.g. TemperatureGateModule) first."
+                )
+            chosen &= mask.reshape(num_total)
+        chosen = chosen.nonzero().squeeze(-1)
         changed = torch.zeros(num_total, dtype=torch.bool, device=action.device)
         if chosen.numel() == 0:
             self.last_changed_fraction.zero_()

@@ -1,0 +1,185 @@
+"""The reference code's explore-or-exploit gate: the policy's sample with probability τ, else its mean."""
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from tensordict.utils import NestedKey
+from torchrl.data.tensor_specs import Bounded, Composite, TensorSpec
+from torchrl.envs.utils import exploration_type, ExplorationType
+
+from torchrl_mbae.modules.schedules import log_temperature
+
+__all__ = ["TemperatureGateModule"]
+
+
+class TemperatureGateModule(TensorDictModuleBase):
+    r"""Explores with probability ``τ``, the annealed temperature; otherwise takes the policy mean.
+
+    Placed after a stochastic actor that writes its sample under ``action_key`` and its
+    mean under ``loc_key`` (e.g. :func:`~torchrl_mbae.modules.make_gaussian_actor`), it
+    keeps the sample for each row with probability ``τ`` and replaces it by the mean
+    otherwise, as the reference code of MBAE did. ``τ`` follows
+    :func:`~torchrl_mbae.modules.schedules.log_temperature`,
+    ``τ(k) = clamp((1 - log(1 + k / K))^c, τ_min, 1)`` with ``k`` the frames passed to
+    :meth:`step`, the same schedule as :class:`~torchrl_mbae.modules.MBAEExploration`'s
+    ``schedule="temperature"``.
+
+    Every call writes ``tensordict[exploratory_key]``, a bool of shape ``[*batch, 1]``:
+    True where the row explores (keeps the sample). It reaches the replay buffer, so a
+    loss can train on exploratory rows only, and
+    ``MBAEExploration(..., mask_key=exploratory_key)`` can restrict MBAE to them.
+
+    Exploration happens under ``interaction_type()`` ``RANDOM`` or ``None``. Under
+    ``DETERMINISTIC``, ``MODE`` and ``MEAN`` the action is left as it is (the actor
+    already wrote its mean) and the mask is all False.
+
+    Edge cases:
+
+    * A row that takes the mean gets ``loc`` projected into a bounded spec, so a policy
+      whose mean is not squashed (a linear output layer) still acts inside the bounds;
+      without a spec, or with an unbounded one, ``loc`` is taken as it is.
+    * ``τ = 1`` (``k = 0``, or ``temperature_min=1``) keeps every sample: the module then
+      only writes an all-True mask.
+    * The batch may have any shape; the action's last dimension is its only event
+      dimension. A log-probability written by the actor refers to the sample, also on
+      rows that took the mean.
+
+    Keyword Args:
+        spec (TensorSpec, optional): the action spec; a
+            :class:`~torchrl.data.Bounded` spec bounds the mean on the rows that take it.
+            Defaults to ``None``.
+        annealing_num_steps (int): ``K``, in frames. Defaults to ``100_000``.
+        temperature_exponent (float): ``c`` (the reference code's
+            ``initial_temperature``). Defaults to ``3.0``.
+        temperature_min (float): ``τ_min`` (the reference code's ``min_epsilon``).
+            Defaults to ``0.25``.
+        action_key (NestedKey): Defaults to ``"action"``.
+        loc_key (NestedKey): the policy mean. Defaults to ``"loc"``.
+        exploratory_key (NestedKey): where the mask is written. Defaults to
+            ``"exploratory"``.
+
+    Attributes:
+        frames (Tensor): buffer, frames passed to :meth:`step` so far.
+        temperature (Tensor): buffer, the current ``τ``.
+        last_exploratory_fraction (Tensor): buffer, the share of rows that explored in
+            the last exploring call.
+
+        All of them are in the ``state_dict``.
+
+    .. note:: Call :meth:`step` in the training loop, as for
+        :class:`~torchrl.modules.AdditiveGaussianModule`.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from torchrl.data import Bounded
+        >>> from torchrl_mbae.modules import TemperatureGateModule
+        >>> gate = TemperatureGateModule(spec=Bounded(-1.0, 1.0, shape=(2,)), annealing_num_steps=100,
+        ...                              temperature_min=0.35)
+        >>> gate.step(10_000)  # far past K: tau is at its floor
+        >>> gate.temperature
+        tensor(0.3500)
+        >>> _ = torch.manual_seed(0)
+        >>> td = TensorDict({"action": torch.full((1000, 2), 0.5), "loc": torch.full((1000, 2), 3.0)},
+        ...                 [1000])
+        >>> td = gate(td)
+        >>> td["exploratory"].shape, td["exploratory"].float().mean()  # about tau
+        (torch.Size([1000, 1]), tensor(0.3530))
+        >>> sorted(td["action"].unique().tolist())  # the sample, or the mean projected into [-1, 1]
+        [0.5, 1.0]
+    """
+
+    def __init__(
+        self,
+        *,
+        spec: TensorSpec | None = None,
+        annealing_num_steps: int = 100_000,
+        temperature_exponent: float = 3.0,
+        temperature_min: float = 0.25,
+        action_key: NestedKey = "action",
+        loc_key: NestedKey = "loc",
+        exploratory_key: NestedKey = "exploratory",
+    ) -> None:
+        if int(annealing_num_steps) != annealing_num_steps or annealing_num_steps < 1:
+            raise ValueError(
+                f"annealing_num_steps must be a positive int, got {annealing_num_steps}."
+            )
+        if not temperature_exponent > 0:
+            raise ValueError(
+                f"temperature_exponent must be > 0, got {temperature_exponent}."
+            )
+        if not 0.0 <= temperature_min <= 1.0:
+            raise ValueError(f"temperature_min must be in [0.0, 1.0], got {temperature_min}.")
+        self.action_key = action_key
+        self.loc_key = loc_key
+        self.exploratory_key = exploratory_key
+        self.in_keys = [action_key, loc_key]
+        self.out_keys = [action_key, exploratory_key]
+        super().__init__()
+        self.annealing_num_steps = int(annealing_num_steps)
+        self.temperature_exponent = temperature_exponent
+        self.temperature_min = temperature_min
+        self.register_buffer("frames", torch.zeros((), dtype=torch.long))
+        self.register_buffer("temperature", torch.ones(()))
+        self.register_buffer("last_exploratory_fraction", torch.zeros(()))
+        self._set_temperature()
+        self.spec = spec
+
+    @property
+    def spec(self) -> Composite | None:
+        """The action spec, wrapped in a :class:`~torchrl.data.Composite` under ``action_key``."""
+        return self._spec
+
+    @spec.setter
+    def spec(self, value: TensorSpec | None) -> None:
+        if value is not None and not isinstance(value, Composite):
+            value = Composite({self.action_key: value}, shape=value.shape[:-1])
+        self._spec = value
+
+    def step(self, frames: int = 1) -> None:
+        """Advances the temperature schedule by ``frames`` frames.
+
+        Args:
+            frames (int, optional): frames since the last call. Defaults to ``1``.
+        """
+        self.frames.add_(frames)
+        self._set_temperature()
+
+    def _set_temperature(self) -> None:
+        self.temperature.fill_(
+            log_temperature(
+                int(self.frames),
+                self.annealing_num_steps,
+                exponent=self.temperature_exponent,
+                minimum=self.temperature_min,
+            )
+        )
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        action = tensordict.get(self.action_key)
+        batch_shape = action.shape[:-1]
+        if exploration_type() not in (ExplorationType.RANDOM, None):
+            tensordict.set(
+                self.exploratory_key,
+                torch.zeros(*batch_shape, 1, dtype=torch.bool, device=action.device),
+            )
+            return tensordict
+        exploratory = (
+            torch.rand(*batch_shape, 1, device=action.device) < self.temperature
+        )
+        loc = self._project(tensordict.get(self.loc_key).to(action.dtype))
+        tensordict.set(self.action_key, torch.where(exploratory, action, loc))
+        tensordict.set(self.exploratory_key, exploratory)
+        self.last_exploratory_fraction.copy_(exploratory.float().mean())
+        return tensordict
+
+    def _project(self, loc: torch.Tensor) -> torch.Tensor:
+        if self._spec is None:
+            return loc
+        action_spec = self._spec[self.action_key]
+        if not isinstance(action_spec, Bounded):
+            return loc
+        low = action_spec.space.low.to(device=loc.device, dtype=loc.dtype)
+        high = action_spec.space.high.to(device=loc.device, dtype=loc.dtype)
+        return torch.maximum(torch.minimum(loc, high), low)
