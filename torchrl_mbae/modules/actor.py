@@ -14,6 +14,8 @@ from torchrl.modules import MLP, IndependentNormal, ProbabilisticActor
 
 __all__ = ["GaussianHead", "make_gaussian_actor"]
 
+MEAN_OUTPUTS = ("tanh", "linear")
+
 
 class GaussianHead(nn.Module):
     """Maps a network's output to the ``(loc, scale)`` of a Gaussian over a (possibly bounded) action.
@@ -21,6 +23,11 @@ class GaussianHead(nn.Module):
     With bounds, ``loc = center + half_range * tanh(x)`` stays inside them and ``scale`` is
     ``std * half_range``, so ``std`` is a fraction of the action range whatever the units. Without
     bounds, ``loc = x`` and ``scale = std``.
+
+    ``mean_output="linear"`` drops the ``tanh``: ``loc = center + half_range * x``, the reference
+    code's linear last policy layer. The mean can then leave the bounds; the actor built by
+    :func:`make_gaussian_actor` clips the action it executes into them, and a loss that pulls
+    ``loc`` towards executed actions still has a gradient there (a ``tanh`` saturates).
 
     Args:
         action_dim (int): number of action dimensions.
@@ -30,6 +37,8 @@ class GaussianHead(nn.Module):
         std (float): the initial standard deviation, relative to the half range. Defaults to 0.2.
         learn_std (bool): learn a state-independent std (a parameter) instead of keeping it fixed
             (a buffer). Defaults to ``False``, the fixed std of the paper's CACLA.
+        mean_output (str): ``"tanh"`` squashes the mean into the bounds, ``"linear"`` does not
+            (see above; the same without bounds). Defaults to ``"tanh"``.
 
     Examples:
         >>> import torch
@@ -37,6 +46,9 @@ class GaussianHead(nn.Module):
         >>> loc, scale = head(torch.zeros(3, 2))
         >>> loc.abs().max().item(), [round(s, 6) for s in scale[0].tolist()]
         (0.0, [0.1, 0.1])
+        >>> linear = GaussianHead(1, low=torch.zeros(1), high=2 * torch.ones(1), mean_output="linear")
+        >>> linear(torch.tensor([[3.0]]))[0]  # center 1 + half range 1 * 3
+        tensor([[4.]])
     """
 
     def __init__(
@@ -47,13 +59,17 @@ class GaussianHead(nn.Module):
         high: torch.Tensor | None = None,
         std: float = 0.2,
         learn_std: bool = False,
+        mean_output: str = "tanh",
     ) -> None:
         super().__init__()
+        if mean_output not in MEAN_OUTPUTS:
+            raise ValueError(f"mean_output={mean_output!r}: must be one of {', '.join(MEAN_OUTPUTS)}")
         if not std > 0:
             raise ValueError(f"std={std!r}: must be positive")
         if (low is None) != (high is None):
             raise ValueError("low and high must be given together")
         self.bounded = low is not None
+        self.squash = mean_output == "tanh"
         if self.bounded:
             low = torch.as_tensor(low, dtype=torch.float32).expand(action_dim)
             high = torch.as_tensor(high, dtype=torch.float32).expand(action_dim)
@@ -71,7 +87,10 @@ class GaussianHead(nn.Module):
             self.register_buffer("log_std", log_std)
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        loc = self.center + self.half_range * torch.tanh(x) if self.bounded else x
+        if not self.bounded:
+            loc = x
+        else:
+            loc = self.center + self.half_range * (torch.tanh(x) if self.squash else x)
         scale = (self.half_range * self.log_std.exp()).expand_as(loc)
         return loc, scale
 
@@ -84,6 +103,7 @@ def make_gaussian_actor(
     activation: type[nn.Module] = nn.ReLU,
     std: float = 0.2,
     learn_std: bool = False,
+    mean_output: str = "tanh",
     in_keys: Sequence[NestedKey] = ("observation",),
     loc_key: NestedKey = "loc",
     scale_key: NestedKey = "scale",
@@ -104,6 +124,8 @@ def make_gaussian_actor(
         activation (type): activation class. Defaults to ``nn.ReLU``.
         std (float): standard deviation relative to the action half range. Defaults to 0.2.
         learn_std (bool): learn a state-independent std. Defaults to ``False``.
+        mean_output (str): ``"tanh"`` or ``"linear"`` (see :class:`GaussianHead`). Defaults to
+            ``"tanh"``.
         in_keys, loc_key, scale_key, action_key: the tensordict keys.
         return_log_prob (bool): also write the sample's log-probability (for PPO-style losses).
 
@@ -130,6 +152,7 @@ def make_gaussian_actor(
         high=action_spec.space.high if bounded else None,
         std=std,
         learn_std=learn_std,
+        mean_output=mean_output,
     )
     network = nn.Sequential(
         MLP(
