@@ -28,9 +28,9 @@ from pathlib import Path
 import numpy as np
 import torch
 from tensordict import TensorDict
-from torchrl.envs import ObservationNorm
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from torchrl_mbae.experiments.particle_states import observation_norm, place, step
 from torchrl_mbae.pipeline.load import load_run
 
 __all__ = ["grid_positions", "plane_fields", "policy_path", "main"]
@@ -60,17 +60,17 @@ def plane_fields(env, agent, *, target: torch.Tensor, points: int) -> dict[str, 
     base = env.base_env
     position = grid_positions(base.bound - 1e-3, points)
     inside = ~base.in_obstacle(position)
-    start = _place(env, position, target)
+    start = place(env, position, target)
     with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
         acted = agent.actor(start.clone())
         value = agent.value(start.clone())["state_value"].squeeze(-1)
-        stepped = _step(env, acted)
+        stepped = step(env, acted)
     loc = acted["loc"]
     world_model = agent.modules["world_model"]
     with torch.no_grad():
         predicted = world_model(start.clone().set("action", loc)).get(world_model.out_keys[0])
     # the observation is normalised: back to world units through the normalisation's scale
-    _, scale = _observation_norm(env)
+    _, scale = observation_norm(env)
     error = ((predicted - stepped["observation"]) * scale).norm(dim=-1)
     delta = agent.exploration.action_delta(start["observation"], loc, policy_scale=torch.ones_like(loc))
     to_target = target - position
@@ -90,42 +90,14 @@ def plane_fields(env, agent, *, target: torch.Tensor, points: int) -> dict[str, 
     }
 
 
-def _observation_norm(env) -> tuple[torch.Tensor, torch.Tensor]:
-    """The ``(loc, scale)`` of the env's observation normalisation; ``(0, 1)`` without one."""
-    for transform in env.transform:
-        if isinstance(transform, ObservationNorm):
-            return transform.loc, transform.scale
-    return torch.zeros(()), torch.ones(())
-
-
-def _normalized(env, state: TensorDict) -> TensorDict:
-    loc, scale = _observation_norm(env)
-    return state.set("observation", (state["observation"] - loc) / scale)
-
-
-def _place(env, position: torch.Tensor, target: torch.Tensor) -> TensorDict:
-    """The base env placed at ``position`` (one per batch row) with ``target``, observation normalised.
-
-    The base env is used directly: a ``TransformedEnv``'s reset does not pass the placed state on.
-    """
-    base = env.base_env
-    placed = TensorDict(position=position, target=target.expand_as(position).clone(), batch_size=base.batch_size)
-    return _normalized(env, base.reset(placed, set_state=True))
-
-
-def _step(env, acted: TensorDict) -> TensorDict:
-    """The base env's next state after ``acted["action"]``, observation normalised."""
-    return _normalized(env, env.base_env.step(acted.clone())["next"])
-
-
 def policy_path(env, agent, *, start: torch.Tensor, target: torch.Tensor, steps: int) -> np.ndarray:
     """The deterministic policy's positions from ``start`` until the target or ``steps`` steps, ``[T + 1, 2]``."""
     batch = env.base_env.batch_size
-    state = _place(env, start.expand(*batch, 2).clone(), target)
+    state = place(env, start.expand(*batch, 2).clone(), target)
     path = [start]
     with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
         for _ in range(steps):
-            state = _step(env, agent.actor(state))
+            state = step(env, agent.actor(state))
             path.append(state["position"][0])
             if state["terminated"][0]:
                 break
