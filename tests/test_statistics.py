@@ -1,0 +1,148 @@
+"""Results statistics: IQM and its bootstrap CI, t-interval bands, frames to a return, both input layouts."""
+import json
+import re
+
+import numpy as np
+import pytest
+import yaml
+
+from torchrl_mbae.experiments import plot_curves
+from torchrl_mbae.experiments.statistics import (
+    MULTIRUN_CURVE,
+    final_scores,
+    iqm_with_ci,
+    mean_curve_ci,
+    read_curves_dir,
+    read_multirun,
+    stack_runs,
+    summarize,
+)
+
+FRAMES = np.arange(0, 1001, 100)
+
+
+def ramp_runs(slope: float, offsets=(-1.0, 0.0, 1.0)) -> dict:
+    """Runs whose mean curve is exactly ``slope * frames - 10``; the seeds differ by a constant."""
+    return {seed: (FRAMES, slope * FRAMES - 10.0 + offset) for seed, offset in enumerate(offsets)}
+
+
+def write_csv(path, frames, returns):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("".join(f"{frame},{value}\n" for frame, value in zip(frames, returns)))
+
+
+def test_iqm_matches_hand_computation():
+    # 8 scores: the IQM is the mean of the middle four, (3 + 4 + 5 + 6) / 4
+    iqm, low, high = iqm_with_ci({"a": np.array([8.0, 1.0, 7.0, 2.0, 6.0, 3.0, 5.0, 4.0])}, reps=2_000)["a"]
+    assert iqm == pytest.approx(4.5)
+    assert low < iqm < high
+    # 5 scores: one cut from each end, so the outlier does not move it
+    assert iqm_with_ci({"b": np.array([0.0, 1.0, 2.0, 3.0, 1e6])}, reps=2_000)["b"][0] == pytest.approx(2.0)
+
+
+def test_iqm_ci_is_reproducible_and_narrows_with_agreement():
+    rng = np.random.default_rng(0)
+    spread, tight = rng.normal(0.0, 10.0, size=5), rng.normal(0.0, 0.1, size=5)
+    np.random.seed(7)
+    first = iqm_with_ci({"spread": spread, "tight": tight}, reps=2_000, seed=3)
+    # the bootstrap's seed is its own: NumPy's global generator is left where it was
+    assert np.random.rand() == np.random.RandomState(7).rand()
+    assert first == iqm_with_ci({"spread": spread, "tight": tight}, reps=2_000, seed=3)
+    for iqm, low, high in first.values():
+        assert low <= iqm <= high
+    width = {arm: high - low for arm, (_, low, high) in first.items()}
+    assert width["tight"] < width["spread"] / 10
+
+
+def test_t_interval_band_matches_hand_computation():
+    returns = np.array([[1.0, 0.0], [2.0, 0.0], [6.0, 0.0]])
+    mean, low, high = mean_curve_ci(returns)
+    # mean 3, sample std sqrt(7), t(0.975, df=2) = 4.302653
+    assert mean.tolist() == [3.0, 0.0]
+    assert high[0] - mean[0] == pytest.approx(4.302653 * np.sqrt(7.0) / np.sqrt(3.0), rel=1e-6)
+    assert low[1] == high[1] == 0.0
+    assert np.isnan(mean_curve_ci(returns[:1])[1]).all()
+
+
+def test_summary_frames_to_thresholds_baseline_and_speedup():
+    curves = {"base": ramp_runs(0.01), "fast": ramp_runs(0.02)}
+    summary = summarize(curves, baseline="base", last_k=2, thresholds=[-5.0, 0.0, 5.0], reps=500)
+    # base's final score: the mean of its last two evals, 0.01 * (900 + 1000) / 2 - 10 = -0.5; fast's: 9 ± 1
+    assert summary["baseline_final_return"] == pytest.approx(-0.5)
+    base, fast = summary["arms"]["base"], summary["arms"]["fast"]
+    assert base["frames_to_threshold"] == {"-5": 500, "0": 1000, "5": None}
+    assert fast["frames_to_threshold"] == {"-5": 300, "0": 500, "5": 800}
+    # -0.5 first reached at 1000 frames by base, at 500 by fast
+    assert base["frames_to_baseline_final"] == 1000 and fast["frames_to_baseline_final"] == 500
+    assert fast["speedup"] == pytest.approx(2.0) and base["speedup"] == pytest.approx(1.0)
+    assert fast["final_scores"] == pytest.approx([8.0, 9.0, 10.0])
+    assert fast["final_iqm"] == pytest.approx(9.0)
+    low, high = fast["final_iqm_ci"]
+    assert 8.0 <= low <= 9.0 <= high <= 10.0
+
+
+def test_summary_rejects_unknown_baseline_and_window():
+    curves = {"base": ramp_runs(0.01)}
+    with pytest.raises(ValueError, match=re.escape("baseline 'cacla' is not among the arms ['base']")):
+        summarize(curves, baseline="cacla")
+    with pytest.raises(ValueError, match=re.escape("last_k=12: expected 1 ≤ last_k ≤ 11")):
+        final_scores(stack_runs(curves["base"])[1], last_k=12)
+
+
+def test_runs_are_compared_on_the_frames_they_share(tmp_path):
+    write_csv(tmp_path / "a_seed0.csv", [0, 10, 20], [1.0, 2.0, 3.0])
+    # a resumed run logs frame 10 twice: the later value counts
+    write_csv(tmp_path / "a_seed1.csv", [0, 10, 10], [1.0, 9.0, 4.0])
+    write_csv(tmp_path / "not_a_curve.csv", [0], [0.0])
+    curves = read_curves_dir(tmp_path)
+    assert list(curves) == ["a"] and sorted(curves["a"]) == [0, 1]
+    frames, returns = stack_runs(curves["a"])
+    assert frames.tolist() == [0, 10] and returns.tolist() == [[1.0, 2.0], [1.0, 4.0]]
+
+
+def make_multirun(root, jobs):
+    for job, overrides in enumerate(jobs):
+        job_dir = root / str(job)
+        (job_dir / ".hydra").mkdir(parents=True)
+        (job_dir / ".hydra" / "overrides.yaml").write_text(yaml.safe_dump(overrides))
+        write_csv(job_dir / MULTIRUN_CURVE, [0, 100], [-3.0 + job, -1.0 + job])
+
+
+def test_multirun_arms_are_the_overrides_without_the_seed(tmp_path):
+    make_multirun(tmp_path, [
+        ["algo=td3", "mbae.enabled=false", "seed=0"],
+        ["algo=td3", "mbae.enabled=false", "seed=1"],
+        ["algo=td3", "mbae.enabled=true", "seed=0"],
+    ])
+    # a job that has not evaluated yet is skipped
+    (tmp_path / "3" / ".hydra").mkdir(parents=True)
+    (tmp_path / "3" / ".hydra" / "overrides.yaml").write_text(yaml.safe_dump(["algo=td3", "seed=2"]))
+    curves = read_multirun(tmp_path)
+    assert {arm: sorted(runs) for arm, runs in curves.items()} == {
+        "algo=td3,mbae.enabled=false": [0, 1],
+        "algo=td3,mbae.enabled=true": [0],
+    }
+    assert curves["algo=td3,mbae.enabled=true"][0][1].tolist() == [-1.0, 1.0]
+    by_mbae = read_multirun(tmp_path, arm_keys=["mbae.enabled"])
+    assert sorted(by_mbae) == ["mbae.enabled=false", "mbae.enabled=true"]
+    # leaving the MBAE switch out of the key puts two seed-0 runs in one arm
+    with pytest.raises(ValueError, match=re.escape("arm 'algo=td3' already has a run with seed=0")):
+        read_multirun(tmp_path, ignore_keys=["seed", "mbae.enabled"])
+
+
+def test_cli_writes_every_output_where_asked(tmp_path, capsys):
+    curves = tmp_path / "curves"
+    for arm, slope in (("base", 0.01), ("fast", 0.02)):
+        for seed, (frames, returns) in ramp_runs(slope).items():
+            write_csv(curves / f"{arm}_seed{seed}.csv", frames, returns)
+    out = tmp_path / "out"
+    summary = plot_curves.main([
+        "--curves", str(curves), "--baseline", "base", "--last-k", "2", "--thresholds", "0", "--reps", "500",
+        "--reference", "-3.7", "--plot", str(out / "curves.png"),
+        "--summary-json", str(out / "summary.json"), "--summary-md", str(out / "summary.md"),
+    ])
+    assert json.loads((out / "summary.json").read_text()) == summary
+    table = (out / "summary.md").read_text()
+    assert table.strip() == capsys.readouterr().out.strip()
+    assert "| fast | 3 | 9.0 [8.0, 10.0] | 500 | 500 | 2.00 |" in table
+    assert (out / "curves.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -1,0 +1,292 @@
+"""Statistics of evaluation curves over seeds: confidence bands, IQM final scores, frames to a return.
+
+A *run* is one seed's eval curve, ``(frames, returns)``; an *arm* is a config variant with several
+runs. Curves come from either layout the sweeps write:
+
+* a curves folder of ``<arm>_seed<s>.csv`` files (:func:`read_curves_dir`, what
+  :mod:`torchrl_mbae.experiments.sweep` writes), or
+* a Hydra multirun folder (:func:`read_multirun`): each job folder holds ``.hydra/overrides.yaml``
+  and ``logs/scalars/eval/reward.csv``; a job's arm is its overrides without the ``seed=`` one
+  (which override keys are left out, or kept, is an argument).
+
+The statistics follow Agarwal et al. (2021), "Deep RL at the edge of the statistical precipice":
+
+* **final score** of a run: the mean of its last ``last_k`` evals; an arm's final score is the
+  interquartile mean (IQM) of its runs' final scores, with a 95 % stratified-bootstrap confidence
+  interval from ``rliable`` (``get_interval_estimates`` with ``metrics.aggregate_iqm``; one task, so
+  the strata are the arm's runs). IQM is the mean of the middle 50 % of the scores after
+  ``scipy.stats.trim_mean`` cuts ``floor(n / 4)`` from each end: with 3 seeds it is the plain
+  mean, with 5 it drops the best and the worst seed.
+* **learning-curve band**: at each eval frame, the mean over seeds with a Student-t 95 % interval
+  (mean ± t₀.₉₇₅,ₙ₋₁ · s / √n). A percentile bootstrap over 3-5 seeds covers too little (it never
+  leaves the range of the observed seeds), so the band uses the t-interval.
+* **frames to a return**: the first eval frame at which the arm's mean curve is at least the return;
+  the speed-up of an arm is the frames the baseline arm needs to reach its own final return divided
+  by the frames the arm needs to reach it.
+"""
+from __future__ import annotations
+
+import csv
+import re
+import warnings
+from collections import defaultdict
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+import scipy.stats
+import yaml
+
+Run = tuple[np.ndarray, np.ndarray]
+"""One seed's eval curve: frames (int) and returns (float), frames increasing."""
+Curves = dict[str, dict[int | str, Run]]
+"""``{arm: {seed: run}}``."""
+
+_CURVE_NAME = re.compile(r"(?P<arm>.+)_seed(?P<seed>\d+)\.csv")
+MULTIRUN_CURVE = Path("logs") / "scalars" / "eval" / "reward.csv"
+
+
+def read_curve_csv(path: Path) -> Run:
+    """A ``step,value`` CSV (TorchRL's ``CSVLogger`` scalar file) as ``(frames, returns)``.
+
+    A frame logged twice (a resumed run evaluates again from its checkpoint) keeps its last value.
+    """
+    by_frame: dict[int, float] = {}
+    with open(path) as file:
+        for row in csv.reader(file):
+            by_frame[int(float(row[0]))] = float(row[1])
+    if not by_frame:
+        raise ValueError(f"{path}: no eval rows")
+    frames = np.array(sorted(by_frame))
+    return frames, np.array([by_frame[frame] for frame in frames])
+
+
+def read_curves_dir(curves_dir: Path) -> Curves:
+    """``{arm: {seed: run}}`` from a folder of ``<arm>_seed<s>.csv`` files."""
+    curves: Curves = defaultdict(dict)
+    for path in sorted(Path(curves_dir).glob("*.csv")):
+        match = _CURVE_NAME.fullmatch(path.name)
+        if match is not None:
+            curves[match["arm"]][int(match["seed"])] = read_curve_csv(path)
+    if not curves:
+        raise ValueError(f"{curves_dir}: no <arm>_seed<s>.csv files")
+    return dict(curves)
+
+
+def read_multirun(
+    multirun_dir: Path,
+    *,
+    ignore_keys: Sequence[str] = ("seed",),
+    arm_keys: Sequence[str] | None = None,
+    seed_key: str = "seed",
+) -> Curves:
+    """``{arm: {seed: run}}`` from a Hydra multirun folder, one job per run.
+
+    A job's arm is its overrides (in the order Hydra wrote them, joined by ``,``) restricted to
+    ``arm_keys`` when given, otherwise without those in ``ignore_keys``; its seed is the value of the
+    ``seed_key`` override (the job folder's name when there is none). Jobs without an eval curve yet
+    are skipped.
+
+    Examples:
+        >>> import tempfile
+        >>> root = Path(tempfile.mkdtemp())
+        >>> for job, overrides in enumerate([["mbae=off", "seed=0"], ["mbae=off", "seed=1"], ["mbae=on", "seed=0"]]):
+        ...     job_dir = root / "multirun" / str(job)
+        ...     (job_dir / ".hydra").mkdir(parents=True)
+        ...     (job_dir / MULTIRUN_CURVE).parent.mkdir(parents=True)
+        ...     _ = (job_dir / ".hydra" / "overrides.yaml").write_text(yaml.safe_dump(overrides))
+        ...     _ = (job_dir / MULTIRUN_CURVE).write_text("0,-3.0\\n100,-1.0\\n")
+        >>> {arm: sorted(runs) for arm, runs in read_multirun(root / "multirun").items()}
+        {'mbae=off': [0, 1], 'mbae=on': [0]}
+    """
+    curves: Curves = defaultdict(dict)
+    for overrides_file in sorted(Path(multirun_dir).glob("**/.hydra/overrides.yaml")):
+        job_dir = overrides_file.parent.parent
+        if not (job_dir / MULTIRUN_CURVE).is_file():
+            continue
+        overrides = [str(item) for item in yaml.safe_load(overrides_file.read_text()) or []]
+        by_key = {item.partition("=")[0].lstrip("+~"): item for item in overrides}
+        kept = [by_key[key] for key in arm_keys if key in by_key] if arm_keys is not None else [
+            item for key, item in by_key.items() if key not in ignore_keys
+        ]
+        arm = ",".join(kept) or "default"
+        seed: int | str = job_dir.name
+        if seed_key in by_key:
+            value = by_key[seed_key].partition("=")[2]
+            seed = int(value) if value.lstrip("-").isdigit() else value
+        if seed in curves[arm]:
+            raise ValueError(f"{job_dir}: arm {arm!r} already has a run with {seed_key}={seed}")
+        curves[arm][seed] = read_curve_csv(job_dir / MULTIRUN_CURVE)
+    if not curves:
+        raise ValueError(f"{multirun_dir}: no job folder with .hydra/overrides.yaml and {MULTIRUN_CURVE}")
+    return dict(curves)
+
+
+def stack_runs(runs: Mapping[int | str, Run]) -> tuple[np.ndarray, np.ndarray]:
+    """The eval frames every run has, and the ``(runs, frames)`` matrix of returns at them.
+
+    Examples:
+        >>> runs = {0: (np.array([0, 10, 20]), np.array([1.0, 3.0, 4.0])), 1: (np.array([0, 10]), np.array([3.0, 5.0]))}
+        >>> frames, returns = stack_runs(runs)
+        >>> frames.tolist(), returns.tolist()
+        ([0, 10], [[1.0, 3.0], [3.0, 5.0]])
+    """
+    common = sorted(set.intersection(*(set(frames.tolist()) for frames, _ in runs.values())))
+    if not common:
+        raise ValueError(f"runs {sorted(runs, key=str)} share no eval frame")
+    rows = [returns[np.searchsorted(frames, common)] for frames, returns in runs.values()]
+    return np.array(common), np.stack(rows)
+
+
+def mean_curve_ci(returns: np.ndarray, *, confidence: float = 0.95) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mean over runs (rows) at each eval and its Student-t ``confidence`` interval (NaN for one run).
+
+    Examples:
+        >>> mean, low, high = mean_curve_ci(np.array([[1.0], [2.0], [3.0]]))
+        >>> mean.tolist(), round(float(high[0] - mean[0]), 4)  # t(0.975, 2) * 1 / sqrt(3)
+        ([2.0], 2.4841)
+    """
+    mean = returns.mean(0)
+    num_runs = returns.shape[0]
+    if num_runs < 2:
+        nan = np.full_like(mean, np.nan)
+        return mean, nan, nan
+    half_width = scipy.stats.t.ppf(0.5 + confidence / 2, num_runs - 1) * returns.std(0, ddof=1) / np.sqrt(num_runs)
+    return mean, mean - half_width, mean + half_width
+
+
+def final_scores(returns: np.ndarray, *, last_k: int) -> np.ndarray:
+    """Each run's final score: the mean of its last ``last_k`` evals (``returns`` is runs × evals)."""
+    if not 1 <= last_k <= returns.shape[1]:
+        raise ValueError(f"last_k={last_k}: expected 1 ≤ last_k ≤ {returns.shape[1]} (the evals every run has)")
+    return returns[:, -last_k:].mean(1)
+
+
+def iqm_with_ci(
+    scores: Mapping[str, np.ndarray], *, reps: int = 10_000, confidence: float = 0.95, seed: int = 0
+) -> dict[str, tuple[float, float, float]]:
+    """``{arm: (IQM, CI low, CI high)}`` of each arm's per-run scores, by rliable's stratified bootstrap.
+
+    Examples:
+        >>> iqm, low, high = iqm_with_ci({"a": np.array([0.0, 1.0, 2.0, 3.0, 100.0])}, reps=500)["a"]
+        >>> iqm  # the mean of 1, 2, 3: one seed cut from each end
+        2.0
+        >>> bool(low <= iqm <= high)
+        True
+    """
+    from rliable import library, metrics
+
+    score_matrices = {arm: np.asarray(values, dtype=float).reshape(-1, 1) for arm, values in scores.items()}
+    # rliable's StratifiedBootstrap draws its resamples from NumPy's global generator (whatever
+    # random_state says), so that generator is seeded for the call and restored afterwards
+    global_state = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        with warnings.catch_warnings():
+            # arch (under rliable) asks for a Generator instead of the RandomState rliable passes it
+            warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)
+            points, intervals = library.get_interval_estimates(
+                score_matrices,
+                lambda matrix: np.array([metrics.aggregate_iqm(matrix)]),
+                reps=reps,
+                confidence_interval_size=confidence,
+                random_state=np.random.RandomState(seed),
+            )
+    finally:
+        np.random.set_state(global_state)
+    return {arm: (float(points[arm][0]), float(intervals[arm][0, 0]), float(intervals[arm][1, 0])) for arm in scores}
+
+
+def frames_to_reach(frames: np.ndarray, returns: np.ndarray, threshold: float) -> int | None:
+    """The first eval frame at which ``returns`` is at least ``threshold`` (``None``: never).
+
+    Examples:
+        >>> frames_to_reach(np.array([0, 10, 20]), np.array([-5.0, -1.0, 0.0]), -2.0)
+        10
+    """
+    reached = np.nonzero(returns >= threshold)[0]
+    return int(frames[reached[0]]) if reached.size else None
+
+
+def summarize(
+    curves: Curves,
+    *,
+    baseline: str,
+    last_k: int = 3,
+    thresholds: Sequence[float] = (),
+    reps: int = 10_000,
+    seed: int = 0,
+) -> dict:
+    """Per arm: runs, final-score IQM with its 95 % CI, frames to each threshold and to the baseline
+    arm's final return (the mean over its runs of their final scores), and the speed-up over the baseline.
+    """
+    if baseline not in curves:
+        raise ValueError(f"baseline {baseline!r} is not among the arms {sorted(curves)}")
+    stacked = {arm: stack_runs(runs) for arm, runs in curves.items()}
+    scores = {arm: final_scores(returns, last_k=last_k) for arm, (_, returns) in stacked.items()}
+    iqms = iqm_with_ci(scores, reps=reps, seed=seed)
+    baseline_final = float(scores[baseline].mean())
+    base_frames, base_returns = stacked[baseline]
+    baseline_frames = frames_to_reach(base_frames, base_returns.mean(0), baseline_final)
+    arms = {}
+    for arm, (frames, returns) in stacked.items():
+        mean = returns.mean(0)
+        to_baseline = frames_to_reach(frames, mean, baseline_final)
+        arms[arm] = {
+            "seeds": sorted(curves[arm], key=str),
+            "last_frame": int(frames[-1]),
+            "final_scores": scores[arm].tolist(),
+            "final_iqm": iqms[arm][0],
+            "final_iqm_ci": list(iqms[arm][1:]),
+            "final_mean": float(scores[arm].mean()),
+            "frames_to_threshold": {f"{t:g}": frames_to_reach(frames, mean, t) for t in thresholds},
+            "frames_to_baseline_final": to_baseline,
+            "speedup": baseline_frames / to_baseline if baseline_frames is not None and to_baseline else None,
+        }
+    return {
+        "baseline": baseline,
+        "baseline_final_return": baseline_final,
+        "baseline_frames_to_own_final": baseline_frames,
+        "last_k": last_k,
+        "bootstrap": {"reps": reps, "seed": seed, "confidence": 0.95},
+        "curve_band": "Student-t 95 % interval of the mean over seeds",
+        "arms": arms,
+    }
+
+
+def markdown_table(summary: dict) -> str:
+    """The summary as a markdown table, one row per arm.
+
+    Examples:
+        >>> runs = {0: (np.array([0, 10]), np.array([-2.0, 0.0])), 1: (np.array([0, 10]), np.array([-4.0, 2.0]))}
+        >>> print(markdown_table(summarize({"a": runs}, baseline="a", last_k=1, thresholds=[-1], reps=100)))
+        | arm | seeds | final IQM [95 % CI] (last 1 evals) | frames to -1 | frames to a's final (1.0) | speed-up |
+        |---|---|---|---|---|---|
+        | a | 2 | 1.0 [0.0, 2.0] | 10 | 10 | 1.00 |
+    """
+
+    def frames(value: int | None) -> str:
+        return "not reached" if value is None else f"{value:,}"
+
+    thresholds = next(iter(summary["arms"].values()))["frames_to_threshold"]
+    header = [
+        "arm",
+        "seeds",
+        f"final IQM [95 % CI] (last {summary['last_k']} evals)",
+        *(f"frames to {t}" for t in thresholds),
+        f"frames to {summary['baseline']}'s final ({summary['baseline_final_return']:.1f})",
+        "speed-up",
+    ]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for arm, row in sorted(summary["arms"].items()):
+        low, high = row["final_iqm_ci"]
+        cells = [
+            arm,
+            str(len(row["seeds"])),
+            f"{row['final_iqm']:.1f} [{low:.1f}, {high:.1f}]",
+            *(frames(value) for value in row["frames_to_threshold"].values()),
+            frames(row["frames_to_baseline_final"]),
+            "—" if row["speedup"] is None else f"{row['speedup']:.2f}",
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
