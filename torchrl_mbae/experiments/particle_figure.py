@@ -111,7 +111,8 @@ def draw(fields: dict[str, np.ndarray], path: np.ndarray, *, target, start, obst
     import matplotlib.pyplot as plt
 
     x, y = fields["position"][:, 0], fields["position"][:, 1]
-    every = max(points // 21, 1)
+    # about 21 arrows per axis
+    every = max(round(points / 21), 1)
     arrows = (np.arange(points)[:, None] % every == 0) & (np.arange(points)[None, :] % every == 0)
     arrows = arrows.reshape(-1)
     figure, axes = plt.subplots(2, 2, figsize=(11, 10.5))
@@ -133,7 +134,7 @@ def draw(fields: dict[str, np.ndarray], path: np.ndarray, *, target, start, obst
     frame(policy, "(a) policy mean, unit arrows, coloured by V(s)")
     quiver = policy.quiver(
         x[arrows], y[arrows], fields["policy"][arrows, 0], fields["policy"][arrows, 1], fields["value"][arrows],
-        cmap="jet", scale=30, width=0.004,
+        cmap="jet", scale=25, width=0.005,
     )
     figure.colorbar(quiver, ax=policy, shrink=0.8, label="V(s)")
 
@@ -149,12 +150,12 @@ def draw(fields: dict[str, np.ndarray], path: np.ndarray, *, target, start, obst
     frame(mbae, "(c) MBAE direction Δ/‖Δ‖ at the policy mean,\ncoloured by cos(Δ, target − position)")
     quiver = mbae.quiver(
         x[arrows], y[arrows], fields["mbae"][arrows, 0], fields["mbae"][arrows, 1], fields["mbae_cos"][arrows],
-        cmap="coolwarm_r", clim=(-1, 1), scale=30, width=0.004,
+        cmap="coolwarm_r", clim=(-1, 1), scale=25, width=0.005,
     )
     figure.colorbar(quiver, ax=mbae, shrink=0.8, label="cosine")
     figure.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(out, dpi=110)
+    figure.savefig(out, dpi=90)
     plt.close(figure)
 
 
