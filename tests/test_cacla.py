@@ -1,4 +1,6 @@
-"""CACLALoss semantics: the δ>0 mask, the weightings, termination, the target network, set_keys."""
+"""CACLALoss semantics: the δ>0 mask, the weightings, termination, the target network, set_keys,
+the TorchRL-level API (dispatch, out_keys, reductions, priorities) and the reference options
+(normalize_advantage, exploratory_only) with the per-group δ diagnostics."""
 import pytest
 import torch
 from tensordict import TensorDict
@@ -178,13 +180,15 @@ def test_set_keys_renames_what_the_loss_reads():
     assert "taken" in loss.in_keys and ("next", "observation") in loss.in_keys
 
 
-def test_loss_does_not_modify_the_batch():
-    loss = make_loss(0.0)
+def test_loss_only_writes_the_td_error_priority_into_the_batch():
+    loss = make_loss(1.0)
     data = batch([1.0, -1.0])
     before = data.clone()
     loss(data)
-    assert set(data.keys(True, True)) == set(before.keys(True, True))
-    assert (data == before).all()
+    assert set(data.keys(True, True)) == set(before.keys(True, True)) | {"td_error"}
+    assert (data.exclude("td_error") == before).all()
+    # δ = r + γ·1 − 1: |0.9| and |−1.1|
+    torch.testing.assert_close(data["td_error"], torch.tensor([0.9, 1.1]))
 
 
 def test_gamma_reaches_the_value_estimator():

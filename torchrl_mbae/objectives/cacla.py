@@ -5,20 +5,22 @@ from dataclasses import dataclass
 
 import torch
 from tensordict import TensorDict, TensorDictBase, TensorDictParams
-from tensordict.nn import TensorDictModule
-from tensordict.utils import NestedKey
+from tensordict.nn import dispatch, TensorDictModule
+from tensordict.utils import NestedKey, unravel_key
 from torchrl.objectives.common import LossModule
 from torchrl.objectives.utils import (
     _cache_values,
-    _reduce,
     dispatch_value_estimator,
     distance_loss,
     ValueEstimators,
 )
 
+from torchrl_mbae.objectives.dynamics import check_reduction
+
 __all__ = ["CACLALoss"]
 
 _WEIGHTINGS = ("none", "td", "var")
+_LOSS_FUNCTIONS = ("l2", "l1", "smooth_l1")
 
 
 class CACLALoss(LossModule):
@@ -30,12 +32,20 @@ class CACLALoss(LossModule):
 
     - ``weighting="none"``: ``loss_actor`` is the mean, over the samples with ``δ > 0``, of the mean
       squared error between ``loc`` and ``action`` (classic CACLA);
-    - ``weighting="td"``: the same, each sample weighted by ``δ`` (the paper's reference code);
+    - ``weighting="td"``: the same, each sample weighted by ``δ`` (the paper's reference code), or by
+      ``δ / std(δ)`` with ``normalize_advantage=True``;
     - ``weighting="var"``: CACLA+Var, each sample weighted by ``⌈δ / √var_δ⌉``, the number of updates
       CACLA+Var would make, with ``var_δ`` a running variance of ``δ`` (a buffer, updated in
       training mode with rate ``var_beta`` per sample).
 
-    When no sample has ``δ > 0``, ``loss_actor`` is exactly zero and gives zero gradient.
+    With ``exploratory_only=True`` the actor trains only on the rows whose action explored (the bool
+    entry ``exploratory``, ``[*B, 1]``: a Gaussian sample or an MBAE action, not the greedy mean), as
+    the reference's ``only_use_exp_actions_for_poli_updates`` did. When no sample trains the actor,
+    ``loss_actor`` is exactly zero and gives zero gradient.
+
+    The critic's ``|δ|`` is written into the input tensordict under ``tensor_keys.priority``
+    (``"td_error"``) for a prioritized replay buffer, and importance weights found under
+    ``tensor_keys.priority_weight`` weight both losses, as in TorchRL's DDPG and TD3 losses.
 
     Args:
         actor_network (TensorDictModule): the policy; it must write the mean under the ``loc`` key.
@@ -47,11 +57,31 @@ class CACLALoss(LossModule):
         delay_value (bool): use a target value network for ``V(s')``. Defaults to ``True``; update
             it with :class:`~torchrl.objectives.SoftUpdate` or :class:`~torchrl.objectives.HardUpdate`.
         var_beta (float): per-sample rate of the running variance for ``weighting="var"``. Defaults to 0.001.
-        reduction (str): reduction of ``loss_value``, ``"mean"`` or ``"sum"``. Defaults to ``"mean"``.
+        normalize_advantage (bool): with ``weighting="td"``, divide ``δ`` by its standard deviation over
+            the batch (all rows; not centred, so the sign that filters the rows is kept; left as is when
+            the standard deviation is zero). Defaults to ``False``. The reference's settings file sets
+            a key of this name, but its CACLA code (``A_CACLA.py``) never reads it: there the weight
+            is ``δ / (1 − γ)`` on rewards scaled by their bounds, i.e. ``weighting="td"``.
+        exploratory_only (bool): train the actor only on exploratory rows. Defaults to ``False``.
+        reduction (str): ``"mean"``, ``"sum"`` or ``"none"``. With ``"none"``, ``loss_value`` holds
+            one value per row and ``loss_actor`` one per row that trains the actor (TorchRL's
+            ``_reduce_loss`` drops masked rows), so that their means are the ``"mean"`` reduction.
+            Defaults to ``"mean"``.
 
-    The outputs are ``loss_actor``, ``loss_value`` and detached diagnostics: ``positive_td_fraction``
-    (the fraction of samples with ``δ > 0``), ``td_error_mean`` (the mean ``δ``) and
-    ``value_target_mean``; with ``weighting="var"`` also ``td_error_var``.
+    The outputs, its ``out_keys`` (narrow them with :meth:`select_out_keys`), are ``loss_actor``,
+    ``loss_value`` and detached scalar diagnostics: ``positive_td_fraction`` (the fraction of rows with
+    ``δ > 0``), ``td_error_mean`` (the mean ``δ``), ``value_target_mean``, with ``weighting="var"``
+    also ``td_error_var``, and the same two statistics per group of rows, to show which actions pass
+    the CACLA filter: ``positive_td_fraction_<group>``, ``td_error_mean_<group>`` and
+    ``batch_fraction_<group>`` (the group's share of the batch), for ``<group>`` in
+
+    - ``mbae``: the rows where the ``mbae`` entry is True (MBAE set the action);
+    - ``gaussian``: ``exploratory`` and not ``mbae``;
+    - ``greedy``: neither (the policy mean).
+
+    A group is empty when the entries that define it are missing (without ``exploratory`` only the
+    ``mbae`` group is known); an empty group has ``batch_fraction_<group> = 0`` and, instead of NaN,
+    zero statistics.
 
     Examples:
         >>> import torch
@@ -63,11 +93,12 @@ class CACLALoss(LossModule):
         >>> spec = Bounded(-1.0, 1.0, shape=(2,))
         >>> actor = make_gaussian_actor(3, spec, hidden_sizes=(16,))
         >>> value = make_value_network(3, hidden_sizes=(16,))
-        >>> loss = CACLALoss(actor, value)
+        >>> loss = CACLALoss(actor, value, weighting="td", exploratory_only=True)
         >>> loss.make_value_estimator(gamma=0.9)
         >>> data = TensorDict({
         ...     "observation": torch.randn(8, 3),
         ...     "action": spec.rand((8,)),
+        ...     "exploratory": torch.rand(8, 1) < 0.5,
         ...     ("next", "observation"): torch.randn(8, 3),
         ...     ("next", "reward"): torch.randn(8, 1),
         ...     ("next", "done"): torch.zeros(8, 1, dtype=torch.bool),
@@ -75,23 +106,39 @@ class CACLALoss(LossModule):
         ... }, batch_size=[8])
         >>> out = loss(data)
         >>> (out["loss_actor"] + out["loss_value"]).backward()
-        >>> sorted(out.keys())
-        ['loss_actor', 'loss_value', 'positive_td_fraction', 'td_error_mean', 'value_target_mean']
+        >>> data["td_error"].shape  # |δ|, for a prioritized replay buffer
+        torch.Size([8])
+        >>> _ = loss.select_out_keys("loss_actor", "loss_value", "positive_td_fraction_gaussian")
+        >>> sorted(loss(data).keys())
+        ['loss_actor', 'loss_value', 'positive_td_fraction_gaussian']
     """
 
     @dataclass
     class _AcceptedKeys:
         """The tensordict keys this loss reads, configurable with :meth:`set_keys`.
 
+        ``reward``, ``done`` and ``terminated`` are read under ``"next"``, as in TorchRL's losses.
+
         Attributes:
             loc (NestedKey): the policy mean written by the actor. Defaults to ``"loc"``.
             action (NestedKey): the action that was taken. Defaults to ``"action"``.
             value (NestedKey): the value written by the value network. Defaults to ``"state_value"``.
-            advantage (NestedKey): where the TD error ``δ`` is written. Defaults to ``"advantage"``.
-            value_target (NestedKey): where the TD target is written. Defaults to ``"value_target"``.
+            advantage (NestedKey): where the value estimator writes ``δ`` (on a copy). Defaults to ``"advantage"``.
+            value_target (NestedKey): where the value estimator writes the TD target (on a copy).
+                Defaults to ``"value_target"``.
             reward (NestedKey): the reward, under ``"next"``. Defaults to ``"reward"``.
             done (NestedKey): the done flag, under ``"next"``. Defaults to ``"done"``.
             terminated (NestedKey): the termination flag, under ``"next"``. Defaults to ``"terminated"``.
+            priority (NestedKey): where the critic's ``|δ|`` is written, for prioritized replay.
+                Defaults to ``"td_error"``.
+            priority_weight (NestedKey): the importance weights of a prioritized replay buffer, used
+                when present. Defaults to ``"priority_weight"``.
+            exploratory (NestedKey): bool, ``[*B, 1]``: True where the action explored (a Gaussian
+                sample or an MBAE action). Read by ``exploratory_only`` and the group diagnostics.
+                Defaults to ``"exploratory"``.
+            mbae (NestedKey): bool, ``[*B, 1]``: True where MBAE set the action (what
+                :class:`~torchrl_mbae.modules.MBAEExploration` writes). Read by the group
+                diagnostics. Defaults to ``"mbae"``.
         """
 
         loc: NestedKey = "loc"
@@ -102,11 +149,31 @@ class CACLALoss(LossModule):
         reward: NestedKey = "reward"
         done: NestedKey = "done"
         terminated: NestedKey = "terminated"
+        priority: NestedKey = "td_error"
+        priority_weight: NestedKey = "priority_weight"
+        exploratory: NestedKey = "exploratory"
+        mbae: NestedKey = "mbae"
 
     tensor_keys: _AcceptedKeys
     default_keys = _AcceptedKeys
     default_value_estimator = ValueEstimators.TD0
     SUPPORTED_VALUE_ESTIMATORS = (ValueEstimators.TD0, ValueEstimators.TD1, ValueEstimators.TDLambda)
+    out_keys = [
+        "loss_actor",
+        "loss_value",
+        "positive_td_fraction",
+        "td_error_mean",
+        "value_target_mean",
+        "positive_td_fraction_mbae",
+        "positive_td_fraction_gaussian",
+        "positive_td_fraction_greedy",
+        "td_error_mean_mbae",
+        "td_error_mean_gaussian",
+        "td_error_mean_greedy",
+        "batch_fraction_mbae",
+        "batch_fraction_gaussian",
+        "batch_fraction_greedy",
+    ]
 
     actor_network: TensorDictModule
     value_network: TensorDictModule
@@ -124,16 +191,20 @@ class CACLALoss(LossModule):
         loss_function: str = "l2",
         delay_value: bool = True,
         var_beta: float = 0.001,
+        normalize_advantage: bool = False,
+        exploratory_only: bool = False,
         reduction: str = "mean",
     ) -> None:
         if weighting not in _WEIGHTINGS:
             raise ValueError(f"weighting={weighting!r}: must be one of {_WEIGHTINGS}")
-        if loss_function not in ("l2", "l1", "smooth_l1"):
-            raise ValueError(f"loss_function={loss_function!r}: must be one of ('l2', 'l1', 'smooth_l1')")
-        if reduction not in ("mean", "sum"):
-            raise ValueError(f"reduction={reduction!r}: must be one of ('mean', 'sum')")
+        if loss_function not in _LOSS_FUNCTIONS:
+            raise ValueError(f"loss_function={loss_function!r}: must be one of {_LOSS_FUNCTIONS}")
         if not 0 < var_beta < 1:
             raise ValueError(f"var_beta={var_beta!r}: must be in (0, 1)")
+        if normalize_advantage and weighting != "td":
+            raise ValueError(
+                f"normalize_advantage=True scales the δ weight of weighting='td'; got weighting={weighting!r}"
+            )
         super().__init__()
         self.delay_value = delay_value
         self.convert_to_functional(actor_network, "actor_network")
@@ -145,39 +216,46 @@ class CACLALoss(LossModule):
         )
         self.weighting = weighting
         self.loss_function = loss_function
-        self.reduction = reduction
+        self.reduction = check_reduction(reduction)
         self.var_beta = var_beta
+        self.normalize_advantage = normalize_advantage
+        self.exploratory_only = exploratory_only
+        if weighting == "var":
+            self.out_keys = [*self.out_keys, "td_error_var"]
         # CACLA+Var starts from var_δ = 1, as in van Hasselt & Wiering
         self.register_buffer("td_error_var", torch.ones(()))
 
     @property
     def in_keys(self) -> list[NestedKey]:
+        """What the loss reads, the optional entries (priority weights, the exploration masks) included."""
         keys = {
             self.tensor_keys.action,
-            ("next", self.tensor_keys.reward),
-            ("next", self.tensor_keys.done),
-            ("next", self.tensor_keys.terminated),
+            self.tensor_keys.priority_weight,
+            self.tensor_keys.exploratory,
+            self.tensor_keys.mbae,
+            unravel_key(("next", self.tensor_keys.reward)),
+            unravel_key(("next", self.tensor_keys.done)),
+            unravel_key(("next", self.tensor_keys.terminated)),
             *self.actor_network.in_keys,
             *self.value_network.in_keys,
-            *[("next", key) if isinstance(key, str) else ("next", *key) for key in self.value_network.in_keys],
+            *[unravel_key(("next", key)) for key in self.value_network.in_keys],
         }
         return sorted(keys, key=str)
 
-    @property
-    def out_keys(self) -> list[str]:
-        keys = ["loss_actor", "loss_value", "positive_td_fraction", "td_error_mean", "value_target_mean"]
-        return keys + ["td_error_var"] if self.weighting == "var" else keys
-
     def _forward_value_estimator_keys(self, **kwargs) -> None:
         if self._value_estimator is not None:
-            self._value_estimator.set_keys(
-                advantage=self.tensor_keys.advantage,
-                value_target=self.tensor_keys.value_target,
-                value=self.tensor_keys.value,
-                reward=self.tensor_keys.reward,
-                done=self.tensor_keys.done,
-                terminated=self.tensor_keys.terminated,
-            )
+            self._value_estimator.set_keys(**self._value_estimator_keys())
+
+    def _value_estimator_keys(self) -> dict[str, NestedKey]:
+        keys = self.tensor_keys
+        return {
+            "advantage": keys.advantage,
+            "value_target": keys.value_target,
+            "value": keys.value,
+            "reward": keys.reward,
+            "done": keys.done,
+            "terminated": keys.terminated,
+        }
 
     def make_value_estimator(self, value_type: ValueEstimators | None = None, **hyperparams) -> None:
         value_type, hp = self._prepare_value_estimator_kwargs(value_type, **hyperparams)
@@ -187,14 +265,7 @@ class CACLALoss(LossModule):
             self,
             value_type,
             supported=self.SUPPORTED_VALUE_ESTIMATORS,
-            tensor_keys={
-                "advantage": self.tensor_keys.advantage,
-                "value_target": self.tensor_keys.value_target,
-                "value": self.tensor_keys.value,
-                "reward": self.tensor_keys.reward,
-                "done": self.tensor_keys.done,
-                "terminated": self.tensor_keys.terminated,
-            },
+            tensor_keys=self._value_estimator_keys(),
             **hp,
         )
 
@@ -209,24 +280,36 @@ class CACLALoss(LossModule):
             return self.target_value_network_params
         return self._cached_detached_value_params
 
-    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        """Computes the CACLA losses on a batch of transitions (for example a replay-buffer sample)."""
+    @dispatch
+    def forward(self, tensordict: TensorDictBase) -> TensorDict:
+        """Computes the CACLA losses on a batch of transitions (for example a replay-buffer sample).
+
+        ``δ`` is computed once and serves both losses; :meth:`value_loss` and :meth:`actor_loss`
+        compute each loss on its own.
+        """
         td_error, value_target = self._td_error(tensordict)
-        loss_value = self._loss_value(tensordict, value_target)
-        loss_actor = self._loss_actor(tensordict, td_error)
-        out = {
-            "loss_actor": loss_actor,
-            "loss_value": loss_value,
-            "positive_td_fraction": (td_error > 0).float().mean(),
-            "td_error_mean": td_error.mean(),
-            "value_target_mean": value_target.mean(),
-        }
-        if self.weighting == "var":
-            out["td_error_var"] = self.td_error_var.clone()
-        return TensorDict(out, batch_size=[])
+        loss_value, metadata = self._value_loss(tensordict, td_error, value_target)
+        loss_actor, actor_metadata = self._actor_loss(tensordict, td_error)
+        return TensorDict(
+            {"loss_actor": loss_actor, "loss_value": loss_value, **metadata, **actor_metadata},
+            batch_size=[],
+        )
+
+    def value_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        """The critic's loss and ``{"value_target_mean": ...}``; writes ``|δ|`` under ``tensor_keys.priority``."""
+        td_error, value_target = self._td_error(tensordict)
+        return self._value_loss(tensordict, td_error, value_target)
+
+    def actor_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        """The actor's loss and the ``δ`` diagnostics (every output but the losses and ``value_target_mean``)."""
+        td_error, _ = self._td_error(tensordict)
+        return self._actor_loss(tensordict, td_error)
 
     def _td_error(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
-        """``δ`` and the TD target, without gradient (written by the value estimator on a shallow copy)."""
+        """``δ`` (shaped like the batch) and the TD target, without gradient.
+
+        The value estimator writes them on a shallow copy, so that the batch is left as it was.
+        """
         td_copy = tensordict.copy()
         with torch.no_grad():
             self.value_estimator(
@@ -234,37 +317,96 @@ class CACLALoss(LossModule):
                 params=self._cached_detached_value_params,
                 target_params=self._value_target_params,
             )
-        return td_copy.get(self.tensor_keys.advantage), td_copy.get(self.tensor_keys.value_target)
+        td_error = td_copy.get(self.tensor_keys.advantage).reshape(tensordict.batch_size)
+        return td_error, td_copy.get(self.tensor_keys.value_target)
 
-    def _loss_value(self, tensordict: TensorDictBase, value_target: torch.Tensor) -> torch.Tensor:
+    def _value_loss(
+        self, tensordict: TensorDictBase, td_error: torch.Tensor, value_target: torch.Tensor
+    ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         td_value = tensordict.select(*self.value_network.in_keys, strict=False)
         with self.value_network_params.to_module(self.value_network):
             prediction = self.value_network(td_value).get(self.tensor_keys.value)
         loss = distance_loss(prediction, value_target, loss_function=self.loss_function)
-        return _reduce(loss, self.reduction)
+        loss = loss.reshape(*tensordict.batch_size, -1).mean(-1)
+        tensordict.set(self.tensor_keys.priority, td_error.abs(), inplace=True)
+        loss_value = self._reduce_loss(loss, tensordict, weights=self._maybe_get_priority_weight(tensordict))
+        return loss_value, {"value_target_mean": value_target.mean()}
 
-    def _loss_actor(self, tensordict: TensorDictBase, td_error: torch.Tensor) -> torch.Tensor:
+    def _actor_loss(
+        self, tensordict: TensorDictBase, td_error: torch.Tensor
+    ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         td_actor = tensordict.select(*self.actor_network.in_keys, strict=False)
         with self.actor_network_params.to_module(self.actor_network):
             loc = self.actor_network(td_actor).get(self.tensor_keys.loc)
         action = tensordict.get(self.tensor_keys.action).detach()
-        squared_error = (loc - action).pow(2).mean(-1, keepdim=True)
-        positive = td_error > 0
-        weight = self._actor_weight(td_error, positive)
-        # a masked sum over the positive samples: exactly zero, with zero gradient, when there are none
-        return (squared_error * weight).sum() / positive.sum().clamp_min(1)
+        squared_error = (loc - action).pow(2).reshape(*tensordict.batch_size, -1).mean(-1)
+        trains_actor = td_error > 0
+        if self.exploratory_only:
+            trains_actor = trains_actor & self._exploratory_rows(tensordict)
+        # a masked reduction over the rows that train the actor: exactly zero, with zero gradient,
+        # when there are none
+        loss_actor = self._reduce_loss(
+            squared_error * self._actor_weight(td_error),
+            tensordict,
+            mask=trains_actor,
+            weights=self._maybe_get_priority_weight(tensordict),
+        )
+        metadata = self._td_error_diagnostics(tensordict, td_error)
+        if self.weighting == "var":
+            metadata["td_error_var"] = self.td_error_var.clone()
+        return loss_actor, metadata
 
-    def _actor_weight(self, td_error: torch.Tensor, positive: torch.Tensor) -> torch.Tensor:
+    def _actor_weight(self, td_error: torch.Tensor) -> torch.Tensor:
+        """Each row's weight; the rows with ``δ ≤ 0`` are masked out afterwards."""
         if self.weighting == "none":
-            return positive.float()
+            return torch.ones_like(td_error)
         if self.weighting == "td":
-            return td_error * positive
+            if not self.normalize_advantage:
+                return td_error
+            std = td_error.std(correction=0)
+            return td_error / torch.where(std > 0, std, torch.ones_like(std))
         if self.training:
             self._update_td_error_var(td_error)
-        return torch.ceil(td_error / self.td_error_var.sqrt()) * positive
+        return torch.ceil(td_error / self.td_error_var.sqrt())
 
     @torch.no_grad()
     def _update_td_error_var(self, td_error: torch.Tensor) -> None:
         # one batch counts as its samples, each moving the variance by var_beta
         keep = (1.0 - self.var_beta) ** td_error.numel()
         self.td_error_var.mul_(keep).add_((1.0 - keep) * td_error.pow(2).mean())
+
+    def _exploratory_rows(self, tensordict: TensorDictBase) -> torch.Tensor:
+        exploratory = self._row_mask(tensordict, self.tensor_keys.exploratory)
+        if exploratory is None:
+            raise KeyError(
+                f"exploratory_only=True reads the bool entry {self.tensor_keys.exploratory!r} "
+                "([*B, 1], True where the action explored), which the batch lacks."
+            )
+        return exploratory
+
+    @staticmethod
+    def _row_mask(tensordict: TensorDictBase, key: NestedKey) -> torch.Tensor | None:
+        mask = tensordict.get(key, None)
+        return None if mask is None else mask.reshape(tensordict.batch_size).bool()
+
+    def _row_groups(self, tensordict: TensorDictBase) -> dict[str, torch.Tensor]:
+        """The rows whose action MBAE, a Gaussian sample and the greedy mean chose (see the class docs)."""
+        unknown = torch.zeros(tensordict.batch_size, dtype=torch.bool, device=tensordict.device)
+        mbae = self._row_mask(tensordict, self.tensor_keys.mbae)
+        mbae = unknown if mbae is None else mbae
+        exploratory = self._row_mask(tensordict, self.tensor_keys.exploratory)
+        if exploratory is None:
+            return {"mbae": mbae, "gaussian": unknown, "greedy": unknown}
+        return {"mbae": mbae, "gaussian": exploratory & ~mbae, "greedy": ~(exploratory | mbae)}
+
+    def _td_error_diagnostics(self, tensordict: TensorDictBase, td_error: torch.Tensor) -> dict[str, torch.Tensor]:
+        positive = td_error > 0
+        diagnostics = {"positive_td_fraction": positive.float().mean(), "td_error_mean": td_error.mean()}
+        for group, rows in self._row_groups(tensordict).items():
+            count = rows.sum()
+            # an empty group reports zeros, not 0/0
+            per_row = count.clamp_min(1).float()
+            diagnostics[f"positive_td_fraction_{group}"] = (positive & rows).sum() / per_row
+            diagnostics[f"td_error_mean_{group}"] = torch.where(rows, td_error, 0.0).sum() / per_row
+            diagnostics[f"batch_fraction_{group}"] = count.float() / rows.numel()
+        return diagnostics

@@ -5,8 +5,8 @@ from dataclasses import dataclass
 
 import torch
 from tensordict import TensorDict, TensorDictBase, TensorDictParams
-from tensordict.nn import TensorDictModuleBase
-from tensordict.utils import NestedKey
+from tensordict.nn import dispatch, TensorDictModuleBase
+from tensordict.utils import NestedKey, unravel_key
 from torchrl.objectives.common import LossModule
 
 from torchrl_mbae.objectives.dynamics import check_reduction, run_with_params, squared_error
@@ -43,9 +43,10 @@ class ConditionalGANLoss(LossModule):
     discriminator scores ``ŝ'`` with detached parameters) and
     ``loss_discriminator`` only the discriminator's (``ŝ'`` is detached).
 
-    The discriminator must read the next observation at
-    ``tensor_keys.next_observation``, the same key as the real one in the data;
-    the generated one is put there on a copy.
+    The real next observation is read under ``"next"``, as in every loss of
+    this package (``("next", tensor_keys.observation)``). The discriminator
+    must read the next observation at that same key; the generated one is put
+    there on a copy.
 
     Args:
         generator (TensorDictModuleBase): e.g. a
@@ -58,14 +59,16 @@ class ConditionalGANLoss(LossModule):
     Keyword Args:
         mse_coeff (float): ``c_mse``. Defaults to ``1.0``.
         adversarial_coeff (float): ``c_adv``. Defaults to ``0.1``.
-        reduction (str): ``"mean"``, ``"sum"`` or ``"none"`` over the batch.
-            Defaults to ``"mean"``. The diagnostics are always means.
+        reduction (str): ``"mean"``, ``"sum"`` or ``"none"`` (one value per
+            sample) over the batch, for both losses. Defaults to ``"mean"``.
+            The diagnostics are always means.
 
     Returns (from :meth:`forward`):
         a TensorDict with ``"loss_generator"``, ``"loss_discriminator"`` and the
         detached diagnostics ``"generator_mse"`` (``MSE(ŝ', s')``),
         ``"discriminator_real_score"`` (mean ``D(s, a, s')``) and
-        ``"discriminator_fake_score"`` (mean ``D(s, a, ŝ')``).
+        ``"discriminator_fake_score"`` (mean ``D(s, a, ŝ')``): its
+        ``out_keys``, which :meth:`select_out_keys` can narrow.
 
     Examples:
         >>> import torch
@@ -90,12 +93,13 @@ class ConditionalGANLoss(LossModule):
         """Configurable tensordict keys (set with :meth:`set_keys`).
 
         Attributes:
-            next_observation (NestedKey): the real next observation, the MSE
-                target and the discriminator's next-observation input. Defaults
-                to ``("next", "observation")``.
+            observation (NestedKey): the observation, read under ``"next"``:
+                the real next observation is the MSE target and the
+                discriminator's next-observation input. Defaults to
+                ``"observation"``.
         """
 
-        next_observation: NestedKey = ("next", "observation")
+        observation: NestedKey = "observation"
 
     tensor_keys: _AcceptedKeys
     default_keys = _AcceptedKeys
@@ -136,16 +140,18 @@ class ConditionalGANLoss(LossModule):
     @property
     def in_keys(self) -> list[NestedKey]:
         keys = [*self.generator.in_keys, *self.discriminator.in_keys]
-        keys.append(self.tensor_keys.next_observation)
+        keys.append(unravel_key(("next", self.tensor_keys.observation)))
         return list(dict.fromkeys(keys))
 
+    @dispatch
     def forward(self, tensordict: TensorDictBase) -> TensorDict:
-        next_observation_key = self.tensor_keys.next_observation
+        """The generator and discriminator losses on a batch of transitions."""
+        next_observation_key = unravel_key(("next", self.tensor_keys.observation))
         if next_observation_key not in self.discriminator.in_keys:
             raise KeyError(
                 f"The discriminator reads {self.discriminator.in_keys}, which does not "
                 f"include the next-observation key {next_observation_key!r}; build it "
-                "with that key or call set_keys(next_observation=...)."
+                "with that key or call set_keys(observation=...)."
             )
         batch_dims = tensordict.batch_dims
         real_next = tensordict.get(next_observation_key)

@@ -5,8 +5,8 @@ from dataclasses import dataclass
 
 import torch
 from tensordict import TensorDict, TensorDictBase, TensorDictParams
-from tensordict.nn import TensorDictModuleBase
-from tensordict.utils import NestedKey
+from tensordict.nn import dispatch, TensorDictModuleBase
+from tensordict.utils import NestedKey, unravel_key
 from torchrl.objectives.common import LossModule
 
 __all__ = [
@@ -113,7 +113,9 @@ class WorldModelLoss(LossModule):
     """MSE between a dynamics model's prediction and the real next observation.
 
     The model runs on a selection of its ``in_keys``, so its prediction is not
-    written into the input tensordict. The loss per sample is the squared error
+    written into the input tensordict. The target is the next observation,
+    read under ``"next"`` as in every loss of this package (``("next",
+    tensor_keys.observation)``). The loss per sample is the squared error
     averaged over the observation's dimensions; ``reduction`` then reduces over
     the batch (masked entries, see :attr:`loss_mask_key`, are left out).
 
@@ -123,10 +125,13 @@ class WorldModelLoss(LossModule):
             ``out_keys[0]`` is the prediction.
 
     Keyword Args:
-        reduction (str): ``"mean"``, ``"sum"`` or ``"none"``. Defaults to ``"mean"``.
+        reduction (str): ``"mean"``, ``"sum"`` or ``"none"`` (one value per
+            sample). Defaults to ``"mean"``.
 
     Returns (from :meth:`forward`):
-        a TensorDict with ``"loss_world_model"``.
+        a TensorDict with ``"loss_world_model"``. Called with keyword tensors
+        instead (``observation=..., action=..., next_observation=...``), it
+        returns the tensor itself.
 
     Examples:
         >>> import torch
@@ -139,6 +144,9 @@ class WorldModelLoss(LossModule):
         >>> loss(data)["loss_world_model"].backward()
         >>> sorted(loss.in_keys, key=str)
         [('next', 'observation'), 'action', 'observation']
+        >>> loss(observation=torch.zeros(2, 4), action=torch.zeros(2, 2),
+        ...      next_observation=torch.zeros(2, 4)).shape
+        torch.Size([])
     """
 
     @dataclass
@@ -146,11 +154,12 @@ class WorldModelLoss(LossModule):
         """Configurable tensordict keys (set with :meth:`set_keys`).
 
         Attributes:
-            next_observation (NestedKey): the real next observation, the target.
-                Defaults to ``("next", "observation")``.
+            observation (NestedKey): the observation, read under ``"next"``:
+                the real next observation is the target. Defaults to
+                ``"observation"``.
         """
 
-        next_observation: NestedKey = ("next", "observation")
+        observation: NestedKey = "observation"
 
     tensor_keys: _AcceptedKeys
     default_keys = _AcceptedKeys
@@ -169,13 +178,15 @@ class WorldModelLoss(LossModule):
 
     @property
     def in_keys(self) -> list[NestedKey]:
-        return [*self.world_model.in_keys, self.tensor_keys.next_observation]
+        return [*self.world_model.in_keys, unravel_key(("next", self.tensor_keys.observation))]
 
+    @dispatch
     def forward(self, tensordict: TensorDictBase) -> TensorDict:
+        """The world-model loss on a batch of transitions."""
         error = prediction_error(
             self.world_model,
             self.world_model_params,
             tensordict,
-            self.tensor_keys.next_observation,
+            unravel_key(("next", self.tensor_keys.observation)),
         )
         return TensorDict({"loss_world_model": self._reduce_loss(error, tensordict)})

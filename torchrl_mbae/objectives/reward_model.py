@@ -4,8 +4,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from tensordict import TensorDict, TensorDictBase, TensorDictParams
-from tensordict.nn import TensorDictModuleBase
-from tensordict.utils import NestedKey
+from tensordict.nn import dispatch, TensorDictModuleBase
+from tensordict.utils import NestedKey, unravel_key
 from torchrl.objectives.common import LossModule
 
 from torchrl_mbae.objectives.dynamics import check_reduction, prediction_error
@@ -17,8 +17,9 @@ class RewardModelLoss(LossModule):
     """MSE between a reward model's prediction and the real reward.
 
     The model runs on a selection of its ``in_keys``, so its prediction is not
-    written into the input tensordict. The prediction and the reward must have
-    the same shape (``[*batch, 1]`` as TorchRL stores rewards).
+    written into the input tensordict. The reward is read under ``"next"``, as
+    TorchRL stores it (``("next", tensor_keys.reward)``). The prediction and the
+    reward must have the same shape (``[*batch, 1]``).
 
     Args:
         reward_model (TensorDictModuleBase): e.g. a
@@ -26,10 +27,13 @@ class RewardModelLoss(LossModule):
             the prediction.
 
     Keyword Args:
-        reduction (str): ``"mean"``, ``"sum"`` or ``"none"``. Defaults to ``"mean"``.
+        reduction (str): ``"mean"``, ``"sum"`` or ``"none"`` (one value per
+            sample). Defaults to ``"mean"``.
 
     Returns (from :meth:`forward`):
-        a TensorDict with ``"loss_reward_model"``.
+        a TensorDict with ``"loss_reward_model"``. Called with keyword tensors
+        instead (``observation=..., action=..., next_reward=...``), it returns
+        the tensor itself.
 
     Examples:
         >>> import torch
@@ -40,6 +44,8 @@ class RewardModelLoss(LossModule):
         >>> data = TensorDict({"observation": torch.randn(8, 4), "action": torch.randn(8, 2),
         ...                    ("next", "reward"): torch.randn(8, 1)}, [8])
         >>> loss(data)["loss_reward_model"].backward()
+        >>> loss.in_keys
+        ['observation', 'action', ('next', 'reward')]
     """
 
     @dataclass
@@ -47,11 +53,11 @@ class RewardModelLoss(LossModule):
         """Configurable tensordict keys (set with :meth:`set_keys`).
 
         Attributes:
-            reward (NestedKey): the real reward, the target. Defaults to
-                ``("next", "reward")``.
+            reward (NestedKey): the real reward, the target, read under
+                ``"next"``. Defaults to ``"reward"``.
         """
 
-        reward: NestedKey = ("next", "reward")
+        reward: NestedKey = "reward"
 
     tensor_keys: _AcceptedKeys
     default_keys = _AcceptedKeys
@@ -70,10 +76,15 @@ class RewardModelLoss(LossModule):
 
     @property
     def in_keys(self) -> list[NestedKey]:
-        return [*self.reward_model.in_keys, self.tensor_keys.reward]
+        return [*self.reward_model.in_keys, unravel_key(("next", self.tensor_keys.reward))]
 
+    @dispatch
     def forward(self, tensordict: TensorDictBase) -> TensorDict:
+        """The reward-model loss on a batch of transitions."""
         error = prediction_error(
-            self.reward_model, self.reward_model_params, tensordict, self.tensor_keys.reward
+            self.reward_model,
+            self.reward_model_params,
+            tensordict,
+            unravel_key(("next", self.tensor_keys.reward)),
         )
         return TensorDict({"loss_reward_model": self._reduce_loss(error, tensordict)})
