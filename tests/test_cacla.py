@@ -216,3 +216,197 @@ def test_var_weight_is_at_least_one_update_per_positive_sample():
     data = batch([1e-6])
     out = loss(data)
     assert out["loss_actor"].item() == pytest.approx(per_sample_squared_error(loss, data)[0].item(), rel=1e-5)
+
+
+# The TorchRL-level API ------------------------------------------------------------------
+
+
+def test_reduction_none_gives_the_rows_whose_means_are_the_mean_reduction():
+    rewards = [2.0, -1.0, 0.5, 0.0, 3.0]
+    data = batch(rewards)
+    outs = {}
+    for reduction in ("mean", "sum", "none"):
+        loss = make_loss(0.0, weighting="td", reduction=reduction)
+        outs[reduction] = loss(data.clone())
+    error = per_sample_squared_error(make_loss(0.0), data)
+    delta = torch.tensor(rewards)
+    positive = delta > 0
+    # the critic: one value per row, V = 0 and the target r (γ·V_target = 0)
+    torch.testing.assert_close(outs["none"]["loss_value"], delta.pow(2))
+    torch.testing.assert_close(outs["sum"]["loss_value"], delta.pow(2).sum())
+    # the actor: one value per row that trains it
+    torch.testing.assert_close(outs["none"]["loss_actor"], (error * delta)[positive])
+    torch.testing.assert_close(outs["sum"]["loss_actor"], (error * delta)[positive].sum())
+    torch.testing.assert_close(outs["none"]["loss_actor"].mean(), outs["mean"]["loss_actor"])
+    torch.testing.assert_close(outs["none"]["loss_value"].mean(), outs["mean"]["loss_value"])
+    assert outs["none"]["td_error_mean"].shape == ()
+
+
+def test_reduction_is_checked():
+    with pytest.raises(ValueError, match="reduction must be one of .*got 'max'"):
+        make_loss(0.0, reduction="max")
+
+
+def test_dispatch_takes_keyword_tensors_and_follows_select_out_keys():
+    loss = make_loss(0.0)
+    data = batch([1.0, -1.0, 2.0])
+    kwargs = {
+        "observation": data["observation"],
+        "action": data["action"],
+        "next_observation": data["next", "observation"],
+        "next_reward": data["next", "reward"],
+        "next_done": data["next", "done"],
+        "next_terminated": data["next", "terminated"],
+    }
+    outputs = loss(**kwargs)
+    assert len(outputs) == len(loss.out_keys)
+    expected = loss(data)
+    for key, value in zip(loss.out_keys, outputs):
+        torch.testing.assert_close(value, expected[key])
+    loss.select_out_keys("loss_value", "loss_actor")
+    loss_value, loss_actor = loss(**kwargs)
+    torch.testing.assert_close(loss_value, expected["loss_value"])
+    torch.testing.assert_close(loss_actor, expected["loss_actor"])
+    assert sorted(loss(data).keys()) == ["loss_actor", "loss_value"]
+
+
+def test_out_keys_are_what_forward_writes():
+    # "var" first: its extra output must not leak into the losses built after it
+    for weighting in ("var", "none"):
+        loss = make_loss(0.0, weighting=weighting)
+        assert set(loss(batch([1.0, -1.0])).keys()) == set(loss.out_keys)
+        assert ("td_error_var" in loss.out_keys) == (weighting == "var")
+
+
+def test_public_actor_and_value_losses_match_forward():
+    loss = make_loss(0.5, weighting="td")
+    data = batch([1.0, -1.0, 2.0])
+    out = loss(data.clone())
+    fresh = data.clone()
+    loss_value, value_metadata = loss.value_loss(fresh)
+    loss_actor, actor_metadata = loss.actor_loss(data.clone())
+    torch.testing.assert_close(loss_value, out["loss_value"])
+    torch.testing.assert_close(loss_actor, out["loss_actor"])
+    assert set(value_metadata) | set(actor_metadata) | {"loss_actor", "loss_value"} == set(loss.out_keys)
+    assert "td_error" in fresh.keys()
+    assert loss_actor.requires_grad and loss_value.requires_grad
+
+
+def test_priority_weights_weight_both_losses():
+    loss = make_loss(0.0)
+    data = batch([1.0, 2.0, -1.0])
+    weights = torch.tensor([1.0, 3.0, 2.0])
+    data["priority_weight"] = weights
+    out = loss(data)
+    delta = torch.tensor([1.0, 2.0, -1.0])
+    torch.testing.assert_close(out["loss_value"], (weights * delta.pow(2)).sum() / weights.sum())
+    error = per_sample_squared_error(loss, data)
+    torch.testing.assert_close(out["loss_actor"], (weights * error)[:2].sum() / weights[:2].sum())
+
+
+def test_set_keys_reads_reward_done_and_terminated_under_next():
+    loss = make_loss(5.0)
+    loss.set_keys(reward="r", done="d", terminated="t")
+    data = batch([1.0, 1.0], terminated=[True, False])
+    data.rename_key_(("next", "reward"), ("next", "r"))
+    data.rename_key_(("next", "done"), ("next", "d"))
+    data.rename_key_(("next", "terminated"), ("next", "t"))
+    assert {("next", "r"), ("next", "d"), ("next", "t")} <= set(loss.in_keys)
+    expected = ((1 - 5) + (1 + GAMMA * 5 - 5)) / 2
+    assert loss(data)["td_error_mean"].item() == pytest.approx(expected, rel=1e-5)
+    loss.set_keys(priority="priority")
+    loss(data)
+    assert "priority" in data.keys()
+
+
+# The reference options -----------------------------------------------------------------
+
+
+def test_normalize_advantage_divides_the_td_weight_by_the_batch_std():
+    rewards = torch.tensor([2.0, -1.0, 0.5, 3.0])
+    data = batch(rewards)
+    out = make_loss(0.0, weighting="td", normalize_advantage=True)(data)
+    error = per_sample_squared_error(make_loss(0.0), data)
+    weight = rewards / rewards.std(correction=0)
+    positive = rewards > 0
+    expected = (error * weight)[positive].sum() / positive.sum()
+    torch.testing.assert_close(out["loss_actor"], expected)
+    # a batch of equal δ has std 0: the weight is δ itself
+    same = batch([1.0, 1.0])
+    plain = make_loss(0.0, weighting="td")(same)["loss_actor"]
+    torch.testing.assert_close(make_loss(0.0, weighting="td", normalize_advantage=True)(same)["loss_actor"], plain)
+
+
+def test_normalize_advantage_needs_td_weighting():
+    with pytest.raises(ValueError, match="normalize_advantage=True scales the δ weight of weighting='td'; got weighting='none'"):
+        make_loss(0.0, normalize_advantage=True)
+
+
+def test_exploratory_only_trains_the_actor_on_exploratory_rows_alone():
+    data = batch([1.0, 2.0, 1.5, -1.0])
+    data["exploratory"] = torch.tensor([[True], [False], [True], [True]])
+    loss = make_loss(0.0, exploratory_only=True)
+    out = loss(data)
+    error = per_sample_squared_error(loss, data)
+    torch.testing.assert_close(out["loss_actor"], (error[0] + error[2]) / 2)
+    # the greedy row with δ > 0 gives no gradient
+    greedy = data[1:2]
+    assert loss(greedy)["loss_actor"].item() == 0.0
+    assert all(g is None or torch.count_nonzero(g) == 0 for g in actor_grads(loss, loss(greedy)["loss_actor"]))
+    # by default every row with δ > 0 trains the actor
+    torch.testing.assert_close(make_loss(0.0)(data)["loss_actor"], error[:3].mean())
+
+
+def test_exploratory_only_without_the_mask_says_which_entry_is_missing():
+    loss = make_loss(0.0, exploratory_only=True)
+    with pytest.raises(KeyError, match=r"exploratory_only=True reads the bool entry 'exploratory'"):
+        loss(batch([1.0]))
+    loss.set_keys(exploratory="explored")
+    data = batch([1.0, 1.0])
+    data["explored"] = torch.tensor([[False], [True]])
+    error = per_sample_squared_error(loss, data)
+    torch.testing.assert_close(loss(data)["loss_actor"], error[1])
+
+
+def test_td_error_diagnostics_per_group():
+    # V = 0, so δ = r; rows: MBAE, MBAE, Gaussian, Gaussian, Gaussian, greedy
+    rewards = torch.tensor([1.0, -2.0, 0.5, -0.5, -1.0, 3.0])
+    data = batch(rewards)
+    data["mbae"] = torch.tensor([True, True, False, False, False, False]).unsqueeze(-1)
+    data["exploratory"] = torch.tensor([True, True, True, True, True, False]).unsqueeze(-1)
+    out = make_loss(0.0)(data)
+    expected = {
+        "mbae": (1 / 2, -0.5, 2 / 6),
+        "gaussian": (1 / 3, -1 / 3, 3 / 6),
+        "greedy": (1.0, 3.0, 1 / 6),
+    }
+    for group, (share, mean, fraction) in expected.items():
+        assert out[f"positive_td_fraction_{group}"].item() == pytest.approx(share)
+        assert out[f"td_error_mean_{group}"].item() == pytest.approx(mean)
+        assert out[f"batch_fraction_{group}"].item() == pytest.approx(fraction)
+        assert not out[f"positive_td_fraction_{group}"].requires_grad
+
+
+def test_empty_groups_report_zeros_not_nan():
+    data = batch([1.0, -2.0])
+    out = make_loss(0.0)(data)  # neither mask: every group is empty
+    data["mbae"] = torch.tensor([[True], [False]])
+    only_mbae = make_loss(0.0)(data)  # without `exploratory`, only the MBAE group is known
+    for group in ("mbae", "gaussian", "greedy"):
+        for name in ("positive_td_fraction", "td_error_mean", "batch_fraction"):
+            assert out[f"{name}_{group}"].item() == 0.0
+    assert only_mbae["batch_fraction_mbae"].item() == 0.5
+    assert only_mbae["positive_td_fraction_mbae"].item() == 1.0
+    assert only_mbae["batch_fraction_gaussian"].item() == only_mbae["batch_fraction_greedy"].item() == 0.0
+
+
+def test_group_masks_follow_set_keys():
+    data = batch([1.0, -2.0])
+    data["model_based"] = torch.tensor([[False], [True]])
+    data["explored"] = torch.tensor([[False], [True]])
+    loss = make_loss(0.0)
+    loss.set_keys(mbae="model_based", exploratory="explored")
+    out = loss(data)
+    assert out["td_error_mean_mbae"].item() == pytest.approx(-2.0)
+    assert out["td_error_mean_greedy"].item() == pytest.approx(1.0)
+    assert out["batch_fraction_gaussian"].item() == 0.0
