@@ -100,9 +100,9 @@ def test_world_model_loss_reductions_and_set_keys():
     torch.testing.assert_close(total, per_sample.sum())
 
     loss = WorldModelLoss(model)
-    loss.set_keys(next_observation="target")
-    assert "target" in loss.in_keys and ("next", "observation") not in loss.in_keys
-    data["target"] = data["observation"] + 1.0
+    loss.set_keys(observation="target")
+    assert ("next", "target") in loss.in_keys and ("next", "observation") not in loss.in_keys
+    data["next", "target"] = data["observation"] + 1.0
     torch.testing.assert_close(loss(data)["loss_world_model"], torch.tensor(1.0))
     with pytest.raises(ValueError, match="not an accepted tensordict key"):
         loss.set_keys(reward="r")
@@ -145,8 +145,8 @@ def test_reward_model_loss_value_gradient_and_shape_check():
     assert "predicted_reward" not in data.keys()
 
     loss.set_keys(reward="my_reward")
-    assert "my_reward" in loss.in_keys
-    data["my_reward"] = torch.full((5,), 0.25)  # [B], not [B, 1]
+    assert ("next", "my_reward") in loss.in_keys
+    data["next", "my_reward"] = torch.full((5,), 0.25)  # [B], not [B, 1]
     with pytest.raises(ValueError, match=r"shape \(5, 1\) but its target has shape \(5,\)"):
         loss(data)
 
@@ -219,15 +219,15 @@ def test_cgan_adversarial_term_alone_moves_the_generator_towards_real_scores():
 def test_cgan_set_keys_and_missing_discriminator_key():
     generator = ConditionalGANGenerator(Bias(torch.zeros(3)), noise_dim=2)
     discriminator = ConditionalGANDiscriminator(
-        FirstCoordinateOfNext(), next_observation_key="real_next"
+        FirstCoordinateOfNext(), next_observation_key=("next", "real_next")
     )
     loss = ConditionalGANLoss(generator, discriminator)
     data = transitions()
-    with pytest.raises(KeyError, match="does not include the next-observation key"):
+    with pytest.raises(KeyError, match=r"does not include the next-observation key \('next', 'observation'\)"):
         loss(data)
-    loss.set_keys(next_observation="real_next")
-    assert "real_next" in loss.in_keys
-    data["real_next"] = data["observation"].clone()
+    loss.set_keys(observation="real_next")
+    assert ("next", "real_next") in loss.in_keys
+    data["next", "real_next"] = data["observation"].clone()
     out = loss(data)
     torch.testing.assert_close(out["generator_mse"], torch.tensor(0.0))
 
@@ -309,11 +309,14 @@ def test_dyna_target_lags_and_updaters_sync_it():
 
 def test_dyna_set_keys():
     value, world, loss = make_dyna()
-    loss.set_keys(next_observation="s_next")
-    assert loss.in_keys == ["observation", "action", "s_next"]
+    loss.set_keys(observation="s_next", terminated="end")
+    assert loss.in_keys == ["observation", "action", ("next", "s_next"), ("next", "end")]
     data = transitions()
-    data["s_next"] = data["observation"] + 1.0  # exactly what the world model predicts
+    data["next", "s_next"] = data["observation"] + 1.0  # exactly what the world model predicts
     torch.testing.assert_close(loss(data)["loss_dyna"], torch.tensor(0.0))
+    data["next", "s_next"] = data["next", "observation"]
+    data["next", "end"] = torch.ones(data.shape[0], 1, dtype=torch.bool)
+    assert loss(data)["loss_dyna"].item() == 0.0
 
 
 def test_dyna_uses_fresh_generator_samples():
@@ -342,3 +345,104 @@ def test_dyna_leaves_out_terminal_transitions():
     torch.testing.assert_close(loss(data)["loss_dyna"], (target - prediction).pow(2).mean())
     data["next", "terminated"] = torch.ones_like(terminated)
     assert loss(data)["loss_dyna"].item() == 0.0
+
+
+def make_cacla_and_dyna():
+    """A CACLA critic and a DYNA loss on the same value network, sharing its one target."""
+    from torchrl_mbae.objectives import CACLALoss
+
+    value = TensorDictModule(LinearValue(), in_keys=["observation"], out_keys=["state_value"])
+    actor = TensorDictModule(nn.Linear(3, 2), in_keys=["observation"], out_keys=["loc"])
+    world = TensorDictModule(ShiftWorld(), in_keys=["observation", "action"], out_keys=["sample"])
+    cacla = CACLALoss(actor, value)
+    updater = HardUpdate(cacla, value_network_update_interval=2)
+    dyna = DynaValueLoss(value, world, target_value_network_params=cacla.target_value_network_params)
+    return value, cacla, updater, dyna
+
+
+def test_dyna_with_the_critics_target_follows_cacla_updates():
+    value, cacla, updater, dyna = make_cacla_and_dyna()
+    assert dyna.target_value_network_params is cacla.target_value_network_params
+    data = transitions()
+    with torch.no_grad():
+        value.module.weight.add_(1.0)
+    weight_now = value.module.weight.detach().clone()
+
+    def expected(target_weight):
+        target = (data["next", "observation"] * target_weight).sum(-1)
+        prediction = ((data["observation"] + 1.0) * weight_now).sum(-1)
+        return (target - prediction).pow(2).mean()
+
+    torch.testing.assert_close(dyna(data)["loss_dyna"], expected(weight_now - 1.0))
+    updater.step()  # CACLA's schedule: every 2nd step
+    torch.testing.assert_close(dyna(data)["loss_dyna"], expected(weight_now - 1.0))
+    updater.step()
+    torch.testing.assert_close(dyna(data)["loss_dyna"], expected(weight_now))
+
+
+def test_dyna_with_the_critics_target_has_no_target_of_its_own():
+    value, cacla, updater, dyna = make_cacla_and_dyna()
+    assert not any("target" in name for name in dyna.state_dict())
+    with pytest.raises(RuntimeError, match="Did not find any target parameters"):
+        SoftUpdate(dyna, eps=0.9)
+
+
+def test_dyna_optimiser_state_is_its_own_and_trains_the_critic():
+    value, cacla, updater, dyna = make_cacla_and_dyna()
+    dyna_optimizer = torch.optim.Adam(dyna.value_network_params.values(True, True), lr=0.1)
+    cacla_optimizer = torch.optim.Adam(cacla.value_network_params.values(True, True), lr=0.1)
+    before = value.module.weight.detach().clone()
+    dyna(transitions())["loss_dyna"].backward()
+    dyna_optimizer.step()
+    # the same tensor as the critic's: CACLA sees the DYNA step, its own Adam has no state yet
+    assert not torch.equal(value.module.weight.detach(), before)
+    assert cacla.value_network_params["module", "weight"] is value.module.weight
+    assert len(dyna_optimizer.state) == 1 and len(cacla_optimizer.state) == 0
+
+
+def test_reduction_none_gives_one_value_per_sample_for_every_loss():
+    data = transitions()
+    reward = RewardModelLoss(RewardModel(Bias(torch.tensor([0.25]))), reduction="none")
+    torch.testing.assert_close(
+        reward(data)["loss_reward_model"], (0.25 - data["next", "reward"]).pow(2).squeeze(-1)
+    )
+    *_, gan = make_gan(reduction="none")
+    out = gan(data)
+    mean = make_gan()[-1](data)
+    for key in ("loss_generator", "loss_discriminator"):
+        assert out[key].shape == (5,)
+        torch.testing.assert_close(out[key].mean(), mean[key])
+    assert out["generator_mse"].shape == ()
+    # DYNA drops the terminal rows, so that the mean of the rest is the "mean" reduction
+    value = TensorDictModule(LinearValue(), in_keys=["observation"], out_keys=["state_value"])
+    world = TensorDictModule(ShiftWorld(), in_keys=["observation", "action"], out_keys=["sample"])
+    data["next", "terminated"] = torch.tensor([[True], [False], [False], [True], [False]])
+    rows = DynaValueLoss(value, world, reduction="none")(data)["loss_dyna"]
+    assert rows.shape == (3,)
+    torch.testing.assert_close(rows.mean(), DynaValueLoss(value, world)(data)["loss_dyna"])
+
+
+def test_every_model_loss_takes_keyword_tensors():
+    data = transitions()
+    model_inputs = {"observation": data["observation"], "action": data["action"]}
+    next_observation = data["next", "observation"]
+    world_model = WorldModelLoss(DeterministicDynamicsModel(Bias(torch.zeros(3))))
+    torch.testing.assert_close(
+        world_model(**model_inputs, next_observation=next_observation),
+        world_model(data)["loss_world_model"],
+    )
+    reward = RewardModelLoss(RewardModel(Bias(torch.tensor([0.25]))))
+    torch.testing.assert_close(
+        reward(**model_inputs, next_reward=data["next", "reward"]), reward(data)["loss_reward_model"]
+    )
+    value, world, dyna = make_dyna()
+    torch.testing.assert_close(
+        dyna(**model_inputs, next_observation=next_observation), dyna(data)["loss_dyna"]
+    )
+    *_, gan = make_gan(mse_coeff=1.0, adversarial_coeff=0.0)
+    gan.select_out_keys("generator_mse", "discriminator_real_score")
+    mse, real_score = gan(**model_inputs, next_observation=next_observation)
+    expected = gan(data)
+    assert sorted(expected.keys()) == ["discriminator_real_score", "generator_mse"]
+    torch.testing.assert_close(mse, expected["generator_mse"])
+    torch.testing.assert_close(real_score, expected["discriminator_real_score"])
