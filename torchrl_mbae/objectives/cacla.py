@@ -40,8 +40,9 @@ class CACLALoss(LossModule):
 
     With ``exploratory_only=True`` the actor trains only on the rows whose action explored (the bool
     entry ``exploratory``, ``[*B, 1]``: a Gaussian sample or an MBAE action, not the greedy mean), as
-    the reference's ``only_use_exp_actions_for_poli_updates`` did. When no sample trains the actor,
-    ``loss_actor`` is exactly zero and gives zero gradient.
+    the reference's ``only_use_exp_actions_for_poli_updates`` says. (The reference's ``A_CACLA.py``
+    applies this filter whatever that setting says, so its CACLA-alone run used it too.) When no
+    sample trains the actor, ``loss_actor`` is exactly zero and gives zero gradient.
 
     The critic's ``|δ|`` is written into the input tensordict under ``tensor_keys.priority``
     (``"td_error"``) for a prioritized replay buffer, and importance weights found under
