@@ -338,7 +338,8 @@ def test_normalize_advantage_divides_the_td_weight_by_the_batch_std():
 
 
 def test_normalize_advantage_needs_td_weighting():
-    with pytest.raises(ValueError, match="normalize_advantage=True scales the δ weight of weighting='td'; got weighting='none'"):
+    message = "normalize_advantage=True scales the δ weight of weighting='td'; got weighting='none'"
+    with pytest.raises(ValueError, match=message):
         make_loss(0.0, normalize_advantage=True)
 
 

@@ -1,4 +1,4 @@
-"""Tests of the world-model losses (MSE, cGAN, reward) and of DynaValueLoss."""
+"""Tests of the world-model losses (MSE, cGAN, reward) and of DynaValueLoss, alone and on CACLA's target."""
 from __future__ import annotations
 
 
@@ -17,6 +17,7 @@ from torchrl_mbae.modules import (
     RewardModel,
 )
 from torchrl_mbae.objectives import (
+    CACLALoss,
     ConditionalGANLoss,
     DynaValueLoss,
     RewardModelLoss,
@@ -349,8 +350,6 @@ def test_dyna_leaves_out_terminal_transitions():
 
 def make_cacla_and_dyna():
     """A CACLA critic and a DYNA loss on the same value network, sharing its one target."""
-    from torchrl_mbae.objectives import CACLALoss
-
     value = TensorDictModule(LinearValue(), in_keys=["observation"], out_keys=["state_value"])
     actor = TensorDictModule(nn.Linear(3, 2), in_keys=["observation"], out_keys=["loc"])
     world = TensorDictModule(ShiftWorld(), in_keys=["observation", "action"], out_keys=["sample"])
