@@ -445,3 +445,10 @@ def test_every_model_loss_takes_keyword_tensors():
     assert sorted(expected.keys()) == ["discriminator_real_score", "generator_mse"]
     torch.testing.assert_close(mse, expected["generator_mse"])
     torch.testing.assert_close(real_score, expected["discriminator_real_score"])
+
+
+def test_dyna_rejects_target_parameters_of_another_network():
+    value, cacla, updater, dyna = make_cacla_and_dyna()
+    world = TensorDictModule(ShiftWorld(), in_keys=["observation", "action"], out_keys=["sample"])
+    with pytest.raises(ValueError, match=r"must hold the value network's parameters: .*'shift'"):
+        DynaValueLoss(value, world, target_value_network_params=TensorDict.from_module(world))

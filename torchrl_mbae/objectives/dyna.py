@@ -132,6 +132,13 @@ class DynaValueLoss(LossModule):
             value_network, "value_network", create_target_params=not shares_target
         )
         if shares_target:
+            own = set(self.value_network_params.keys(True, True))
+            given = set(target_value_network_params.keys(True, True))
+            if own != given:
+                raise ValueError(
+                    "target_value_network_params must hold the value network's parameters: "
+                    f"{sorted(given ^ own, key=str)} are in one and not the other."
+                )
             # Held, not registered: the target belongs to the critic's loss,
             # which checkpoints it and whose updater steps it.
             self.__dict__["target_value_network_params"] = target_value_network_params
