@@ -1,7 +1,9 @@
-# torchrl-mbae training configuration. `python train.py --cfg job` prints the composed config.
-# The env group comes last so that an env file can set its own defaults for any section;
-# command-line overrides win over everything.
+# torchrl-mbae training configuration. The keys, their defaults, types and allowed values are the
+# schema in torchrl_mbae/pipeline/schema.py; `python train.py --cfg job` prints the composed config.
+# The groups below set what differs from the schema's defaults. The env group comes last so that an
+# env file can set its own defaults for any section; command-line overrides win over everything.
 defaults:
+  - train_schema
   - _self_
   - algo: cacla
   - mbae: "on"
@@ -9,57 +11,15 @@ defaults:
   - logger: csv
   - env: particle
 
-seed: 0
-device: cpu
-# a run directory (or its checkpoint file) to continue from: modules, optimisers, replay buffer,
-# frame counter, annealing and RNG state are restored; the config is the one given now
-resume: null
-# a checkpoint (or run directory) whose trained modules and observation statistics initialise this
-# run; optimisers, replay buffer and counters start fresh (sim-to-real transfer)
-init_from: null
-progress_bar: true
-# torch intra-op threads; small nets run fastest on one thread
-num_threads: 1
-
-collector:
-  total_frames: 300_000
-  frames_per_batch: 1_000
-  num_envs: 10
-  # uniformly random actions before the policy takes over
-  init_random_frames: 5_000
-
-replay_buffer:
-  size: 100_000
-  batch_size: 256
-  # write every collected batch to <run dir>/transitions/ as it arrives (for robots: nothing
-  # collected is lost if the session dies); checkpoints then point at the log instead of holding
-  # the buffer, and resume rebuilds the buffer from it
-  transition_log: false
-
-optim:
-  # gradient steps per collected frame (the reference code: one per 8 env steps)
-  utd_ratio: 0.125
-  actor_lr: 1.0e-4
-  value_lr: 1.0e-3
-  weight_decay: 0.0
-  # max gradient norm, null for none
-  grad_clip: null
-
-network:
-  actor_hidden: [128, 64]
-  value_hidden: [128, 64]
-  activation: relu
-
-eval:
-  every_frames: 20_000
-  episodes: 10
-  # parallel eval envs (at most `episodes`)
-  num_envs: 10
-
-checkpoint:
-  every_frames: 50_000
-
-# DYNA (DESIGN.md §5): an extra critic step on world-model next states every `every` agent
-# updates (the reference code: 5); 0 turns it off. Only with mbae=on, which trains the world model.
-dyna:
-  every: 5
+hydra:
+  sweep:
+    # -m: one directory per job, named after its overrides (e.g. mbae.enabled=false,seed=1), so that
+    # running the same sweep again into the same hydra.sweep.dir skips the finished jobs and resumes
+    # the unfinished ones (docs/guide.md, "Sweeps")
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.override_dirname}
+  job:
+    config:
+      override_dirname:
+        # options that do not change what a job computes stay out of its directory name
+        exclude_keys: [progress_bar, num_threads, device, resume]

@@ -31,4 +31,3 @@ eval:
   # up to 1000-step episodes: evaluate less often and on fewer episodes than the default
   every_frames: 50_000
   episodes: 5
-  num_envs: 5

@@ -32,4 +32,3 @@ eval:
   # 1000-step episodes: evaluate less often and on fewer episodes than the default
   every_frames: 50_000
   episodes: 5
-  num_envs: 5

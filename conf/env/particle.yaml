@@ -14,4 +14,3 @@ eval:
   # 50 episodes in one batched rollout: returns are heavy-tailed (a policy that walks into a wall
   # stays there), so 10 episodes are too noisy to compare runs
   episodes: 50
-  num_envs: 50

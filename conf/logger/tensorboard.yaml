@@ -1,3 +1,2 @@
 # TensorBoard event files under <run dir>/logs (needs `pip install torchrl-mbae[tensorboard]`)
 backend: tensorboard
-exp_name: logs

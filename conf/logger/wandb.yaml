@@ -1,5 +1,2 @@
-# Weights & Biases (needs `pip install torchrl-mbae[wandb]`); offline by default, `wandb sync` later
+# Weights & Biases (needs `pip install torchrl-mbae[wandb]`); logger.mode=offline by default, `wandb sync` later
 backend: wandb
-exp_name: logs
-project: torchrl-mbae
-mode: offline

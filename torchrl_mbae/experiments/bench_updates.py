@@ -20,7 +20,7 @@ from pathlib import Path
 import torch
 
 from torchrl_mbae.experiments.timing import median_seconds
-from torchrl_mbae.pipeline.agent import make_agent
+from torchrl_mbae.pipeline.builders import make_agent
 from torchrl_mbae.pipeline.compose import compose_config
 from torchrl_mbae.pipeline.env import make_env
 

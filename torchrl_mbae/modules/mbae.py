@@ -174,6 +174,11 @@ class MBAEExploration(TensorDictModuleBase):
         (tensor([[-0.3000, -0.4000]]), tensor([[True]]))
     """
 
+    # the allowed ``normalize``, ``start_from`` and ``schedule``; the pipeline's config schema reads them
+    NORMALIZATIONS = _NORMALIZATIONS
+    START_FROM = _STARTS
+    SCHEDULES = _SCHEDULES
+
     def __init__(
         self,
         world_model: TensorDictModuleBase,

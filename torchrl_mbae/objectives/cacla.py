@@ -107,6 +107,9 @@ class CACLALoss(LossModule):
     default_keys = _AcceptedKeys
     default_value_estimator = ValueEstimators.TD0
     SUPPORTED_VALUE_ESTIMATORS = (ValueEstimators.TD0, ValueEstimators.TD1, ValueEstimators.TDLambda)
+    # the allowed ``weighting`` and ``loss_function``; the pipeline's config schema reads them
+    WEIGHTINGS = _WEIGHTINGS
+    LOSS_FUNCTIONS = ("l2", "l1", "smooth_l1")
 
     actor_network: TensorDictModule
     value_network: TensorDictModule
@@ -128,8 +131,8 @@ class CACLALoss(LossModule):
     ) -> None:
         if weighting not in _WEIGHTINGS:
             raise ValueError(f"weighting={weighting!r}: must be one of {_WEIGHTINGS}")
-        if loss_function not in ("l2", "l1", "smooth_l1"):
-            raise ValueError(f"loss_function={loss_function!r}: must be one of ('l2', 'l1', 'smooth_l1')")
+        if loss_function not in self.LOSS_FUNCTIONS:
+            raise ValueError(f"loss_function={loss_function!r}: must be one of {self.LOSS_FUNCTIONS}")
         if reduction not in ("mean", "sum"):
             raise ValueError(f"reduction={reduction!r}: must be one of ('mean', 'sum')")
         if not 0 < var_beta < 1:

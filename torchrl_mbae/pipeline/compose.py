@@ -1,30 +1,117 @@
-"""Composing the Hydra config from Python, the way ``train.py`` composes it from the command line."""
+"""Composing the Hydra config from Python, the way ``train.py`` composes it from the command line.
+
+Hydra's own messages for a bad override span several lines; :func:`compose_config` turns each into
+one line naming the key, the value and what is allowed (a :class:`ConfigError`).
+"""
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import fields
 from pathlib import Path
 
 from hydra import compose, initialize_config_dir
+from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from hydra.core.global_hydra import GlobalHydra
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.errors import HydraException, MissingConfigException
 from omegaconf import DictConfig
+from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException, ValidationError
 
-from torchrl_mbae.pipeline.config import validate_group_choices
+from torchrl_mbae.pipeline.config import ConfigError, validate_config
+from torchrl_mbae.pipeline.schema import section_schema
 
-__all__ = ["CONFIG_DIR", "compose_config"]
+__all__ = ["CONFIG_DIR", "compose_config", "check_overrides"]
 
 CONFIG_DIR = Path(__file__).resolve().parents[2] / "conf"
+
+# what a value of each annotated type must be, for a wrong-type message
+_TYPE_NAMES = {
+    "int": "an integer",
+    "float": "a number",
+    "bool": "true or false",
+    "str": "a string",
+    "List[int]": "a list of integers",
+    "Optional[int]": "an integer or null",
+    "Optional[float]": "a number or null",
+    "Optional[str]": "a string or null",
+}
+
+
+def _field_type(full_key: str) -> str | None:
+    *section, name = full_key.split(".")
+    schema = section_schema(section)
+    return next((f.type for f in fields(schema) if f.name == name), None) if schema else None
+
+
+def _one_line(error: Exception) -> ConfigError:
+    """The cause of a failed composition, as one line."""
+    causes = []
+    while error is not None:
+        causes.append(error)
+        error = error.__cause__
+    for cause in causes:
+        if isinstance(cause, MissingConfigException) and cause.missing_cfg_file and cause.options is not None:
+            group, _, option = cause.missing_cfg_file.rpartition("/")
+            return ConfigError(f"{group}={option!r} is invalid: must be one of {', '.join(sorted(cause.options))}")
+        if isinstance(cause, (ConfigKeyError, ConfigAttributeError)) and cause.full_key:
+            *section, _ = cause.full_key.split(".")
+            schema = section_schema(section)
+            if schema is None:
+                # inside a free-form mapping such as env.kwargs
+                return ConfigError(f"{cause.full_key} is not set in the config: add it with +{cause.full_key}=...")
+            where = f"the {'.'.join(section)} section" if section else "the config"
+            keys = ", ".join(f.name for f in fields(schema))
+            return ConfigError(f"{cause.full_key} is not a config key: {where} has {keys}")
+        if isinstance(cause, ValidationError) and cause.full_key:
+            expected = _TYPE_NAMES.get(_field_type(cause.full_key) or "", "of the key's type")
+            return ConfigError(f"{cause.full_key}={cause.value!r} is invalid: must be {expected}")
+    first = causes[0]
+    message = first.msg if isinstance(first, OmegaConfBaseException) else str(first)
+    return ConfigError(" ".join(line.strip() for line in str(message).splitlines() if line.strip()))
 
 
 def compose_config(overrides: Sequence[str] = ()) -> DictConfig:
     """The training config for these command-line style overrides.
 
+    Raises :class:`ConfigError` (one line) for an unknown key or group option or a wrong type;
+    ranges and cross-field rules are :func:`validate_config`'s.
+
     Examples:
         >>> cfg = compose_config(["env=particle", "collector.total_frames=1000"])
         >>> cfg.env.backend, cfg.collector.total_frames
         ('particle', 1000)
+        >>> compose_config(["collector.total_frame=1000"])
+        Traceback (most recent call last):
+        ...
+        torchrl_mbae.pipeline.config.ConfigError: collector.total_frame is not a config key: the collector section has total_frames, frames_per_batch, num_envs, init_random_frames
     """
-    validate_group_choices(overrides, CONFIG_DIR)
-    if GlobalHydra.instance().is_initialized():
-        return compose(config_name="config", overrides=list(overrides))
-    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base=None):
-        return compose(config_name="config", overrides=list(overrides))
+    try:
+        if GlobalHydra.instance().is_initialized():
+            return compose(config_name="config", overrides=list(overrides))
+        with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base=None):
+            return compose(config_name="config", overrides=list(overrides))
+    except (HydraException, OmegaConfBaseException) as error:
+        raise _one_line(error) from None
+
+
+def check_overrides(overrides: Sequence[str], *, multirun: bool = False) -> None:
+    """Composes and validates the config of every job these command-line overrides start.
+
+    With ``multirun``, each sweep (``seed=0,1``, ``mbae=on,off``) is expanded as Hydra's basic sweeper
+    expands it, and each job's config is checked, so that a bad value fails before the first job.
+
+    Examples:
+        >>> check_overrides(["seed=0,1", "mbae.p=0.5,2"], multirun=True)
+        Traceback (most recent call last):
+        ...
+        torchrl_mbae.pipeline.config.ConfigError: mbae.p=2.0 is invalid: must be a finite number in [0, 1]
+    """
+    jobs = [list(overrides)]
+    if multirun:
+        try:
+            parsed = OverridesParser.create().parse_overrides(list(overrides))
+            jobs = [job for batch in BasicSweeper.split_arguments(parsed, None) for job in batch]
+        except HydraException as error:
+            raise _one_line(error) from None
+    for job in jobs:
+        validate_config(compose_config(job))

@@ -18,7 +18,10 @@ from torchrl.envs import (
     TransformedEnv,
 )
 
-__all__ = ["make_env", "observation_stats", "observation_norm_stats"]
+__all__ = ["ENV_BACKENDS", "make_env", "observation_stats", "observation_norm_stats"]
+
+# particle: the batched torch particle world; gym: a gymnasium id (the project's envs included); dmc: dm_control
+ENV_BACKENDS = ("particle", "gym", "dmc")
 
 # observation dimensions that barely move under random actions keep a usable scale
 _MIN_OBSERVATION_SCALE = 1e-3
@@ -41,7 +44,7 @@ def _make_dmc_env(domain: str, task: str, kwargs: dict, device: str):
 
 
 def _make_base_env(env_cfg: DictConfig, num_envs: int, device: str) -> EnvBase:
-    kwargs = dict(env_cfg.get("kwargs") or {})
+    kwargs = dict(env_cfg.kwargs)
     if env_cfg.backend == "particle":
         from torchrl_mbae_envs.particle import ParticleEnv
 
@@ -49,7 +52,7 @@ def _make_base_env(env_cfg: DictConfig, num_envs: int, device: str) -> EnvBase:
             env_cfg.n_dims,
             batch_size=[num_envs],
             obstacles=env_cfg.obstacles,
-            observe_position=env_cfg.get("observe_position", False),
+            observe_position=env_cfg.observe_position,
             max_steps=env_cfg.max_episode_steps,
             device=device,
             **kwargs,
@@ -60,7 +63,7 @@ def _make_base_env(env_cfg: DictConfig, num_envs: int, device: str) -> EnvBase:
         factory = functools.partial(_make_dmc_env, env_cfg.domain, env_cfg.task, kwargs, device)
     if num_envs == 1:
         return factory()
-    batched = ParallelEnv if env_cfg.get("parallel", False) else SerialEnv
+    batched = ParallelEnv if env_cfg.parallel else SerialEnv
     return batched(num_envs, factory)
 
 

@@ -7,7 +7,8 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 from torchrl.envs import TransformedEnv
 
-from torchrl_mbae.pipeline.agent import Agent, make_agent
+from torchrl_mbae.pipeline.agent import Agent
+from torchrl_mbae.pipeline.builders import make_agent
 from torchrl_mbae.pipeline.checkpoint import load_checkpoint, load_modules
 from torchrl_mbae.pipeline.compose import compose_config
 from torchrl_mbae.pipeline.config import checkpoint_path

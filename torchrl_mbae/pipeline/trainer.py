@@ -13,10 +13,10 @@ from tensordict import TensorDictBase
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs.utils import ExplorationType
-from torchrl.record.loggers import Logger, get_logger
 from tqdm import tqdm
 
-from torchrl_mbae.pipeline.agent import Agent, make_agent
+from torchrl_mbae.pipeline.agent import Agent
+from torchrl_mbae.pipeline.builders import make_agent
 from torchrl_mbae.pipeline.checkpoint import (
     load_checkpoint,
     load_modules,
@@ -27,23 +27,13 @@ from torchrl_mbae.pipeline.checkpoint import (
 from torchrl_mbae.pipeline.config import CHECKPOINT_NAME, checkpoint_path, validate_config
 from torchrl_mbae.pipeline.env import make_env, observation_norm_stats
 from torchrl_mbae.pipeline.evaluate import evaluate
+from torchrl_mbae.pipeline.logger import make_logger
 from torchrl_mbae.pipeline.transition_log import TransitionLog
 
 __all__ = ["Trainer", "train"]
 
 # the eval env's seed is offset so that evaluation never replays the training episodes
 _EVAL_SEED_OFFSET = 10_000
-
-
-def _make_logger(cfg: DictConfig, run_dir: Path) -> Logger:
-    kwargs: dict[str, Any] = {}
-    if cfg.logger.backend == "wandb":
-        kwargs["wandb_kwargs"] = {
-            "project": cfg.logger.project,
-            "offline": cfg.logger.mode == "offline",
-            "config": OmegaConf.to_container(cfg, resolve=True),
-        }
-    return get_logger(cfg.logger.backend, logger_name=str(run_dir), experiment_name=cfg.logger.exp_name, **kwargs)
 
 
 def _mean_outputs(outputs: list[TensorDictBase]) -> dict[str, float]:
@@ -120,7 +110,7 @@ class Trainer:
                 if step.target_updater is not None:
                     step.target_updater.init_()
         # a resumed run logs into its own run directory, its steps continuing from the checkpoint's
-        self.logger = _make_logger(cfg, self.run_dir)
+        self.logger = make_logger(cfg.logger, self.run_dir, config=OmegaConf.to_container(cfg, resolve=True))
         self.recent_returns: deque[float] = deque(maxlen=20)
         self.last_eval: float | None = None
         self.last_eval_frames: int | None = None

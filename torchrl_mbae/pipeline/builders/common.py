@@ -1,0 +1,62 @@
+"""Small factories the learners' builders share: activations, optimisers, target updaters, DenseNets."""
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+
+import torch
+from omegaconf import DictConfig
+from tensordict import TensorDictBase
+from torch import nn
+from torchrl.objectives import HardUpdate, LossModule, SoftUpdate
+from torchrl.objectives.utils import TargetNetUpdater
+
+from torchrl_mbae.modules import DenseNetMLP
+from torchrl_mbae.pipeline.loss_step import trainable_parameters
+
+__all__ = ["ACTIVATIONS", "TARGET_UPDATES", "make_adam", "make_target_updater", "make_densenet"]
+
+ACTIVATIONS: dict[str, type[nn.Module]] = {
+    "relu": nn.ReLU,
+    "tanh": nn.Tanh,
+    "elu": nn.ELU,
+    "leaky_relu": nn.LeakyReLU,
+}
+# hard: copy every `target_update_interval` updates; soft: Polyak averaging with `tau`
+TARGET_UPDATES = ("hard", "soft")
+
+
+def make_adam(
+    groups: Iterable[tuple[TensorDictBase | nn.Module, float]], *, weight_decay: float = 0.0
+) -> torch.optim.Adam:
+    """One Adam optimiser with a parameter group (and learning rate) per module or ``*_params`` tensordict.
+
+    Examples:
+        >>> actor, value = nn.Linear(2, 2), nn.Linear(2, 1)
+        >>> optimizer = make_adam([(actor, 1e-4), (value, 1e-3)])
+        >>> [group["lr"] for group in optimizer.param_groups]
+        [0.0001, 0.001]
+    """
+    return torch.optim.Adam(
+        [{"params": trainable_parameters(params), "lr": lr} for params, lr in groups], weight_decay=weight_decay
+    )
+
+
+def make_target_updater(algo_cfg: DictConfig, loss: LossModule) -> TargetNetUpdater:
+    """``HardUpdate`` every ``algo.target_update_interval`` updates, or ``SoftUpdate`` with ``algo.tau``."""
+    if algo_cfg.target_update == "hard":
+        return HardUpdate(loss, value_network_update_interval=algo_cfg.target_update_interval)
+    return SoftUpdate(loss, tau=algo_cfg.tau)
+
+
+def make_densenet(
+    in_features: int, out_features: int, *, hidden: Sequence[int], activation: str, dropout: float
+) -> DenseNetMLP:
+    """The world models' network, with the activation named in the config.
+
+    Examples:
+        >>> make_densenet(4, 2, hidden=[8, 8], activation="tanh", dropout=0.1)(torch.zeros(3, 4)).shape
+        torch.Size([3, 2])
+    """
+    return DenseNetMLP(
+        in_features, out_features, num_cells=tuple(hidden), activation_class=ACTIVATIONS[activation], dropout=dropout
+    )

@@ -1,0 +1,181 @@
+"""The model-based part any learner with a state-value network can add: world model, reward model,
+DYNA and the MBAE exploration module, with the loss steps that train them."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from omegaconf import DictConfig
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from torch import nn
+from torchrl.data import TensorSpec
+
+from torchrl_mbae.modules import (
+    ConditionalGANDiscriminator,
+    ConditionalGANGenerator,
+    DeterministicDynamicsModel,
+    MBAEExploration,
+    RewardModel,
+)
+from torchrl_mbae.objectives import ConditionalGANLoss, DynaValueLoss, RewardModelLoss, WorldModelLoss
+from torchrl_mbae.pipeline.builders.common import make_adam, make_densenet, make_target_updater
+from torchrl_mbae.pipeline.loss_step import LossStep
+
+__all__ = ["WORLD_MODELS", "STEP_SCALES", "ModelBasedParts", "make_world_model", "make_model_based_parts"]
+
+# gan: SMBAE's conditional GAN with a discriminator; mse: a deterministic model trained by MSE
+WORLD_MODELS = ("gan", "mse")
+# policy_std: MBAE's step in units of the policy's std (the reference code); range: of the action half-range
+STEP_SCALES = ("policy_std", "range")
+
+
+@dataclass
+class ModelBasedParts:
+    """What MBAE adds to a learner's agent.
+
+    Attributes:
+        exploration: the MBAE module, to run after the actor.
+        loss_steps: the world model's step, and the reward model's and DYNA's when they are on.
+        agent_steps: the names in ``loss_steps`` that train the agent (DYNA), which wait for
+            ``world_model.pretrain_frames``.
+        modules: every new module with state, by name.
+        transferable: the names in ``modules`` that ``init_from`` loads.
+    """
+
+    exploration: MBAEExploration
+    loss_steps: dict[str, LossStep]
+    agent_steps: tuple[str, ...]
+    modules: dict[str, nn.Module]
+    transferable: tuple[str, ...]
+
+
+class _WithParams(TensorDictModuleBase):
+    """A module run with other parameters, such as a loss module's target parameters."""
+
+    def __init__(self, module: TensorDictModuleBase, params: TensorDictBase) -> None:
+        super().__init__()
+        self.in_keys = module.in_keys
+        self.out_keys = module.out_keys
+        # held, not registered: the module and its parameters belong to the loss
+        self.__dict__["module"] = module
+        self.__dict__["params"] = params
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        with self.params.to_module(self.module):
+            return self.module(tensordict)
+
+
+def make_world_model(cfg: DictConfig, observation_dim: int, action_dim: int) -> tuple[TensorDictModuleBase, LossStep, dict[str, nn.Module]]:
+    """The world model ``world_model.type`` names, the step that trains it, and its modules by name."""
+    wm_cfg = cfg.world_model
+    network = {"activation": cfg.network.activation, "dropout": wm_cfg.dropout}
+    step = {"grad_clip": cfg.optim.grad_clip, "every": wm_cfg.every}
+    if wm_cfg.type == "mse":
+        world_model = DeterministicDynamicsModel(
+            make_densenet(observation_dim + action_dim, observation_dim, hidden=wm_cfg.hidden, **network)
+        )
+        optimizer = make_adam([(world_model, wm_cfg.lr)], weight_decay=cfg.optim.weight_decay)
+        return world_model, LossStep(WorldModelLoss(world_model), optimizer, **step), {"world_model": world_model}
+    world_model = ConditionalGANGenerator(
+        make_densenet(observation_dim + action_dim + wm_cfg.noise_dim, observation_dim, hidden=wm_cfg.hidden, **network),
+        noise_dim=wm_cfg.noise_dim,
+    )
+    discriminator = ConditionalGANDiscriminator(
+        make_densenet(2 * observation_dim + action_dim, 1, hidden=wm_cfg.discriminator_hidden, **network)
+    )
+    loss = ConditionalGANLoss(
+        world_model, discriminator, mse_coeff=wm_cfg.mse_coeff, adversarial_coeff=wm_cfg.adversarial_coeff
+    )
+    # each loss term only reaches its own network, so one optimiser with two groups serves both
+    optimizer = make_adam(
+        [(world_model, wm_cfg.lr), (discriminator, wm_cfg.discriminator_lr)], weight_decay=cfg.optim.weight_decay
+    )
+    return world_model, LossStep(loss, optimizer, **step), {"world_model": world_model, "discriminator": discriminator}
+
+
+def make_model_based_parts(
+    cfg: DictConfig,
+    *,
+    value: TensorDictModuleBase,
+    target_value_params: TensorDictBase,
+    observation_dim: int,
+    action_spec: TensorSpec,
+) -> ModelBasedParts:
+    """The world model, the reward model (``mbae.use_reward_model``), DYNA (``dyna.every``) and MBAE.
+
+    Args:
+        cfg: the composed config; reads ``mbae``, ``world_model``, ``dyna``, ``network``, ``optim``,
+            ``algo.gamma`` and ``collector.total_frames``.
+
+    Keyword Args:
+        value: the learner's state-value network ``V(s)``, which MBAE and DYNA use.
+        target_value_params: its target parameters (``mbae.value_use_target``).
+        observation_dim: the observation size.
+        action_spec: the unbatched action spec (MBAE's bounds and step scale).
+    """
+    action_dim = action_spec.shape[-1]
+    world_model, world_model_step, modules = make_world_model(cfg, observation_dim, action_dim)
+    loss_steps = {"world_model": world_model_step}
+    transferable = list(modules)
+    agent_steps = []
+
+    reward_model = None
+    if cfg.mbae.use_reward_model:
+        reward_model = RewardModel(
+            make_densenet(
+                observation_dim + action_dim,
+                1,
+                hidden=cfg.world_model.reward_hidden,
+                activation=cfg.network.activation,
+                dropout=cfg.world_model.dropout,
+            )
+        )
+        loss_steps["reward_model"] = LossStep(
+            RewardModelLoss(reward_model),
+            make_adam([(reward_model, cfg.world_model.reward_lr)], weight_decay=cfg.optim.weight_decay),
+            grad_clip=cfg.optim.grad_clip,
+            every=cfg.world_model.every,
+        )
+        modules["reward_model"] = reward_model
+        transferable.append("reward_model")
+
+    if cfg.dyna.every:
+        dyna = DynaValueLoss(value, world_model)
+        loss_steps["dyna"] = LossStep(
+            dyna,
+            make_adam([(dyna.value_network_params, cfg.optim.value_lr)], weight_decay=cfg.optim.weight_decay),
+            grad_clip=cfg.optim.grad_clip,
+            target_updater=make_target_updater(cfg.algo, dyna),
+            every=cfg.dyna.every,
+        )
+        modules["dyna"] = dyna
+        agent_steps.append("dyna")
+
+    mbae_cfg = cfg.mbae
+    exploration = MBAEExploration(
+        world_model,
+        _WithParams(value, target_value_params) if mbae_cfg.value_use_target else value,
+        spec=action_spec,
+        p=mbae_cfg.p,
+        action_lr_init=mbae_cfg.action_lr_init,
+        action_lr_end=mbae_cfg.action_lr_end,
+        annealing_num_steps=mbae_cfg.annealing_num_steps or cfg.collector.total_frames,
+        normalize=mbae_cfg.normalize,
+        random_length=mbae_cfg.random_length,
+        num_samples=mbae_cfg.num_samples,
+        start_from=mbae_cfg.start_from,
+        reward_model=reward_model,
+        gamma=cfg.algo.gamma,
+        policy_scale_key="scale" if mbae_cfg.step_scale == "policy_std" else None,
+        schedule=mbae_cfg.schedule,
+        temperature_exponent=mbae_cfg.temperature_exponent,
+        temperature_min=mbae_cfg.temperature_min,
+    )
+    modules["mbae"] = exploration
+    return ModelBasedParts(
+        exploration=exploration,
+        loss_steps=loss_steps,
+        agent_steps=tuple(agent_steps),
+        modules=modules,
+        transferable=tuple(transferable),
+    )

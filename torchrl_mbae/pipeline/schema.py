@@ -1,0 +1,395 @@
+"""The training config's schema: one dataclass per section, registered in Hydra's ConfigStore.
+
+Every section has one shape whatever the group choice (``mbae=off`` is ``mbae.enabled=false`` with the
+same keys), so arms of a sweep share their overrides. The types are enforced by OmegaConf when the
+config is composed; the ranges and the allowed choices are declared here, next to each default, and
+checked by :func:`check_schema`. The choices come from the components that take them.
+
+A config key is one field: its default, a short "why" comment, and ``rule=`` its range or choices.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, fields, is_dataclass
+from typing import Any, Dict, List, Optional
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
+
+from torchrl_mbae.modules.mbae import MBAEExploration
+from torchrl_mbae.objectives.cacla import CACLALoss
+from torchrl_mbae.pipeline.builders import LEARNERS
+from torchrl_mbae.pipeline.builders.common import ACTIVATIONS, TARGET_UPDATES
+from torchrl_mbae.pipeline.builders.mbae import STEP_SCALES, WORLD_MODELS
+from torchrl_mbae.pipeline.env import ENV_BACKENDS
+from torchrl_mbae.pipeline.logger import LOGGER_BACKENDS, WANDB_MODES
+
+__all__ = ["TrainConfig", "Range", "OneOf", "Sizes", "key", "check_schema", "section_schema", "EVAL_MAX_NUM_ENVS", "SCHEMA_NAME"]
+
+SCHEMA_NAME = "train_schema"
+# eval.num_envs defaults to min(eval.episodes, this): one batched round of episodes, within reason
+EVAL_MAX_NUM_ENVS = 50
+
+
+# a constraint on one config value: ``rule(value)`` is ``None``, or says what is allowed
+Rule = Callable[[Any], Optional[str]]
+
+
+@dataclass(frozen=True)
+class Range:
+    """A finite number (or, with ``integer``, an integer) between ``low`` and ``high``.
+
+    Examples:
+        >>> Range(0, 1)(1.5), Range(0, 1)(0.5), Range(0, open_low=True)(float("inf"))
+        ('must be a finite number in [0, 1]', None, 'must be a finite positive number')
+        >>> Range(1, integer=True)(0)
+        'must be a positive integer'
+    """
+
+    low: float | None = None
+    high: float | None = None
+    open_low: bool = False
+    open_high: bool = False
+    integer: bool = False
+
+    def __call__(self, value: Any) -> str | None:
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+        ok = ok and (self.low is None or value > self.low or (value == self.low and not self.open_low))
+        ok = ok and (self.high is None or value < self.high or (value == self.high and not self.open_high))
+        return None if ok else f"must be {self.describe()}"
+
+    def describe(self) -> str:
+        if self.integer and self.high is None and self.low in (0, 1):
+            return "a positive integer" if self.low == 1 else "a non-negative integer"
+        if self.high is None and self.low == 0:
+            return "a finite positive number" if self.open_low else "a finite non-negative number"
+        kind = "an integer" if self.integer else "a finite number"
+        if self.high is None:
+            return f"{kind} {'>' if self.open_low else '>='} {self.low}"
+        left, right = "(" if self.open_low else "[", ")" if self.open_high else "]"
+        return f"{kind} in {left}{self.low}, {self.high}{right}"
+
+
+@dataclass(frozen=True)
+class OneOf:
+    """One of the ``choices``, which come from the component that takes the value."""
+
+    choices: tuple[str, ...]
+
+    def __call__(self, value: Any) -> str | None:
+        return None if value in self.choices else f"must be one of {', '.join(self.choices)}"
+
+
+@dataclass(frozen=True)
+class Sizes:
+    """A non-empty list of positive integers: an MLP's hidden sizes."""
+
+    def __call__(self, value: Any) -> str | None:
+        ok = isinstance(value, (list, tuple, ListConfig)) and len(value) > 0
+        ok = ok and all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in value)
+        return None if ok else "must be a non-empty list of positive integers"
+
+
+POSITIVE_INT = Range(1, integer=True)
+NON_NEGATIVE_INT = Range(0, integer=True)
+POSITIVE = Range(0, open_low=True)
+NON_NEGATIVE = Range(0)
+UNIT = Range(0, 1)
+
+
+def key(default: Any = MISSING, rule: Rule | None = None, *, optional: bool = False) -> Any:
+    """A schema field: its default (a list is copied per instance) and the rule its value obeys.
+
+    Without a default (``MISSING``) a config group must set it. With ``optional``, ``None`` is allowed
+    besides what the rule allows.
+    """
+    metadata = {"rule": rule, "optional": optional}
+    if isinstance(default, list):
+        return field(default_factory=lambda: list(default), metadata=metadata)
+    return field(default=default, metadata=metadata)
+
+
+def _section(cls: type) -> Any:
+    return field(default_factory=cls)
+
+
+@dataclass
+class EnvConfig:
+    """The environment (each ``conf/env/<name>.yaml`` fills it in; see docs/environments.md)."""
+
+    name: str = key()
+    backend: str = key(rule=OneOf(ENV_BACKENDS))
+    # gym: the gymnasium id
+    id: Optional[str] = key(None)
+    # dmc: the dm_control domain and task
+    domain: Optional[str] = key(None)
+    task: Optional[str] = key(None)
+    # passed to the env's constructor
+    kwargs: Dict[str, Any] = field(default_factory=dict)
+    # episodes truncate here (StepCounter)
+    max_episode_steps: int = key(rule=POSITIVE_INT)
+    # an ObservationNorm, its statistics measured over obs_norm_init_steps random steps
+    obs_norm: bool = key(True)
+    obs_norm_init_steps: int = key(2_000, POSITIVE_INT)
+    # ParallelEnv instead of SerialEnv for the batched gym/dmc env
+    parallel: bool = key(False)
+    # particle: the dimension, the walls, and whether the position is appended to the observation
+    # (not the paper's state; makes the walls observable)
+    n_dims: int = key(10, POSITIVE_INT)
+    obstacles: bool = key(True)
+    observe_position: bool = key(False)
+    # membrane hardware: the serial port, the camera and the tracker calibration (conf/env/membrane_hw_target.yaml)
+    port: Optional[str] = key(None)
+    camera: Optional[str] = key(None)
+    calibration: Optional[str] = key(None)
+
+
+@dataclass
+class AlgoConfig:
+    """The learner (``conf/algo/<name>.yaml``). CACLA's values are the paper's reference code's (DESIGN.md §5)."""
+
+    name: str = key("cacla", OneOf(tuple(LEARNERS)))
+    gamma: float = key(0.99, UNIT)
+    # the exploration std, as a fraction of the action half-range
+    std: float = key(0.2, POSITIVE)
+    learn_std: bool = key(False)
+    # CACLA: none | td | var (classic CACLA, δ-weighted, CACLA+Var)
+    weighting: str = key("none", OneOf(CACLALoss.WEIGHTINGS))
+    var_beta: float = key(0.001, Range(0, 1, open_low=True, open_high=True))
+    loss_function: str = key("l2", OneOf(CACLALoss.LOSS_FUNCTIONS))
+    # hard: copy every target_update_interval updates (reference: 200-500); soft: Polyak with tau
+    target_update: str = key("hard", OneOf(TARGET_UPDATES))
+    target_update_interval: int = key(250, POSITIVE_INT)
+    tau: float = key(0.005, Range(0, 1, open_low=True))
+
+
+@dataclass
+class MBAEConfig:
+    """Model-Based Action Exploration (DESIGN.md §4): with probability ``p``, the policy's action is
+    moved along the gradient of V(world_model(s, a)) with respect to a. Ignored when ``enabled`` is false."""
+
+    enabled: bool = key(True)
+    p: float = key(0.25, UNIT)
+    # step size, annealed over annealing_num_steps frames (null: the whole run)
+    action_lr_init: float = key(1.0, NON_NEGATIVE)
+    action_lr_end: float = key(0.1, NON_NEGATIVE)
+    annealing_num_steps: Optional[int] = key(None, POSITIVE_INT, optional=True)
+    # linear | temperature (the reference code's τ = clamp((1 - log(1 + k/K))^c, τ_min, 1))
+    schedule: str = key("linear", OneOf(MBAEExploration.SCHEDULES))
+    temperature_exponent: float = key(3.0, POSITIVE)
+    temperature_min: float = key(0.35, UNIT)
+    # how the action gradient is normalised
+    normalize: str = key("std", OneOf(MBAEExploration.NORMALIZATIONS))
+    # multiply the step by |N(0, 1)|, one per sample ("positive Gaussian noise on the length")
+    random_length: bool = key(True)
+    # world-model draws the gradient is averaged over
+    num_samples: int = key(1, POSITIVE_INT)
+    # the delta is computed at the policy's sample or at its mean
+    start_from: str = key("sample", OneOf(MBAEExploration.START_FROM))
+    # the step is in units of the policy's std (the reference code) or of the action half-range
+    step_scale: str = key("policy_std", OneOf(STEP_SCALES))
+    # g = (1 - γ)·∂R/∂a + γ·∂V(s')/∂a with a learned reward model R(s, a)
+    use_reward_model: bool = key(False)
+    # differentiate the target value network instead of the online one (a reference-code option)
+    value_use_target: bool = key(False)
+
+
+@dataclass
+class WorldModelConfig:
+    """The world model MBAE differentiates (DESIGN.md §5); read only with ``mbae.enabled``.
+
+    ``gan`` is SMBAE's conditional GAN G(s, a, η) with a least-squares discriminator D(s, a, s');
+    ``mse`` is s' = s + f(s, a) trained by MSE, which ignores the ``gan``-only keys."""
+
+    type: str = key("gan", OneOf(WORLD_MODELS))
+    # DenseNet-style MLP: every layer sees the inputs and all earlier layers' outputs
+    hidden: List[int] = key([128, 128, 128], Sizes())
+    dropout: float = key(0.1, Range(0, 1, open_high=True))
+    lr: float = key(1.0e-3, POSITIVE)
+    # a world-model step every `every` agent updates
+    every: int = key(1, POSITIVE_INT)
+    # agent updates start only after this many frames; the world model trains from the start
+    pretrain_frames: int = key(0, NON_NEGATIVE_INT)
+    # gan only: the noise size, the discriminator, and generator loss = mse_coeff·MSE +
+    # adversarial_coeff·(D(ŝ') - 1)² (reference code: λ ≈ 0.1)
+    noise_dim: int = key(8, POSITIVE_INT)
+    discriminator_hidden: List[int] = key([128, 128], Sizes())
+    discriminator_lr: float = key(1.0e-3, POSITIVE)
+    mse_coeff: float = key(1.0, NON_NEGATIVE)
+    adversarial_coeff: float = key(0.1, NON_NEGATIVE)
+    # reward model R(s, a), used with mbae.use_reward_model
+    reward_hidden: List[int] = key([128, 128], Sizes())
+    reward_lr: float = key(1.0e-3, POSITIVE)
+
+
+@dataclass
+class DynaConfig:
+    """DYNA (DESIGN.md §5): an extra critic step on world-model next states; only with ``mbae.enabled``."""
+
+    # every `every` agent updates (the reference code: 5); 0 turns it off
+    every: int = key(5, NON_NEGATIVE_INT)
+
+
+@dataclass
+class CollectorConfig:
+    total_frames: int = key(300_000, POSITIVE_INT)
+    frames_per_batch: int = key(1_000, POSITIVE_INT)
+    num_envs: int = key(10, POSITIVE_INT)
+    # uniformly random actions before the policy takes over
+    init_random_frames: int = key(5_000, NON_NEGATIVE_INT)
+
+
+@dataclass
+class ReplayBufferConfig:
+    size: int = key(100_000, POSITIVE_INT)
+    batch_size: int = key(256, POSITIVE_INT)
+    # write every collected batch to <run dir>/transitions/ as it arrives (for robots: nothing
+    # collected is lost if the session dies); checkpoints then point at the log instead of holding
+    # the buffer, and resume rebuilds the buffer from it
+    transition_log: bool = key(False)
+
+
+@dataclass
+class OptimConfig:
+    # gradient steps per collected frame (the reference code: one per 8 env steps)
+    utd_ratio: float = key(0.125, NON_NEGATIVE)
+    actor_lr: float = key(1.0e-4, POSITIVE)
+    value_lr: float = key(1.0e-3, POSITIVE)
+    weight_decay: float = key(0.0, NON_NEGATIVE)
+    # max gradient norm, null for none
+    grad_clip: Optional[float] = key(None, POSITIVE, optional=True)
+
+
+@dataclass
+class NetworkConfig:
+    actor_hidden: List[int] = key([128, 64], Sizes())
+    value_hidden: List[int] = key([128, 64], Sizes())
+    activation: str = key("relu", OneOf(tuple(ACTIVATIONS)))
+
+
+@dataclass
+class EvalConfig:
+    every_frames: int = key(20_000, NON_NEGATIVE_INT)
+    # deterministic episodes per evaluation
+    episodes: int = key(10, POSITIVE_INT)
+    # parallel eval envs, at most `episodes`; by default min(episodes, EVAL_MAX_NUM_ENVS)
+    num_envs: Optional[int] = key(f"${{min:${{eval.episodes}},{EVAL_MAX_NUM_ENVS}}}", POSITIVE_INT)
+
+
+@dataclass
+class CheckpointConfig:
+    every_frames: int = key(50_000, NON_NEGATIVE_INT)
+
+
+@dataclass
+class LoggerConfig:
+    """Where scalars go: CSV files under <run dir>/logs/scalars/, TensorBoard event files or W&B."""
+
+    backend: str = key("csv", OneOf(LOGGER_BACKENDS))
+    exp_name: str = key("logs")
+    # wandb only; offline by default (`wandb sync` later)
+    project: str = key("torchrl-mbae")
+    mode: str = key("offline", OneOf(WANDB_MODES))
+
+
+@dataclass
+class TrainConfig:
+    """The whole training config. ``python train.py --cfg job`` prints it composed."""
+
+    seed: int = key(0, NON_NEGATIVE_INT)
+    device: str = key("cpu")
+    # a run directory (or its checkpoint file) to continue from: modules, optimisers, replay buffer,
+    # frame counter, annealing and RNG state are restored; the config is the one given now
+    resume: Optional[str] = key(None)
+    # a checkpoint (or run directory) whose trained modules and observation statistics initialise this
+    # run; optimisers, replay buffer and counters start fresh (sim-to-real transfer)
+    init_from: Optional[str] = key(None)
+    progress_bar: bool = key(True)
+    # torch intra-op threads; small nets run fastest on one thread
+    num_threads: int = key(1, POSITIVE_INT)
+    env: EnvConfig = _section(EnvConfig)
+    algo: AlgoConfig = _section(AlgoConfig)
+    mbae: MBAEConfig = _section(MBAEConfig)
+    world_model: WorldModelConfig = _section(WorldModelConfig)
+    dyna: DynaConfig = _section(DynaConfig)
+    collector: CollectorConfig = _section(CollectorConfig)
+    replay_buffer: ReplayBufferConfig = _section(ReplayBufferConfig)
+    optim: OptimConfig = _section(OptimConfig)
+    network: NetworkConfig = _section(NetworkConfig)
+    eval: EvalConfig = _section(EvalConfig)
+    checkpoint: CheckpointConfig = _section(CheckpointConfig)
+    logger: LoggerConfig = _section(LoggerConfig)
+
+
+def _section_type(schema_field) -> type | None:
+    """The dataclass of a section field (whose default factory is the section's class)."""
+    factory = schema_field.default_factory
+    return factory if isinstance(factory, type) and is_dataclass(factory) else None
+
+
+def section_schema(path: Sequence[str], schema: type = TrainConfig) -> type | None:
+    """The dataclass of the section at ``path`` (``[]`` is the whole config), or ``None``.
+
+    Examples:
+        >>> section_schema(["mbae"]).__name__, section_schema(["mbae", "p"])
+        ('MBAEConfig', None)
+    """
+    for name in path:
+        schema_field = next((f for f in fields(schema) if f.name == name), None)
+        schema = _section_type(schema_field) if schema_field is not None else None
+        if schema is None:
+            return None
+    return schema
+
+
+def check_schema(cfg: DictConfig, schema: type = TrainConfig, *, prefix: str = "") -> str | None:
+    """The first violation of ``schema`` in ``cfg`` as one line, or ``None``.
+
+    It reports keys the schema does not have (``+foo=1`` adds them past OmegaConf), missing values,
+    and values outside their field's rule; OmegaConf has checked the types already.
+
+    Examples:
+        >>> cfg = OmegaConf.structured(TrainConfig)
+        >>> cfg.env.name, cfg.env.backend, cfg.env.max_episode_steps = "particle", "particle", 100
+        >>> check_schema(cfg) is None
+        True
+        >>> cfg.optim.actor_lr = float("nan")
+        >>> check_schema(cfg)
+        'optim.actor_lr=nan is invalid: must be a finite positive number'
+    """
+    names = [schema_field.name for schema_field in fields(schema)]
+    for name in cfg.keys():
+        if name not in names:
+            where = f"the {prefix.rstrip('.')} section" if prefix else "the config"
+            return f"{prefix}{name} is not a config key: {where} has {', '.join(names)}"
+    for schema_field in fields(schema):
+        path = f"{prefix}{schema_field.name}"
+        if OmegaConf.is_missing(cfg, schema_field.name):
+            return f"{path} is missing: set it (e.g. {path}=...) or choose a config group that does"
+        section = _section_type(schema_field)
+        if section is not None:
+            problem = check_schema(cfg[schema_field.name], section, prefix=f"{path}.")
+            if problem is not None:
+                return problem
+            continue
+        rule: Rule | None = schema_field.metadata.get("rule")
+        value = cfg[schema_field.name]
+        if rule is None or (value is None and schema_field.metadata.get("optional")):
+            continue
+        reason = rule(value)
+        if reason is not None:
+            shown = OmegaConf.to_container(value) if isinstance(value, ListConfig) else value
+            return f"{path}={shown!r} is invalid: {reason}"
+    return None
+
+
+def register_schema() -> None:
+    """Stores :class:`TrainConfig` as ``train_schema`` (``conf/config.yaml`` starts from it) and the
+    ``min`` resolver that derives ``eval.num_envs``."""
+    if not OmegaConf.has_resolver("min"):
+        OmegaConf.register_new_resolver("min", lambda *values: min(values))
+    ConfigStore.instance().store(name=SCHEMA_NAME, node=TrainConfig)
+
+
+register_schema()
