@@ -21,5 +21,6 @@ hydra:
   job:
     config:
       override_dirname:
-        # options that do not change what a job computes stay out of its directory name
-        exclude_keys: [progress_bar, num_threads, device, resume]
+        # options that do not change what a job computes stay out of its directory name, and so does
+        # the frame budget: running a sweep again with a larger one continues its jobs
+        exclude_keys: [progress_bar, num_threads, device, resume, collector.total_frames]

@@ -5,6 +5,7 @@ one line naming the key, the value and what is allowed (a :class:`ConfigError`).
 """
 from __future__ import annotations
 
+import importlib.resources
 from collections.abc import Sequence
 from dataclasses import fields
 from pathlib import Path
@@ -22,7 +23,17 @@ from torchrl_mbae.pipeline.schema import section_schema
 
 __all__ = ["CONFIG_DIR", "compose_config", "check_overrides"]
 
-CONFIG_DIR = Path(__file__).resolve().parents[2] / "conf"
+
+def _config_dir() -> Path:
+    """The repository's conf/ folder, installed as the package data ``torchrl_mbae.conf`` (pyproject.toml)."""
+    try:
+        return Path(str(importlib.resources.files("torchrl_mbae.conf")))
+    except ModuleNotFoundError as error:
+        # an editable install made before the configs became package data
+        raise ModuleNotFoundError("torchrl_mbae.conf is not installed: reinstall the package (pip install -e .)") from error
+
+
+CONFIG_DIR = _config_dir()
 
 # what a value of each annotated type must be, for a wrong-type message
 _TYPE_NAMES = {

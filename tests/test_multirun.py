@@ -1,0 +1,86 @@
+"""Sweeps with Hydra's multirun: one directory per job, finished jobs skipped, unfinished ones resumed."""
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from torchrl_mbae.pipeline.compose import compose_config
+from torchrl_mbae.pipeline.multirun import continue_run
+from torchrl_mbae.pipeline.trainer import Trainer
+
+REPO = Path(__file__).resolve().parents[1]
+# two arms by two seeds, 400 frames each
+SWEEP = ["-m", "+experiment=smoke", "seed=0,1", "mbae.enabled=true,false"]
+JOBS = [f"+experiment=smoke,mbae.enabled={arm},seed={seed}" for arm in ("False", "True") for seed in (0, 1)]
+
+
+def run_train(*arguments: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, str(REPO / "train.py"), *arguments], cwd=cwd, env={**os.environ, "RL_WARNINGS": "0"},
+        capture_output=True, text=True, timeout=600,
+    )
+
+
+def eval_steps(job_dir: Path) -> list[int]:
+    rows = (job_dir / "logs" / "scalars" / "eval" / "reward.csv").read_text().split()
+    return [int(row.split(",")[0]) for row in rows]
+
+
+def test_a_sweep_writes_every_curve_then_skips_finished_jobs_and_resumes_extended_ones(tmp_path):
+    sweep_dir = tmp_path / "sweep"
+    first = run_train(*SWEEP, f"hydra.sweep.dir={sweep_dir}", cwd=tmp_path)
+    assert first.returncode == 0, first.stderr[-3000:]
+    assert sorted(path.name for path in sweep_dir.iterdir() if path.is_dir()) == JOBS
+    for job in JOBS:
+        assert eval_steps(sweep_dir / job) == [0, 200, 400]
+        assert (sweep_dir / job / ".hydra" / "overrides.yaml").is_file()
+    curves = {job: (sweep_dir / job / "logs" / "scalars" / "eval" / "reward.csv").read_text() for job in JOBS}
+
+    again = run_train(*SWEEP, f"hydra.sweep.dir={sweep_dir}", cwd=tmp_path)
+    assert again.returncode == 0, again.stderr[-3000:]
+    skipped = [json.loads(line) for line in again.stdout.splitlines() if '"skipped"' in line]
+    assert sorted(Path(entry["run_dir"]).name for entry in skipped) == JOBS
+    assert curves == {job: (sweep_dir / job / "logs" / "scalars" / "eval" / "reward.csv").read_text() for job in JOBS}
+
+    # a larger budget (left out of the job names) continues a job from its checkpoint
+    longer = run_train("-m", "+experiment=smoke", "seed=0", "mbae.enabled=false", "collector.total_frames=600",
+                       f"hydra.sweep.dir={sweep_dir}", cwd=tmp_path)
+    assert longer.returncode == 0, longer.stderr[-3000:]
+    summary = json.loads(longer.stdout[longer.stdout.index("{"):])
+    assert summary["frames"] == 600 and summary["run_dir"] == str(sweep_dir / JOBS[0])
+    assert eval_steps(sweep_dir / JOBS[0]) == [0, 200, 400, 600]
+
+
+def test_an_unfinished_job_resumes_without_duplicate_log_rows(tmp_path):
+    smoke = ["+experiment=smoke", "mbae.enabled=false"]
+    Trainer(compose_config([*smoke, "collector.total_frames=200"]), tmp_path).train()
+    # as if the job had logged past its last checkpoint before it died
+    reward_csv = tmp_path / "logs" / "scalars" / "eval" / "reward.csv"
+    reward_csv.write_text(reward_csv.read_text() + "400,-1.0\n")
+
+    cfg = continue_run(compose_config(smoke), tmp_path)
+    assert cfg.resume == str(tmp_path)
+    assert [int(row.split(",")[0]) for row in reward_csv.read_text().split()] == [0, 200]
+    trainer = Trainer(cfg, tmp_path)
+    assert trainer.frames == 200
+    trainer.train()
+    assert eval_steps(tmp_path) == [0, 200, 400]
+    assert continue_run(compose_config(smoke), tmp_path) is None
+
+
+# each launcher starts fresh processes that import torch: about a minute each on 2 shared cores,
+# so the SLURM launcher's local stand-in runs with -m slow
+@pytest.mark.parametrize("launcher", ["joblib", pytest.param("submitit_local", marks=pytest.mark.slow)])
+def test_the_local_launchers_run_a_sweep(tmp_path, launcher):
+    pytest.importorskip({"joblib": "hydra_plugins.hydra_joblib_launcher",
+                         "submitit_local": "hydra_plugins.hydra_submitit_launcher"}[launcher])
+    sweep_dir = tmp_path / "sweep"
+    launcher_options = ["hydra.launcher.n_jobs=2"] if launcher == "joblib" else ["hydra.launcher.timeout_min=10"]
+    result = run_train("-m", "+experiment=smoke", "mbae.enabled=true,false", f"hydra/launcher={launcher}",
+                       *launcher_options, f"hydra.sweep.dir={sweep_dir}", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr[-3000:]
+    for arm in ("False", "True"):
+        assert eval_steps(sweep_dir / f"+experiment=smoke,mbae.enabled={arm}") == [0, 200, 400]
