@@ -19,8 +19,9 @@ leave kinks), and every velocity is the exact derivative of the filtered curves.
 ``num_frames + 1`` frames at uniform phases in [0, 1]; the last frame is the first one advanced by
 one stride, so the cycle closes exactly.
 
-Run ``python -m torchrl_mbae.experiments.make_biped_reference`` to rewrite
-``envs/data/biped2d_reference.npz`` and the pictures ``docs/img/biped2d_reference_*.png``.
+In a clone, ``python -m torchrl_mbae.experiments.make_biped_reference --output
+envs/data/biped2d_reference.npz --img-dir docs/img`` rewrites the data file and the pictures
+``biped2d_reference_*.png``.
 """
 from __future__ import annotations
 
@@ -46,9 +47,6 @@ SWING_FRAME_SPEED = 0.5
 # (phase of the leg, foot pitch in degrees, toes up positive); phase 0 is heel strike.
 FOOT_PITCH_KEYFRAMES = ((0.0, 10.0), (0.08, 0.0), (0.38, 0.0), (0.6, -35.0), (0.75, -15.0),
                         (0.9, 8.0))
-
-DOCS_IMG_DIR = Path(__file__).resolve().parents[2] / "docs" / "img"
-
 
 def periodic_pchip(keyframes: tuple[tuple[float, float], ...]) -> PchipInterpolator:
     """Shape-preserving interpolation through ``(phase, value)`` keyframes, periodic with period 1.
@@ -348,8 +346,8 @@ def open_loop_tracking(*, noise_std: float, seeds: range = range(10), max_steps:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--output", type=Path, default=REFERENCE_PATH)
-    parser.add_argument("--img-dir", type=Path, default=DOCS_IMG_DIR)
+    parser.add_argument("--output", type=Path, required=True, help=f"the .npz to write (the env reads {REFERENCE_PATH.name})")
+    parser.add_argument("--img-dir", type=Path, required=True, help="where the two pictures go")
     args = parser.parse_args()
     args.output.parent.mkdir(parents=True, exist_ok=True)
     np.savez(args.output, **make_reference())

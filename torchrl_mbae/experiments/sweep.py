@@ -1,16 +1,21 @@
-"""Seed sweeps: the same training budget for several arms (config variants) and seeds.
+"""Seed sweeps over named arms: a thin wrapper around Hydra's multirun, one ``-m`` run per arm.
 
-Each run is ``python train.py <common overrides> <arm overrides> seed=<s>`` in its own Hydra run
-directory, ``<runs>/<arm>/seed_<s>``. Runs that already finished (their checkpoint holds the full
-frame budget) are skipped, so an interrupted sweep picks up where it stopped. Afterwards each run's
-``eval/reward`` curve is copied to ``<out>/curves/<arm>_seed<s>.csv``, the small files that
-:mod:`torchrl_mbae.experiments.plot_curves` reads.
+Hydra's basic sweeper takes the product of its sweeps, so arms that differ in several keys at once
+(``mbae=on,world_model=gan`` against ``mbae=off``) are one multirun each::
+
+    python -m torchrl_mbae.train -m <common overrides> <arm overrides> seed=<s0>,<s1>,... \\
+        hydra.sweep.dir=<runs>/<arm> hydra.sweep.subdir=seed_${seed}
+
+Each run therefore lives in ``<runs>/<arm>/seed_<s>`` and, like any multirun job, is skipped when it
+has finished and resumed from its checkpoint when it has not, so an interrupted sweep picks up where
+it stopped. Afterwards each run's ``eval/reward`` curve is copied to ``<out>/curves/<arm>_seed<s>.csv``,
+the folder :mod:`torchrl_mbae.experiments.plot_curves` reads (``--curves``).
 
 Usage::
 
     python -m torchrl_mbae.experiments.sweep --out docs/results/particle10d \\
         --arm cacla=mbae=off --arm cacla_mbae=mbae=on --seeds 0 1 2 \\
-        --override collector.total_frames=300000
+        --override collector.total_frames=300000 --jobs 2
 """
 from __future__ import annotations
 
@@ -18,13 +23,9 @@ import argparse
 import shutil
 import subprocess
 import sys
-import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-import torch
-
-REPO = Path(__file__).resolve().parents[2]
+__all__ = ["parse_arm", "multirun_command", "main"]
 
 
 def parse_arm(text: str) -> tuple[str, list[str]]:
@@ -40,60 +41,39 @@ def parse_arm(text: str) -> tuple[str, list[str]]:
     return name, [override for override in overrides.split(",") if override]
 
 
-def finished(run_dir: Path, total_frames: int) -> bool:
-    """Whether ``run_dir`` holds a checkpoint with at least ``total_frames`` frames."""
-    checkpoint = run_dir / "checkpoints" / "last.pt"
-    if not checkpoint.is_file():
-        return False
-    return torch.load(checkpoint, map_location="cpu", weights_only=False)["frames"] >= total_frames
+def multirun_command(arm_dir: Path, overrides: list[str], seeds: list[int], *, jobs: int = 1) -> list[str]:
+    """The ``python -m torchrl_mbae.train -m`` command of one arm.
 
-
-def run_one(run_dir: Path, overrides: list[str], total_frames: int, log: Path) -> float:
-    """Runs one training to completion (or skips it); returns its wall-clock seconds."""
-    if finished(run_dir, total_frames):
-        return 0.0
-    # an unfinished run starts again from scratch: its CSV logs would otherwise be appended to
-    shutil.rmtree(run_dir, ignore_errors=True)
-    run_dir.mkdir(parents=True)
-    start = time.perf_counter()
-    command = [sys.executable, str(REPO / "train.py"), *overrides, "progress_bar=false", f"hydra.run.dir={run_dir}"]
-    with open(log, "w") as output:
-        subprocess.run(command, cwd=REPO, stdout=output, stderr=subprocess.STDOUT, check=True)
-    return time.perf_counter() - start
+    Examples:
+        >>> multirun_command(Path("runs/cacla"), ["mbae=off"], [0, 1], jobs=2)[2:]
+        ['torchrl_mbae.train', '-m', 'mbae=off', 'seed=0,1', 'progress_bar=false', 'hydra.sweep.dir=runs/cacla', 'hydra.sweep.subdir=seed_${seed}', 'hydra/launcher=joblib', 'hydra.launcher.n_jobs=2']
+    """
+    command = [sys.executable, "-m", "torchrl_mbae.train", "-m", *overrides, f"seed={','.join(map(str, seeds))}",
+               "progress_bar=false", f"hydra.sweep.dir={arm_dir}", "hydra.sweep.subdir=seed_${seed}"]
+    if jobs > 1:
+        command += ["hydra/launcher=joblib", f"hydra.launcher.n_jobs={jobs}"]
+    return command
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, required=True, help="where the curves (and the runs, by default) go")
-    parser.add_argument("--runs", type=Path, default=None, help="run directories (default: outputs/sweeps/<out name>)")
+    parser.add_argument("--out", type=Path, required=True, help="where curves/ and command.txt go")
+    parser.add_argument("--runs", type=Path, default=None, help="the run directories (default: outputs/sweeps/<out name>)")
     parser.add_argument("--arm", type=parse_arm, action="append", required=True, help="NAME=OVERRIDE[,OVERRIDE...]")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--override", action="append", default=[], help="common override, repeatable")
-    parser.add_argument("--jobs", type=int, default=1, help="runs at a time")
+    parser.add_argument("--jobs", type=int, default=1, help="runs at a time (hydra/launcher=joblib)")
     args = parser.parse_args(argv)
 
-    from torchrl_mbae.pipeline.compose import compose_config
-
-    runs = args.runs or REPO / "outputs" / "sweeps" / args.out.name
+    runs = args.runs or Path("outputs") / "sweeps" / args.out.name
     curves = args.out / "curves"
     curves.mkdir(parents=True, exist_ok=True)
-    jobs = []
     for name, arm_overrides in args.arm:
+        command = multirun_command(runs / name, [*args.override, *arm_overrides], args.seeds, jobs=args.jobs)
+        subprocess.run(command, check=True)
         for seed in args.seeds:
-            overrides = [*args.override, *arm_overrides, f"seed={seed}"]
-            total_frames = compose_config(overrides).collector.total_frames
-            run_dir = runs / name / f"seed_{seed}"
-            run_dir.mkdir(parents=True, exist_ok=True)
-            jobs.append((name, seed, run_dir, overrides, total_frames))
-
-    def execute(job):
-        name, seed, run_dir, overrides, total_frames = job
-        seconds = run_one(run_dir, overrides, total_frames, run_dir.parent / f"{run_dir.name}.stdout.log")
-        shutil.copy(run_dir / "logs" / "scalars" / "eval" / "reward.csv", curves / f"{name}_seed{seed}.csv")
-        print(f"{name} seed {seed}: done in {seconds:.0f} s ({run_dir})", flush=True)
-
-    with ThreadPoolExecutor(max_workers=args.jobs) as pool:
-        list(pool.map(execute, jobs))
+            curve = runs / name / f"seed_{seed}" / "logs" / "scalars" / "eval" / "reward.csv"
+            shutil.copy(curve, curves / f"{name}_seed{seed}.csv")
     command = " ".join(["python -m torchrl_mbae.experiments.sweep", *(argv if argv is not None else sys.argv[1:])])
     (args.out / "command.txt").write_text(command + "\n")
 

@@ -7,8 +7,8 @@ load. Prints the frames per second of each and their ratio, and writes them to a
 
 Usage::
 
-    python -m torchrl_mbae.experiments.bench_exploration --out docs/results/bench_exploration.json
-    python -m torchrl_mbae.experiments.bench_exploration --override world_model=mse --override mbae.p=1.0
+    python -m benchmarks.bench_exploration --out docs/results/bench_exploration.json
+    python -m benchmarks.bench_exploration --override world_model=mse --override mbae.p=1.0
 """
 from __future__ import annotations
 

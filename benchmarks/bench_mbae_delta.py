@@ -8,7 +8,7 @@ table and writes the numbers to a JSON file.
 
 Usage::
 
-    python -m torchrl_mbae.experiments.bench_mbae_delta --batch 64 --out outputs/bench_mbae_delta.json
+    python -m benchmarks.bench_mbae_delta --batch 64 --out outputs/bench_mbae_delta.json
 
 The numbers are wall-clock medians on whatever machine runs this; on a shared
 machine they are noisy.
@@ -25,7 +25,7 @@ from tensordict import TensorDict
 from tensordict.nn import TensorDictSequential
 from torchrl.data import Bounded
 
-from torchrl_mbae.experiments.timing import median_seconds
+from benchmarks.timing import median_seconds
 from torchrl_mbae.modules import (
     ConditionalGANGenerator,
     DenseNetMLP,

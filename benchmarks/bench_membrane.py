@@ -5,15 +5,15 @@ Measures, for ``MembraneTarget-v0`` and ``MembraneStack-v0``:
 - ``sim``: bare :class:`~torchrl_mbae_envs.membrane.sim.MembraneSim` control steps (what the device emulator
   drives);
 - ``gym``: ``gymnasium.make(id)`` steps with uniformly random actions, resetting at episode ends
-  (:func:`~torchrl_mbae.experiments.bench_envs.raw_run`);
+  (:func:`~benchmarks.bench_envs.raw_run`);
 - ``torchrl``: ``torchrl.envs.GymEnv(id).rollout`` with random actions
-  (:func:`~torchrl_mbae.experiments.bench_envs.bare_torchrl_run`);
+  (:func:`~benchmarks.bench_envs.bare_torchrl_run`);
 - ``draw``: state-drawn 640x480 camera-view frames (the emulator's synthetic camera).
 
 Each figure is the best of ``--repeats`` timed runs (the machine may be shared; the best run is
 the least disturbed). Prints a table and writes JSON::
 
-    python -m torchrl_mbae.experiments.bench_membrane --steps 5000 --output docs/membrane_benchmark.json
+    python -m benchmarks.bench_membrane --steps 5000 --output docs/membrane_benchmark.json
 """
 from __future__ import annotations
 
@@ -27,12 +27,12 @@ import numpy as np
 import torch
 
 from torchrl_mbae_envs.membrane.sim import MembraneSim
-from torchrl_mbae.experiments.bench_envs import bare_torchrl_run, raw_run
-from torchrl_mbae.experiments.timing import best_rate
+from benchmarks.bench_envs import bare_torchrl_run, raw_run
+from benchmarks.timing import best_rate
 
 # task -> (gymnasium id, Hydra env config)
 ENVS = {"target": ("MembraneTarget-v0", "membrane_target"), "stack": ("MembraneStack-v0", "membrane_stack")}
-DEFAULT_OUTPUT = Path(__file__).resolve().parents[2] / "docs" / "membrane_benchmark.json"
+DEFAULT_OUTPUT = Path("outputs") / "membrane_benchmark.json"
 
 
 def sim_run(task: str, steps: int) -> Callable[[], int]:

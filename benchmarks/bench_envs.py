@@ -15,7 +15,7 @@ env steps per second with uniformly random actions, resetting at episode ends:
 Each figure is the best of ``--repeats`` timed runs, on one torch thread. The machine may be
 shared: the best run is the least disturbed. Prints a table and writes JSON::
 
-    python -m torchrl_mbae.experiments.bench_envs --steps 5000 --output docs/env_benchmark.json
+    python -m benchmarks.bench_envs --steps 5000 --output docs/env_benchmark.json
 """
 from __future__ import annotations
 
@@ -29,12 +29,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from torchrl_mbae.experiments.timing import best_rate
+from benchmarks.timing import best_rate
 from torchrl_mbae.pipeline.compose import compose_config
 from torchrl_mbae.pipeline.env import make_env
 
 ENV_CONFIGS = ("halfcheetah", "reacher", "dmc", "biped2d")
-DEFAULT_OUTPUT = Path(__file__).resolve().parents[2] / "docs" / "env_benchmark.json"
+DEFAULT_OUTPUT = Path("outputs") / "env_benchmark.json"
 
 
 def raw_run(name: str, steps: int) -> Callable[[], int]:

@@ -24,10 +24,10 @@ microcontroller would beside the host):
 
 Usage::
 
-    python -m torchrl_mbae.experiments.bench_hardware_loop timing --rates 30 40 50 --steps 500
-    python -m torchrl_mbae.experiments.bench_hardware_loop timing --port /tmp/membrane/tty \
+    python -m benchmarks.bench_hardware_loop timing --rates 30 40 50 --steps 500
+    python -m benchmarks.bench_hardware_loop timing --port /tmp/membrane/tty \
         --camera /tmp/membrane/frame.bmp --calibration /tmp/membrane/calibration.json   # any robot
-    python -m torchrl_mbae.experiments.bench_hardware_loop soak --episodes 120
+    python -m benchmarks.bench_hardware_loop soak --episodes 120
 
 Both print a summary and write JSON (``--out``). The numbers are wall-clock on whatever machine
 runs this; on a shared machine the jitter is that machine's load as much as the loop's.

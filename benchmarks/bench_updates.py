@@ -7,8 +7,8 @@ the table and writes it to a JSON file.
 
 Usage::
 
-    python -m torchrl_mbae.experiments.bench_updates --out docs/results/bench_updates.json
-    python -m torchrl_mbae.experiments.bench_updates --override world_model=mse
+    python -m benchmarks.bench_updates --out docs/results/bench_updates.json
+    python -m benchmarks.bench_updates --override world_model=mse
 """
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import torch
 
-from torchrl_mbae.experiments.timing import median_seconds
+from benchmarks.timing import median_seconds
 from torchrl_mbae.pipeline.builders import make_agent
 from torchrl_mbae.pipeline.compose import compose_config
 from torchrl_mbae.pipeline.env import make_env
