@@ -55,6 +55,8 @@ def validate_config(cfg: DictConfig) -> None:
         raise ConfigError(f"env.id is missing: env.backend=gym needs a gymnasium id (env {env.name!r})")
     if env.backend == "dmc" and not (env.domain and env.task):
         raise ConfigError(f"env.domain and env.task are needed by env.backend=dmc (env {env.name!r})")
+    if cfg.algo.normalize_advantage and cfg.algo.weighting != "td":
+        raise _fail("algo.normalize_advantage", True, f"needs algo.weighting='td', not {cfg.algo.weighting!r}")
     collector = cfg.collector
     if collector.frames_per_batch % collector.num_envs:
         raise _fail(

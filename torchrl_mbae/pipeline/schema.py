@@ -158,6 +158,10 @@ class AlgoConfig:
     weighting: str = key("none", OneOf(CACLALoss.WEIGHTINGS))
     var_beta: float = key(0.001, Range(0, 1, open_low=True, open_high=True))
     loss_function: str = key("l2", OneOf(CACLALoss.LOSS_FUNCTIONS))
+    # CACLA, weighting=td only: δ divided by its batch std (the reference sets it, its A_CACLA never reads it)
+    normalize_advantage: bool = key(False)
+    # CACLA: the actor trains only on the rows whose action explored (the reference's A_CACLA always does)
+    exploratory_only: bool = key(False)
     # hard: copy every target_update_interval updates (reference: 200-500); soft: Polyak with tau
     target_update: str = key("hard", OneOf(TARGET_UPDATES))
     target_update_interval: int = key(250, POSITIVE_INT)
@@ -225,10 +229,13 @@ class WorldModelConfig:
 
 @dataclass
 class DynaConfig:
-    """DYNA (DESIGN.md §5): an extra critic step on world-model next states; only with ``mbae.enabled``."""
+    """DYNA (DESIGN.md §5): an extra critic step on world-model next states, towards the critic's own
+    target network; only with ``mbae.enabled``."""
 
     # every `every` agent updates (the reference code: 5); 0 turns it off
     every: int = key(5, NON_NEGATIVE_INT)
+    # its critic step's learning rate (the reference code: 1e-4); by default the critic's
+    lr: float = key("${optim.value_lr}", POSITIVE)
 
 
 @dataclass
@@ -347,7 +354,8 @@ def check_schema(cfg: DictConfig, schema: type = TrainConfig, *, prefix: str = "
     """The first violation of ``schema`` in ``cfg`` as one line, or ``None``.
 
     It reports keys the schema does not have (``+foo=1`` adds them past OmegaConf), missing values,
-    and values outside their field's rule; OmegaConf has checked the types already.
+    and values outside their field's rule (an interpolation is checked at its source); OmegaConf has
+    checked the types already.
 
     Examples:
         >>> cfg = OmegaConf.structured(TrainConfig)
@@ -374,8 +382,11 @@ def check_schema(cfg: DictConfig, schema: type = TrainConfig, *, prefix: str = "
                 return problem
             continue
         rule: Rule | None = schema_field.metadata.get("rule")
+        # an interpolation (dyna.lr: ${optim.value_lr}) is checked where its value is set
+        if rule is None or OmegaConf.is_interpolation(cfg, schema_field.name):
+            continue
         value = cfg[schema_field.name]
-        if rule is None or (value is None and schema_field.metadata.get("optional")):
+        if value is None and schema_field.metadata.get("optional"):
             continue
         reason = rule(value)
         if reason is not None:

@@ -44,7 +44,13 @@ def make_cacla_agent(cfg: DictConfig, env: EnvBase) -> Agent:
 
     # the loss, its optimiser (a parameter group per network) and its target network
     loss = CACLALoss(
-        actor, value, weighting=cfg.algo.weighting, loss_function=cfg.algo.loss_function, var_beta=cfg.algo.var_beta
+        actor,
+        value,
+        weighting=cfg.algo.weighting,
+        loss_function=cfg.algo.loss_function,
+        var_beta=cfg.algo.var_beta,
+        normalize_advantage=cfg.algo.normalize_advantage,
+        exploratory_only=cfg.algo.exploratory_only,
     )
     loss.make_value_estimator(gamma=cfg.algo.gamma)
     optimizer = make_adam(

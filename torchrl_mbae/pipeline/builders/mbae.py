@@ -18,7 +18,7 @@ from torchrl_mbae.modules import (
     RewardModel,
 )
 from torchrl_mbae.objectives import ConditionalGANLoss, DynaValueLoss, RewardModelLoss, WorldModelLoss
-from torchrl_mbae.pipeline.builders.common import make_adam, make_densenet, make_target_updater
+from torchrl_mbae.pipeline.builders.common import make_adam, make_densenet
 from torchrl_mbae.pipeline.loss_step import LossStep
 
 __all__ = ["WORLD_MODELS", "STEP_SCALES", "ModelBasedParts", "make_world_model", "make_model_based_parts"]
@@ -109,7 +109,7 @@ def make_model_based_parts(
 
     Keyword Args:
         value: the learner's state-value network ``V(s)``, which MBAE and DYNA use.
-        target_value_params: its target parameters (``mbae.value_use_target``).
+        target_value_params: its target parameters (DYNA's target, and MBAE's with ``mbae.value_use_target``).
         observation_dim: the observation size.
         action_spec: the unbatched action spec (MBAE's bounds and step scale).
     """
@@ -140,12 +140,12 @@ def make_model_based_parts(
         transferable.append("reward_model")
 
     if cfg.dyna.every:
-        dyna = DynaValueLoss(value, world_model)
+        # towards the learner's own target critic, which the learner's target updater moves
+        dyna = DynaValueLoss(value, world_model, target_value_network_params=target_value_params)
         loss_steps["dyna"] = LossStep(
             dyna,
-            make_adam([(dyna.value_network_params, cfg.optim.value_lr)], weight_decay=cfg.optim.weight_decay),
+            make_adam([(dyna.value_network_params, cfg.dyna.lr)], weight_decay=cfg.optim.weight_decay),
             grad_clip=cfg.optim.grad_clip,
-            target_updater=make_target_updater(cfg.algo, dyna),
             every=cfg.dyna.every,
         )
         modules["dyna"] = dyna
