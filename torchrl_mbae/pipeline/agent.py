@@ -9,7 +9,7 @@ from tensordict.nn import TensorDictModuleBase, TensorDictSequential
 from torch import nn
 from torchrl.modules import ProbabilisticActor, ValueOperator
 
-from torchrl_mbae.modules import MBAEExploration
+from torchrl_mbae.modules import MBAEExploration, TemperatureGateModule
 from torchrl_mbae.pipeline.loss_step import LossStep
 
 if TYPE_CHECKING:
@@ -25,12 +25,15 @@ class Agent:
     Attributes:
         actor: the Gaussian policy; evaluation runs it under ``DETERMINISTIC`` exploration.
         value: the state-value network.
-        policy: what the collector runs (the actor, followed by MBAE when it is on).
+        policy: what the collector runs (the actor, followed by the exploration gate and MBAE when
+            they are on).
         loss_steps: the optimisation steps run on each replay batch, by name (the log prefix).
         agent_steps: the names in ``loss_steps`` that wait for ``world_model.pretrain_frames``.
         modules: every module with state, by name, for checkpoints.
         transferable: the names in ``modules`` that ``init_from`` loads.
         exploration: the MBAE module, or ``None``.
+        gate: the :class:`~torchrl_mbae.modules.TemperatureGateModule` after the actor
+            (``exploration.gate=temperature``), or ``None``.
     """
 
     actor: ProbabilisticActor
@@ -41,12 +44,13 @@ class Agent:
     modules: dict[str, nn.Module]
     transferable: tuple[str, ...]
     exploration: MBAEExploration | None = None
+    gate: TemperatureGateModule | None = None
 
     def with_model_based_parts(self, parts: ModelBasedParts) -> Agent:
-        """This agent with MBAE after its actor and the world model's steps and modules added."""
+        """This agent with MBAE after its policy and the world model's steps and modules added."""
         return dataclasses.replace(
             self,
-            policy=TensorDictSequential(self.actor, parts.exploration),
+            policy=TensorDictSequential(self.policy, parts.exploration),
             loss_steps={**self.loss_steps, **parts.loss_steps},
             agent_steps=(*self.agent_steps, *parts.agent_steps),
             modules={**self.modules, **parts.modules},

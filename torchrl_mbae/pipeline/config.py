@@ -57,6 +57,13 @@ def validate_config(cfg: DictConfig) -> None:
         raise ConfigError(f"env.domain and env.task are needed by env.backend=dmc (env {env.name!r})")
     if cfg.algo.normalize_advantage and cfg.algo.weighting != "td":
         raise _fail("algo.normalize_advantage", True, f"needs algo.weighting='td', not {cfg.algo.weighting!r}")
+    # the bool "exploratory" entry these read is written by the exploration gate
+    gated = (("algo.exploratory_only", cfg.algo.exploratory_only), ("mbae.exploring_only", cfg.mbae.exploring_only))
+    for name, value in gated:
+        if value and cfg.exploration.gate != "temperature":
+            raise _fail(name, True, f"needs exploration.gate='temperature', not {cfg.exploration.gate!r}")
+    if env.state_bounds is not None and not env.obs_norm:
+        raise _fail("env.state_bounds", list(env.state_bounds), "needs env.obs_norm=true (it sets the ObservationNorm)")
     collector = cfg.collector
     if collector.frames_per_batch % collector.num_envs:
         raise _fail(

@@ -18,6 +18,8 @@ from torchrl.envs import (
     TransformedEnv,
 )
 
+from torchrl_mbae.transforms import bounds_to_loc_scale
+
 __all__ = ["ENV_BACKENDS", "make_env", "observation_stats", "observation_norm_stats"]
 
 # particle: the batched torch particle world; gym: a gymnasium id (the project's envs included); dmc: dm_control
@@ -103,8 +105,8 @@ def make_env(
     The transforms are ``DoubleToFloat``, ``StepCounter`` (truncating at ``env.max_episode_steps``),
     ``RewardSum`` and, with ``env.obs_norm``, an ``ObservationNorm`` of ``"observation"``. Its
     statistics are ``obs_stats`` when given (an evaluation env shares the training env's, a resumed
-    run reuses the checkpoint's) and otherwise are measured over ``env.obs_norm_init_steps`` random
-    steps.
+    run reuses the checkpoint's), otherwise those of the given ``env.state_bounds`` (mapped to
+    ``[-1, 1]``) when set, and otherwise are measured over ``env.obs_norm_init_steps`` random steps.
 
     Examples:
         >>> from torchrl_mbae.pipeline.compose import compose_config
@@ -119,6 +121,8 @@ def make_env(
     if seed is not None:
         env.set_seed(seed)
     if env_cfg.obs_norm:
+        if obs_stats is None and env_cfg.state_bounds is not None:
+            obs_stats = bounds_to_loc_scale(*env_cfg.state_bounds)
         if obs_stats is None:
             obs_stats = observation_stats(env, steps=env_cfg.obs_norm_init_steps)
         loc, scale = obs_stats

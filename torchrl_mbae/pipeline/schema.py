@@ -17,15 +17,16 @@ from typing import Any, Dict, List, Optional
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 
+from torchrl_mbae.modules.actor import MEAN_OUTPUTS
 from torchrl_mbae.modules.mbae import MBAEExploration
 from torchrl_mbae.objectives.cacla import CACLALoss
 from torchrl_mbae.pipeline.builders import LEARNERS
-from torchrl_mbae.pipeline.builders.common import ACTIVATIONS, TARGET_UPDATES
+from torchrl_mbae.pipeline.builders.common import ACTIVATIONS, EXPLORATION_GATES, TARGET_UPDATES
 from torchrl_mbae.pipeline.builders.mbae import STEP_SCALES, WORLD_MODELS
 from torchrl_mbae.pipeline.env import ENV_BACKENDS
 from torchrl_mbae.pipeline.logger import LOGGER_BACKENDS, WANDB_MODES
 
-__all__ = ["TrainConfig", "Range", "OneOf", "Sizes", "key", "check_schema", "section_schema", "EVAL_MAX_NUM_ENVS", "SCHEMA_NAME"]
+__all__ = ["TrainConfig", "Range", "OneOf", "Sizes", "Bounds", "key", "check_schema", "section_schema", "EVAL_MAX_NUM_ENVS", "SCHEMA_NAME"]
 
 SCHEMA_NAME = "train_schema"
 # eval.num_envs defaults to min(eval.episodes, this): one batched round of episodes, within reason
@@ -91,6 +92,21 @@ class Sizes:
         return None if ok else "must be a non-empty list of positive integers"
 
 
+@dataclass(frozen=True)
+class Bounds:
+    """A ``[low, high]`` pair of finite numbers with ``low < high``.
+
+    Examples:
+        >>> Bounds()([-8, 8]), Bounds()([1.0, -1.0])
+        (None, 'must be [low, high] with finite low < high')
+    """
+
+    def __call__(self, value: Any) -> str | None:
+        ok = isinstance(value, (list, tuple, ListConfig)) and len(value) == 2
+        ok = ok and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)
+        return None if ok and value[0] < value[1] else "must be [low, high] with finite low < high"
+
+
 POSITIVE_INT = Range(1, integer=True)
 NON_NEGATIVE_INT = Range(0, integer=True)
 POSITIVE = Range(0, open_low=True)
@@ -132,6 +148,9 @@ class EnvConfig:
     # an ObservationNorm, its statistics measured over obs_norm_init_steps random steps
     obs_norm: bool = key(True)
     obs_norm_init_steps: int = key(2_000, POSITIVE_INT)
+    # [low, high]: the ObservationNorm maps these given bounds (every dimension) to [-1, 1] instead of
+    # measuring statistics (the reference's state_normalization "given" with its state_bounds)
+    state_bounds: Optional[List[float]] = key(None, Bounds(), optional=True)
     # ParallelEnv instead of SerialEnv for the batched gym/dmc env
     parallel: bool = key(False)
     # particle: the dimension, the walls, and whether the position is appended to the observation
@@ -169,6 +188,20 @@ class AlgoConfig:
 
 
 @dataclass
+class ExplorationConfig:
+    """When the actor explores. ``always``: every collected action is the policy's Gaussian sample.
+    ``temperature``: with probability τ the sample, otherwise the policy mean (the reference code;
+    TemperatureGateModule, which writes the bool ``exploratory`` into the replay buffer), with
+    τ = clamp((1 - log(1 + k/K))^c, τ_min, 1) after k frames."""
+
+    gate: str = key("always", OneOf(EXPLORATION_GATES))
+    temperature_exponent: float = key(3.0, POSITIVE)
+    temperature_min: float = key(0.35, UNIT)
+    # K, in frames (null: the whole run)
+    annealing_num_steps: Optional[int] = key(None, POSITIVE_INT, optional=True)
+
+
+@dataclass
 class MBAEConfig:
     """Model-Based Action Exploration (DESIGN.md §4): with probability ``p``, the policy's action is
     moved along the gradient of V(world_model(s, a)) with respect to a. Ignored when ``enabled`` is false."""
@@ -197,6 +230,9 @@ class MBAEConfig:
     use_reward_model: bool = key(False)
     # differentiate the target value network instead of the online one (a reference-code option)
     value_use_target: bool = key(False)
+    # choose only among the exploring actions (needs exploration.gate=temperature): p is then the share
+    # of the exploring actions that MBAE sets (the reference's model_based_action_omega)
+    exploring_only: bool = key(False)
 
 
 @dataclass
@@ -255,6 +291,11 @@ class ReplayBufferConfig:
     # collected is lost if the session dies); checkpoints then point at the log instead of holding
     # the buffer, and resume rebuilds the buffer from it
     transition_log: bool = key(False)
+    # [low, high]: sampled batches get their reward mapped from these bounds to [-1, 1] (the
+    # reference's reward_bounds); the stored data, the logs and the returns keep the env's reward
+    reward_bounds: Optional[List[float]] = key(None, Bounds(), optional=True)
+    # with reward_bounds: also multiply by 1 - algo.gamma, as the reference's replay memory did
+    reward_discount_scale: bool = key(False)
 
 
 @dataclass
@@ -273,6 +314,9 @@ class NetworkConfig:
     actor_hidden: List[int] = key([128, 64], Sizes())
     value_hidden: List[int] = key([128, 64], Sizes())
     activation: str = key("relu", OneOf(tuple(ACTIVATIONS)))
+    # the policy mean's last layer: tanh (squashed into the action bounds) or linear (the reference's
+    # last_policy_layer_activation_type; the executed action is clipped into the bounds)
+    actor_mean_output: str = key("tanh", OneOf(MEAN_OUTPUTS))
 
 
 @dataclass
@@ -317,6 +361,7 @@ class TrainConfig:
     num_threads: int = key(1, POSITIVE_INT)
     env: EnvConfig = _section(EnvConfig)
     algo: AlgoConfig = _section(AlgoConfig)
+    exploration: ExplorationConfig = _section(ExplorationConfig)
     mbae: MBAEConfig = _section(MBAEConfig)
     world_model: WorldModelConfig = _section(WorldModelConfig)
     dyna: DynaConfig = _section(DynaConfig)

@@ -17,6 +17,7 @@ from tqdm import tqdm
 
 from torchrl_mbae.pipeline.agent import Agent
 from torchrl_mbae.pipeline.builders import make_agent
+from torchrl_mbae.pipeline.builders.common import make_reward_scaling
 from torchrl_mbae.pipeline.checkpoint import (
     load_checkpoint,
     load_modules,
@@ -91,6 +92,8 @@ class Trainer:
         self.replay_buffer = TensorDictReplayBuffer(
             storage=LazyTensorStorage(cfg.replay_buffer.size, device=cfg.device),
             batch_size=cfg.replay_buffer.batch_size,
+            # replay_buffer.reward_bounds: the learners see scaled rewards; the storage keeps the env's
+            transform=make_reward_scaling(cfg),
         )
         self.transition_log = (
             TransitionLog(self.run_dir / "transitions") if cfg.replay_buffer.transition_log else None
@@ -194,12 +197,17 @@ class Trainer:
         }
 
     def _exploration_metrics(self, data: TensorDictBase) -> dict[str, float]:
-        """MBAE's share of the batch's actions, its step and its fallbacks, and the world model's
-        error on this batch, which it has not been trained on yet."""
+        """The exploration gate's temperature and share of exploring actions; MBAE's share of the
+        batch's actions, its step and its fallbacks, and the world model's error on this batch, which
+        it has not been trained on yet."""
+        metrics = {}
+        if self.agent.gate is not None:
+            metrics["explore/temperature"] = self.agent.gate.temperature.item()
+            metrics["explore/exploratory_fraction"] = data.get("exploratory").float().mean().item()
         mbae = self.agent.exploration
         if mbae is None:
-            return {}
-        metrics = {
+            return metrics
+        metrics |= {
             "mbae/fraction": data.get("mbae").float().mean().item() if "mbae" in data.keys() else 0.0,
             "mbae/delta_norm": mbae.last_mean_delta_norm.item(),
             "mbae/nonfinite_total": mbae.num_nonfinite.item(),
@@ -227,14 +235,18 @@ class Trainer:
     def _process_batch(self, data: TensorDictBase, collect_time: float) -> None:
         """Stores a collected batch, runs the updates it is owed and logs."""
         cfg = self.cfg
+        if self.agent.gate is not None and self.frames < cfg.collector.init_random_frames:
+            # the collector's uniformly random warm-up actions explore too (the policy did not run)
+            data.set("exploratory", torch.ones(*data.shape, 1, dtype=torch.bool, device=data.device))
         metrics = {"train/collect_fps": data.numel() / max(collect_time, 1e-9)}
         metrics.update(self._exploration_metrics(data))
         if self.transition_log is not None:
             self.transition_log.append(data)
         self.replay_buffer.extend(data)
         self.frames += data.numel()
-        if self.agent.exploration is not None:
-            self.agent.exploration.step(data.numel())
+        for annealed in (self.agent.gate, self.agent.exploration):
+            if annealed is not None:
+                annealed.step(data.numel())
         warm = self.frames >= cfg.collector.init_random_frames
         if warm and len(self.replay_buffer) >= cfg.replay_buffer.batch_size:
             self.update_credit += data.numel() * cfg.optim.utd_ratio

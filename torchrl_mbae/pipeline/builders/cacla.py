@@ -9,7 +9,12 @@ from torchrl_mbae.modules.actor import make_gaussian_actor
 from torchrl_mbae.modules.value import make_value_network
 from torchrl_mbae.objectives.cacla import CACLALoss
 from torchrl_mbae.pipeline.agent import Agent
-from torchrl_mbae.pipeline.builders.common import ACTIVATIONS, make_adam, make_target_updater
+from torchrl_mbae.pipeline.builders.common import (
+    ACTIVATIONS,
+    make_adam,
+    make_exploration_gate,
+    make_target_updater,
+)
 from torchrl_mbae.pipeline.builders.mbae import make_model_based_parts
 from torchrl_mbae.pipeline.loss_step import LossStep
 
@@ -39,6 +44,7 @@ def make_cacla_agent(cfg: DictConfig, env: EnvBase) -> Agent:
         activation=activation,
         std=cfg.algo.std,
         learn_std=cfg.algo.learn_std,
+        mean_output=cfg.network.actor_mean_output,
     )
     value = make_value_network(observation_dim, hidden_sizes=cfg.network.value_hidden, activation=activation)
 
@@ -60,14 +66,20 @@ def make_cacla_agent(cfg: DictConfig, env: EnvBase) -> Agent:
     loss_steps = {
         "cacla": LossStep(loss, optimizer, grad_clip=cfg.optim.grad_clip, target_updater=make_target_updater(cfg.algo, loss))
     }
+    modules = {"actor": actor, "value": value, "cacla": loss}
+    # exploration.gate=temperature: the actor's sample with probability τ, else its mean
+    gate = make_exploration_gate(cfg, action_spec)
+    if gate is not None:
+        modules["gate"] = gate
     agent = Agent(
         actor=actor,
         value=value,
-        policy=actor,
+        policy=actor if gate is None else TensorDictSequential(actor, gate),
         loss_steps=loss_steps,
         agent_steps=("cacla",),
-        modules={"actor": actor, "value": value, "cacla": loss},
+        modules=modules,
         transferable=("actor", "value"),
+        gate=gate,
     )
     if not cfg.mbae.enabled:
         return agent

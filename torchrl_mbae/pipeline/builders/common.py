@@ -7,13 +7,25 @@ import torch
 from omegaconf import DictConfig
 from tensordict import TensorDictBase
 from torch import nn
+from torchrl.data import TensorSpec
+from torchrl.envs import RewardScaling
 from torchrl.objectives import HardUpdate, LossModule, SoftUpdate
 from torchrl.objectives.utils import TargetNetUpdater
 
-from torchrl_mbae.modules import DenseNetMLP
+from torchrl_mbae.modules import DenseNetMLP, TemperatureGateModule
+from torchrl_mbae.transforms import reward_scaling_from_bounds
 from torchrl_mbae.pipeline.loss_step import trainable_parameters
 
-__all__ = ["ACTIVATIONS", "TARGET_UPDATES", "make_adam", "make_target_updater", "make_densenet"]
+__all__ = [
+    "ACTIVATIONS",
+    "EXPLORATION_GATES",
+    "TARGET_UPDATES",
+    "make_adam",
+    "make_target_updater",
+    "make_densenet",
+    "make_exploration_gate",
+    "make_reward_scaling",
+]
 
 ACTIVATIONS: dict[str, type[nn.Module]] = {
     "relu": nn.ReLU,
@@ -23,6 +35,8 @@ ACTIVATIONS: dict[str, type[nn.Module]] = {
 }
 # hard: copy every `target_update_interval` updates; soft: Polyak averaging with `tau`
 TARGET_UPDATES = ("hard", "soft")
+# always: every action is the policy's sample; temperature: the sample with probability τ, else the mean
+EXPLORATION_GATES = ("always", "temperature")
 
 
 def make_adam(
@@ -60,3 +74,43 @@ def make_densenet(
     return DenseNetMLP(
         in_features, out_features, num_cells=tuple(hidden), activation_class=ACTIVATIONS[activation], dropout=dropout
     )
+
+
+def make_exploration_gate(cfg: DictConfig, action_spec: TensorSpec) -> TemperatureGateModule | None:
+    """The ``exploration.gate=temperature`` module that explores with probability τ, else ``None``.
+
+    Examples:
+        >>> from torchrl.data import Bounded
+        >>> from torchrl_mbae.pipeline.compose import compose_config
+        >>> cfg = compose_config(["exploration.gate=temperature", "collector.total_frames=1000"])
+        >>> gate = make_exploration_gate(cfg, Bounded(-1.0, 1.0, shape=(2,)))
+        >>> gate.annealing_num_steps, gate.temperature_min
+        (1000, 0.35)
+    """
+    explore = cfg.exploration
+    if explore.gate == "always":
+        return None
+    return TemperatureGateModule(
+        spec=action_spec,
+        annealing_num_steps=explore.annealing_num_steps or cfg.collector.total_frames,
+        temperature_exponent=explore.temperature_exponent,
+        temperature_min=explore.temperature_min,
+    )
+
+
+def make_reward_scaling(cfg: DictConfig) -> RewardScaling | None:
+    """The replay buffer's reward transform for ``replay_buffer.reward_bounds``, else ``None``.
+
+    Examples:
+        >>> import torch
+        >>> from torchrl_mbae.pipeline.compose import compose_config
+        >>> cfg = compose_config(["replay_buffer.reward_bounds=[-5,5]", "replay_buffer.reward_discount_scale=true",
+        ...                       "algo.gamma=0.8"])
+        >>> make_reward_scaling(cfg)._apply_transform(torch.tensor([-5.0]))
+        tensor([-0.2000])
+    """
+    replay = cfg.replay_buffer
+    if replay.reward_bounds is None:
+        return None
+    discount = cfg.algo.gamma if replay.reward_discount_scale else None
+    return reward_scaling_from_bounds(*replay.reward_bounds, discount_factor=discount)

@@ -170,6 +170,8 @@ def make_model_based_parts(
         schedule=mbae_cfg.schedule,
         temperature_exponent=mbae_cfg.temperature_exponent,
         temperature_min=mbae_cfg.temperature_min,
+        # only the rows the exploration gate let explore (the reference's ω of the exploring actions)
+        mask_key="exploratory" if mbae_cfg.exploring_only else None,
     )
     modules["mbae"] = exploration
     return ModelBasedParts(
