@@ -31,10 +31,10 @@ def group_options(group: str) -> list[str]:
          "num_envs, init_random_frames"),
         (["+foo=1"],
          "foo is not a config key: the config has seed, device, resume, init_from, progress_bar, num_threads, env, "
-         "algo, mbae, world_model, dyna, collector, replay_buffer, optim, network, eval, checkpoint, logger"),
+         "algo, exploration, mbae, world_model, dyna, collector, replay_buffer, optim, network, eval, checkpoint, logger"),
         (["+mbae.q=1"], "mbae.q is not a config key: the mbae section has enabled, p, action_lr_init, action_lr_end, "
          "annealing_num_steps, schedule, temperature_exponent, temperature_min, normalize, random_length, "
-         "num_samples, start_from, step_scale, use_reward_model, value_use_target"),
+         "num_samples, start_from, step_scale, use_reward_model, value_use_target, exploring_only"),
         (["env.kwargs.foo=1"], "env.kwargs.foo is not set in the config: add it with +env.kwargs.foo=..."),
         (["collector.total_frames=abc"], "collector.total_frames='abc' is invalid: must be an integer"),
         (["collector.total_frames=1.5"], "collector.total_frames=1.5 is invalid: must be an integer"),
