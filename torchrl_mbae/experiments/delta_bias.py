@@ -34,13 +34,12 @@ import json
 from pathlib import Path
 
 import torch
-from omegaconf import OmegaConf
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from torchrl_mbae.experiments.particle_states import place, step
+from torchrl_mbae.pipeline.builders.common import make_reward_scaling
 from torchrl_mbae.pipeline.load import load_run
-from torchrl_mbae.transforms import reward_scaling_from_bounds
 
 __all__ = ["discounted_return", "filter_statistics", "measure", "main"]
 
@@ -147,12 +146,9 @@ def measure(run_dir: Path, *, states: int, horizon: int, seed: int) -> dict:
 
 
 def _critic_reward(cfg, reward: torch.Tensor) -> torch.Tensor:
-    """The reward as the critic was trained on it: scaled by given bounds if the run did so."""
-    bounds = OmegaConf.select(cfg, "replay_buffer.reward_bounds", default=None)
-    if bounds is None:
-        return reward
-    scaling = reward_scaling_from_bounds(*bounds, discount_factor=cfg.algo.gamma)
-    return scaling._apply_transform(reward)
+    """The reward as the critic was trained on it: through the run's replay transform, if any."""
+    scaling = make_reward_scaling(cfg)
+    return reward if scaling is None else scaling._apply_transform(reward)
 
 
 def main(argv: list[str] | None = None) -> list[dict]:

@@ -1,0 +1,139 @@
+"""The config keys of the reference scheme (issue 9) and the particle10d_reference preset."""
+import pytest
+import torch
+from omegaconf import OmegaConf
+from tensordict import TensorDict
+from torchrl.envs import ObservationNorm
+
+from torchrl_mbae.modules import TemperatureGateModule
+from torchrl_mbae.pipeline.builders import make_agent
+from torchrl_mbae.pipeline.compose import compose_config
+from torchrl_mbae.pipeline.config import ConfigError, validate_config
+from torchrl_mbae.pipeline.env import make_env
+from torchrl_mbae.pipeline.trainer import Trainer
+
+PRESET = "+experiment=particle10d_reference"
+# the preset's settings, in a run of four 500-frame batches, the first of random actions
+TINY = [
+    "collector.total_frames=2000",
+    "collector.frames_per_batch=500",
+    "collector.init_random_frames=500",
+    "optim.utd_ratio=0.05",
+    "eval.every_frames=0",
+    "eval.episodes=2",
+    "checkpoint.every_frames=0",
+    "progress_bar=false",
+]
+
+
+def agent_for(*overrides: str):
+    cfg = compose_config(["env.obs_norm=false", *overrides])
+    validate_config(cfg)
+    return make_agent(cfg, make_env(cfg.env))
+
+
+def test_exploration_gate_and_mbae_on_the_exploring_rows():
+    agent = agent_for("exploration.gate=temperature", "mbae.exploring_only=true", "collector.total_frames=1000")
+    assert isinstance(agent.gate, TemperatureGateModule) and agent.gate.annealing_num_steps == 1000
+    assert agent.modules["gate"] is agent.gate
+    assert agent.exploration.mask_key == "exploratory"
+    # the collector runs actor -> gate -> MBAE
+    modules = list(agent.policy.modules())
+    assert modules.index(agent.actor) < modules.index(agent.gate) < modules.index(agent.exploration)
+
+
+def test_by_default_every_action_explores_and_mbae_chooses_among_all():
+    agent = agent_for()
+    assert agent.gate is None and "gate" not in agent.modules
+    assert agent.exploration.mask_key is None
+
+
+@pytest.mark.parametrize("key", ["algo.exploratory_only", "mbae.exploring_only"])
+def test_the_exploratory_options_need_the_gate(key):
+    with pytest.raises(ConfigError) as error:
+        validate_config(compose_config([f"{key}=true"]))
+    assert str(error.value) == f"{key}=True is invalid: needs exploration.gate='temperature', not 'always'"
+
+
+def test_actor_mean_output():
+    heads = {
+        output: agent_for(f"network.actor_mean_output={output}", "mbae.enabled=false").actor.module[0].module[1]
+        for output in ("tanh", "linear")
+    }
+    assert heads["tanh"].squash and not heads["linear"].squash
+
+
+def test_state_bounds_set_the_observation_norm():
+    env = make_env(compose_config(["env.state_bounds=[-8,8]"]).env, num_envs=2, seed=0)
+    norm = env.transform[-1]
+    assert isinstance(norm, ObservationNorm)
+    assert norm.loc.item() == 0.0 and norm.scale.item() == 8.0
+    td = env.reset()
+    torch.testing.assert_close(td["observation"], (td["target"] - td["position"]) / 8.0)
+
+
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        (["env.state_bounds=[8,-8]"], "env.state_bounds=[8.0, -8.0] is invalid: must be [low, high] with finite low < high"),
+        (["env.state_bounds=[-8,8]", "env.obs_norm=false"],
+         "env.state_bounds=[-8.0, 8.0] is invalid: needs env.obs_norm=true (it sets the ObservationNorm)"),
+        (["replay_buffer.reward_bounds=[5]"],
+         "replay_buffer.reward_bounds=[5.0] is invalid: must be [low, high] with finite low < high"),
+    ],
+)
+def test_bad_bounds_are_one_line(overrides, message):
+    with pytest.raises(ConfigError) as error:
+        validate_config(compose_config(overrides))
+    assert str(error.value) == message
+
+
+def test_reward_bounds_scale_the_sampled_rewards_only(tmp_path):
+    cfg = compose_config([
+        "mbae.enabled=false", "replay_buffer.reward_bounds=[-5,5]", "replay_buffer.reward_discount_scale=true",
+        "algo.gamma=0.8", "replay_buffer.batch_size=4", "env.obs_norm_init_steps=100", *TINY,
+    ])
+    trainer = Trainer(cfg, tmp_path)
+    reward = torch.tensor([[-5.0], [-2.5], [0.0], [1.0]])
+    trainer.replay_buffer.extend(TensorDict({"observation": torch.zeros(4, 10), ("next", "reward"): reward}, [4]))
+    sampled = trainer.replay_buffer.sample()["next", "reward"]
+    # each sampled row is one of the stored ones, times 0.2 / 5
+    assert all(any(torch.isclose(value, stored * 0.04) for stored in reward) for value in sampled)
+    assert torch.equal(trainer.replay_buffer.storage.get(torch.arange(4))["next", "reward"], reward)
+
+
+def test_preset_values_and_arms():
+    cfg = compose_config([PRESET])
+    validate_config(cfg)
+    assert (cfg.algo.gamma, cfg.algo.std, cfg.algo.weighting, cfg.algo.exploratory_only) == (0.8, 0.1, "td", True)
+    assert (cfg.exploration.gate, cfg.exploration.temperature_exponent, cfg.exploration.temperature_min) == (
+        "temperature", 3.0, 0.35)
+    assert (cfg.mbae.p, cfg.mbae.start_from, cfg.mbae.schedule, cfg.mbae.exploring_only) == (0.25, "mean", "temperature", True)
+    # MBAE's step anneals with the gate's temperature
+    for key in ("temperature_exponent", "temperature_min", "annealing_num_steps"):
+        assert cfg.mbae[key] == cfg.exploration[key]
+    assert (cfg.replay_buffer.size, cfg.replay_buffer.batch_size, cfg.algo.target_update_interval) == (10_000, 32, 500)
+    assert (cfg.dyna.lr, list(cfg.env.state_bounds), list(cfg.replay_buffer.reward_bounds)) == (1e-4, [-8, 8], [-5, 5])
+    assert list(cfg.network.actor_hidden) == [128, 64, 32] and list(cfg.network.value_hidden) == [128, 64, 32, 16]
+    assert (cfg.network.activation, cfg.network.actor_mean_output) == ("leaky_relu", "linear")
+    mbae_arm = OmegaConf.to_container(cfg, resolve=True)
+    cacla_arm = OmegaConf.to_container(compose_config([PRESET, "mbae.enabled=false"]), resolve=True)
+    mbae_arm["mbae"].pop("enabled"), cacla_arm["mbae"].pop("enabled")
+    assert mbae_arm == cacla_arm
+
+
+def test_preset_run_stores_the_masks_and_logs_the_filter_per_row_type(tmp_path):
+    trainer = Trainer(compose_config([PRESET, *TINY]), tmp_path)
+    trainer.train()
+    stored = trainer.replay_buffer.storage.get(torch.arange(len(trainer.replay_buffer)))
+    exploratory, mbae = stored["exploratory"].squeeze(-1), stored["mbae"].squeeze(-1)
+    assert exploratory[:500].all() and not mbae[:500].any()  # the random warm-up batch
+    assert not (mbae & ~exploratory).any()
+    # τ stays near 1 this early: nearly every row explores, about a quarter of them by MBAE
+    assert 0.9 < exploratory[500:].float().mean() and 0.15 < mbae[500:].float().mean() < 0.35
+    scalars = tmp_path / "logs" / "scalars"
+    for name in ("explore/temperature", "explore/exploratory_fraction", "cacla/positive_td_fraction_mbae",
+                 "cacla/positive_td_fraction_gaussian", "cacla/batch_fraction_greedy", "reward_model/loss_reward_model"):
+        assert (scalars / f"{name}.csv").is_file(), name
+    saved = torch.load(tmp_path / "checkpoints" / "last.pt", weights_only=False)
+    assert saved["modules"]["gate"]["frames"].item() == 2000
