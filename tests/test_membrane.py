@@ -11,11 +11,10 @@ from gymnasium.utils.passive_env_checker import env_render_passive_checker
 import torchrl_mbae_envs  # noqa: F401  (registers the gymnasium ids)
 from torchrl_mbae_envs.membrane import drawing
 from torchrl_mbae_envs.membrane.sim import MembraneSim
-from torchrl_mbae_envs.membrane.stack import REST_SPEED, stack_reward
 from torchrl_mbae_envs.membrane.target import GOAL_RADIUS, MembraneTargetEnv, target_reward
 
 ENV_IDS = {"target": "MembraneTarget-v0", "stack": "MembraneStack-v0"}
-OBS_SIZES = {"target": 16, "stack": 18}
+OBS_SIZES = {"target": 16, "stack": 20}
 CENTRE_X = 13.35  # the middle pin's x
 
 
@@ -73,15 +72,6 @@ def test_observation_layout_and_noise():
     errors = np.array(errors)
     np.testing.assert_array_equal(errors[:, :2], 0.0)  # the target is known, not measured
     assert 0.4 < errors[:, 2:].std() < 0.6
-
-
-def test_stack_observation_layout():
-    env = gym.make("MembraneStack-v0", obs_noise_std=0.0)
-    observation, _ = env.reset(seed=1)
-    sim = env.unwrapped.sim
-    expected = np.concatenate([sim.box_positions.ravel(), sim.box_velocities.ravel(), sim.pin_positions,
-                               sim.pin_velocities])
-    np.testing.assert_array_equal(observation, expected)
 
 
 def test_sim_properties():
@@ -196,6 +186,8 @@ def test_random_actions_keep_the_physics_sane(task):
     sim = MembraneSim(task, seed=7)
     rng = np.random.default_rng(7)
     low, high = sim.travel
+    # the boxes (as heavy as a pin) landing on a pin at its limit press it a little further
+    slack = 0.02 if task == "target" else 0.05
     for step in range(2000):
         if step % 250 == 0:
             sim.reset(rng=rng)
@@ -204,7 +196,7 @@ def test_random_actions_keep_the_physics_sane(task):
         sim.step(command)
         assert np.all(np.isfinite(sim.data.qpos)) and np.all(np.isfinite(sim.data.qvel))
         pins = sim.pin_positions
-        assert low - 0.02 <= pins.min() and pins.max() <= high + 0.02
+        assert low - slack <= pins.min() and pins.max() <= high + slack
         assert _chain_gap(sim) < 0.05  # the closed chain stays closed
 
 
@@ -237,35 +229,6 @@ def test_target_env_goal_bonus_and_no_termination():
         *_, terminated, truncated, _ = env.step(env.action_space.sample())
         assert not terminated
         assert truncated == (step == 255)
-
-
-def test_stack_reward_rules():
-    side = 4.0
-    apart = np.array([[8.0, 2.5], [18.0, 2.5]])
-    reward, nearly, stacked = stack_reward(apart, np.zeros((2, 2)), np.ones(5), box_side=side)
-    assert not nearly and not stacked
-    assert reward == pytest.approx(-10.0 / 13.35 - side / 13.35 - 0.25)
-    on_top = np.array([[10.5, 6.5], [10.0, 2.5]])  # order does not matter: the higher box is on top
-    moving = np.full((2, 2), REST_SPEED)
-    reward, nearly, stacked = stack_reward(on_top, moving, np.zeros(5), box_side=side)
-    assert nearly and not stacked
-    assert reward == pytest.approx(-0.5 / 13.35 + 2.0 - 0.5 / 13.35)
-    reward, nearly, stacked = stack_reward(on_top, np.zeros((2, 2)), np.zeros(5), box_side=side)
-    assert nearly and stacked and reward == pytest.approx(12.0 - 1.0 / 13.35)
-
-
-def test_stack_env_terminates_when_stacked_at_rest():
-    env = gym.make("MembraneStack-v0")
-    sim = env.unwrapped.sim
-    bottom_y = sim.geometry.link_radius + sim.geometry.box_half_size
-    side = 2 * sim.geometry.box_half_size
-    stacked = [[CENTRE_X, bottom_y], [CENTRE_X, bottom_y + side]]
-    env.reset(seed=0, options={"pin_positions": np.zeros(5), "box_positions": stacked})
-    _, reward, terminated, _, info = env.step(np.zeros(5, np.float32))
-    assert terminated and info["stacked"] and reward > 11.9
-    env.reset(seed=0, options={"pin_positions": np.zeros(5), "box_positions": [[8.0, bottom_y], [18.0, bottom_y]]})
-    _, reward, terminated, _, info = env.step(np.zeros(5, np.float32))
-    assert not terminated and not info["nearly_stacked"] and reward < 0.0
 
 
 # ---------------------------------------------------------------------- determinism and checker

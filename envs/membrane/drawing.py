@@ -9,20 +9,53 @@ Two views of the same planar scene:
   thresholding :data:`BALL_HSV_LOWER` .. :data:`BALL_HSV_UPPER` on such frames.
 
 Every shape is a polygon in world units mapped through a 3x3 homography, so both views share
-one drawing path and circles become the ellipses a camera would see.
+one drawing path and circles become the ellipses a camera would see. The dimensions come in a
+:class:`MembraneGeometry`, defined here: this module imports nothing from the simulation, which
+imports it.
 """
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Literal
+from dataclasses import dataclass
+from typing import Literal
 
 import cv2
 import numpy as np
 
-if TYPE_CHECKING:
-    from torchrl_mbae_envs.membrane.sim import MembraneGeometry
-
 View = Literal["schematic", "camera"]
 VIEWS = ("schematic", "camera")
+
+
+@dataclass(frozen=True)
+class MembraneGeometry:
+    """The robot's dimensions a picture is drawn from, in model units.
+
+    :class:`~torchrl_mbae_envs.membrane.sim.MembraneSim` reads them from its compiled MJCF model
+    (``MembraneSim.geometry``); they are never written down twice.
+
+    Attributes:
+        pin_x: the pins' x coordinates, shape ``(5,)``.
+        travel: ``(low, high)`` pin travel.
+        pin_radius: radius of a pin head.
+        link_radius: half-thickness of the membrane links.
+        link_length: length of one half of a link pair.
+        ball_radius: radius of the ball (``None`` without a ball).
+        box_half_size: half the side of a box (``None`` without boxes).
+        frame_x: ``(left, right)`` inner faces of the frame's walls.
+        frame_y: ``(floor, ceiling)`` inner faces of the frame.
+        max_pin_speed: pin speed commanded by a command of 1, in u/s.
+    """
+
+    pin_x: np.ndarray
+    travel: tuple[float, float]
+    pin_radius: float
+    link_radius: float
+    link_length: float
+    ball_radius: float | None
+    box_half_size: float | None
+    frame_x: tuple[float, float]
+    frame_y: tuple[float, float]
+    max_pin_speed: float
+
 
 #: The ball's colour, BGR (orange). Its HSV value in OpenCV's scale is :data:`BALL_COLOR_HSV`.
 BALL_COLOR_BGR = (0, 140, 255)

@@ -65,7 +65,15 @@
               solref="0.01 0.35" solmix="100" rgba="1 0.55 0 1"/>
       </default>
       <default class="box">
-        <geom type="box" size="2 2 2" mass="0.2" friction="0.9 0.005 0.0001" rgba="0.8 0.3 0.3 1"/>
+        <!-- As the original Box2D boxes: friction 0.6 (the membrane's too, so every box contact
+             has 0.6; MuJoCo takes the larger of the two), no bounce, and a linear drag of 0.8/s
+             (Box2D's linearDamping 0.8; damping = 0.8/s x mass 0.2) on the slides, none on the
+             hinge. See docs/membrane.md, "The stack task". -->
+        <joint damping="0.16"/>
+        <default class="box_turn">
+          <joint damping="0"/>
+        </default>
+        <geom type="box" size="2 2 2" mass="0.2" friction="0.6 0.005 0.0001" rgba="0.8 0.3 0.3 1"/>
       </default>
     </default>
     <default class="servo">
@@ -159,13 +167,13 @@
     <body name="box0" pos="7 0 15" childclass="box">
       <joint name="box0_x" type="slide" axis="1 0 0"/>
       <joint name="box0_z" type="slide" axis="0 0 1"/>
-      <joint name="box0_rot" type="hinge" axis="0 -1 0"/>
+      <joint name="box0_rot" type="hinge" axis="0 -1 0" class="box_turn"/>
       <geom name="box0"/>
     </body>
     <body name="box1" pos="19.7 0 15" childclass="box">
       <joint name="box1_x" type="slide" axis="1 0 0"/>
       <joint name="box1_z" type="slide" axis="0 0 1"/>
-      <joint name="box1_rot" type="hinge" axis="0 -1 0"/>
+      <joint name="box1_rot" type="hinge" axis="0 -1 0" class="box_turn"/>
       <geom name="box1" rgba="0.3 0.45 0.85 1"/>
     </body>
   </worldbody>

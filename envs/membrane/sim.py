@@ -10,14 +10,13 @@ robot), velocities in u/s. See docs/membrane.md.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
 import mujoco
 import numpy as np
 
-from torchrl_mbae_envs.membrane.drawing import View, draw_scene
+from torchrl_mbae_envs.membrane.drawing import MembraneGeometry, View, draw_scene
 
 MODEL_PATH = Path(__file__).with_name("membrane.xml")
 
@@ -29,41 +28,14 @@ _TASK_BODIES = {"target": ("ball",), "stack": ("box0", "box1")}
 
 #: Horizontal range of random object starts and targets: one ball diameter clear of the walls.
 OBJECT_X_RANGE = (4.0, 22.7)
-#: Heights from which random objects are dropped: above the highest membrane surface (7 u).
+#: Heights from which a random ball is dropped: above the highest membrane surface (7 u).
 BALL_DROP_Y_RANGE = (10.0, 14.0)
-BOX_DROP_Y_RANGE = (10.0, 13.0)
+#: Random stack starts, as in the original task: box 1's centre this many box sides above the
+#: flat membrane's surface, so that it lands on box 0 where their x ranges overlap.
+BOX1_DROP_HEIGHT_IN_SIDES = 1.6
 #: Random targets: between a ball resting on the lowered membrane and a short toss above the
 #: raised one (a resting ball's centre spans 2.5 to 9 u).
 TARGET_Y_RANGE = (3.0, 10.0)
-
-
-@dataclass(frozen=True)
-class MembraneGeometry:
-    """Dimensions of the compiled model, in model units (read from the MJCF, never duplicated).
-
-    Attributes:
-        pin_x: the pins' x coordinates, shape ``(5,)``.
-        travel: ``(low, high)`` pin travel.
-        pin_radius: radius of a pin head.
-        link_radius: half-thickness of the membrane links.
-        link_length: length of one half of a link pair.
-        ball_radius: radius of the ball (``None`` without a ball).
-        box_half_size: half the side of a box (``None`` without boxes).
-        frame_x: ``(left, right)`` inner faces of the frame's walls.
-        frame_y: ``(floor, ceiling)`` inner faces of the frame.
-        max_pin_speed: pin speed commanded by a command of 1, in u/s.
-    """
-
-    pin_x: np.ndarray
-    travel: tuple[float, float]
-    pin_radius: float
-    link_radius: float
-    link_length: float
-    ball_radius: float | None
-    box_half_size: float | None
-    frame_x: tuple[float, float]
-    frame_y: tuple[float, float]
-    max_pin_speed: float
 
 
 class MembraneSim:
@@ -128,11 +100,14 @@ class MembraneSim:
               box_positions: np.ndarray | None = None) -> None:
         """Place the robot and the task's objects; what is not given is drawn at random.
 
-        Random draws: pins uniform over the travel; the ball (or each box, at least a box side
-        apart) at a uniform x in ``OBJECT_X_RANGE``, dropped at rest from a height in
-        ``BALL_DROP_Y_RANGE`` (``BOX_DROP_Y_RANGE``); the target uniform over ``OBJECT_X_RANGE``
-        times ``TARGET_Y_RANGE``. Pins start at rest, holding their positions. Given positions
-        are used as they are: an object placed inside the membrane is pushed out by the contacts.
+        Random draws, target task: pins uniform over the travel; the ball at a uniform x in
+        ``OBJECT_X_RANGE``, dropped at rest from a height in ``BALL_DROP_Y_RANGE``; the target
+        uniform over ``OBJECT_X_RANGE`` times ``TARGET_Y_RANGE``. Stack task, as the original
+        robotic-drl task: pins at the bottom of the travel (a flat membrane); box 0 resting on
+        it and box 1's centre ``BOX1_DROP_HEIGHT_IN_SIDES`` box sides above its surface, each at
+        an independent uniform x in ``OBJECT_X_RANGE`` (so box 1 falls onto box 0 when their x
+        ranges overlap). Pins start at rest, holding their positions. Given positions are used
+        as they are: an object placed inside the membrane is pushed out by the contacts.
 
         Keyword Args:
             rng: generator for the random draws (defaults to the one seeded at construction).
@@ -151,7 +126,7 @@ class MembraneSim:
                              f"{self._task!r} task")
         low, high = self.travel
         if pin_positions is None:
-            pins = rng.uniform(low, high, size=NUM_PINS)
+            pins = rng.uniform(low, high, size=NUM_PINS) if self._task == "target" else np.full(NUM_PINS, low)
         else:
             pins = _as_vector(pin_positions, NUM_PINS, "pin_positions")
             if np.any(pins < low) or np.any(pins > high):
@@ -168,7 +143,7 @@ class MembraneSim:
             self._target = (np.array([rng.uniform(*OBJECT_X_RANGE), rng.uniform(*TARGET_Y_RANGE)])
                             if target_xy is None else _as_vector(target_xy, 2, "target_xy"))
         else:
-            boxes = self._random_box_positions(rng) if box_positions is None else self._checked_boxes(box_positions)
+            boxes = self._random_box_positions(rng, pins) if box_positions is None else self._checked_boxes(box_positions)
             for body, xy in zip(self._bodies, boxes):
                 self._place_object(body, xy, np.zeros(2))
         mujoco.mj_forward(self._model, data)
@@ -385,15 +360,12 @@ class MembraneSim:
         return np.stack([self._checked_object_xy(xy, f"box_positions[{i}]", self._geometry.box_half_size)
                          for i, xy in enumerate(boxes)])
 
-    def _random_box_positions(self, rng: np.random.Generator) -> np.ndarray:
-        # Sample the left box's x so that the right one still fits a box side plus a gap away,
-        # then the right one beyond it: uniform over non-overlapping starts, no rejection loop.
-        side_gap = 2.0 * self._geometry.box_half_size + 1.0
-        low, high = OBJECT_X_RANGE
-        first = rng.uniform(low, high - side_gap)
-        second = rng.uniform(first + side_gap, high)
-        xs = np.array([first, second])[rng.permutation(2)]
-        return np.column_stack([xs, rng.uniform(*BOX_DROP_Y_RANGE, size=2)])
+    def _random_box_positions(self, rng: np.random.Generator, pins: np.ndarray) -> np.ndarray:
+        xs = rng.uniform(*OBJECT_X_RANGE, size=2)
+        half = self._geometry.box_half_size
+        # membrane_height() reads the placed pins; these are about to be placed
+        surface = np.interp(xs, self._geometry.pin_x, pins) + self._geometry.link_radius
+        return np.column_stack([xs, surface + np.array([half, 2.0 * half * BOX1_DROP_HEIGHT_IN_SIDES])])
 
 
 def _compile_task_model(task: str, *, timestep: float) -> mujoco.MjModel:

@@ -11,21 +11,41 @@ ACTION_COST = 0.05
 STACKED_BONUS = 10.0
 #: Both boxes slower than this (u/s) count as at rest.
 REST_SPEED = 0.5
+#: Horizontal offsets (u) within which the top box counts as nearly stacked, and as stacked:
+#: the original task's 2 and 1.5 (for 4 u boxes).
+NEARLY_STACKED_DX = 2.0
+STACKED_DX = 1.5
+#: The top box's bottom face at most this far (u) from the bottom box's top face: the original's 0.2.
+STACKED_DY = 0.2
+#: Stacked boxes' faces are parallel within this angle (rad), modulo a quarter turn.
+STACKED_TILT = 0.1
 
 
-def stack_reward(box_positions: np.ndarray, box_velocities: np.ndarray, action: np.ndarray, *,
-                 box_side: float) -> tuple[float, bool, bool]:
+def face_angle(angle: np.ndarray | float) -> np.ndarray:
+    """A box's angle modulo a quarter turn, in ``[-pi/4, pi/4)``: a square looks the same every 90 degrees.
+
+    Examples:
+        >>> float(face_angle(np.pi / 2 + 0.1).round(6))
+        0.1
+    """
+    return (np.asarray(angle, np.float64) + np.pi / 4) % (np.pi / 2) - np.pi / 4
+
+
+def stack_reward(box_positions: np.ndarray, box_velocities: np.ndarray, box_angles: np.ndarray,
+                 action: np.ndarray, *, box_side: float) -> tuple[float, bool, bool]:
     """The stacking reward and its rules, for either box on top of the other.
 
     With the higher box as the top one, ``dx`` is its horizontal offset from the lower box and
     ``dy`` its height above the lower box minus one box side, both in units of
     :data:`~torchrl_mbae_envs.membrane.base_env.REWARD_LENGTH_SCALE`. The reward is
-    ``-|dx| - |dy| - 0.05 sum|a|``; *nearly stacked* (offsets within half a side horizontally and
-    a quarter side vertically) adds ``2 - |dx|``; *stacked at rest* (nearly stacked with both
+    ``-|dx| - |dy| - 0.05 sum|a|``; *nearly stacked* (within :data:`NEARLY_STACKED_DX`
+    horizontally and :data:`STACKED_DY` vertically) adds ``2 - |dx|``; *stacked at rest* (within
+    :data:`STACKED_DX` and :data:`STACKED_DY`, faces parallel within :data:`STACKED_TILT`, both
     boxes slower than :data:`REST_SPEED`) adds 10 and ends the episode.
 
     Args:
-        box_positions: ``(2, 2)`` box centres. box_velocities: ``(2, 2)``. action: ``(5,)``.
+        box_positions: ``(2, 2)`` box centres. box_velocities: ``(2, 2)``. box_angles: ``(2,)``.
+        action: ``(5,)``.
 
     Keyword Args:
         box_side: side length of the boxes (u).
@@ -36,17 +56,21 @@ def stack_reward(box_positions: np.ndarray, box_velocities: np.ndarray, action: 
     Examples:
         >>> import numpy as np
         >>> reward, nearly, stacked = stack_reward(np.array([[10.0, 2.5], [10.0, 6.5]]), np.zeros((2, 2)),
-        ...                                        np.zeros(5), box_side=4.0)
+        ...                                        np.zeros(2), np.zeros(5), box_side=4.0)
         >>> reward, nearly, stacked
         (12.0, True, True)
     """
     positions = np.asarray(box_positions, np.float64)
-    bottom, top = positions[np.argsort(positions[:, 1])]
+    order = np.argsort(positions[:, 1])
+    bottom, top = positions[order]
     offset_x, offset_y = float(top[0] - bottom[0]), float(top[1] - bottom[1] - box_side)
     dx, dy = abs(offset_x) / REWARD_LENGTH_SCALE, abs(offset_y) / REWARD_LENGTH_SCALE
     reward = -dx - dy - ACTION_COST * float(np.sum(np.abs(action)))
-    nearly_stacked = bool(abs(offset_x) < box_side / 2 and abs(offset_y) < box_side / 4)
-    stacked = nearly_stacked and float(np.max(np.linalg.norm(box_velocities, axis=1))) < REST_SPEED
+    nearly_stacked = bool(abs(offset_x) < NEARLY_STACKED_DX and abs(offset_y) < STACKED_DY)
+    angles = np.asarray(box_angles, np.float64)
+    parallel = abs(float(face_angle(angles[order[1]] - angles[order[0]]))) < STACKED_TILT
+    at_rest = float(np.max(np.linalg.norm(box_velocities, axis=1))) < REST_SPEED
+    stacked = nearly_stacked and abs(offset_x) < STACKED_DX and parallel and at_rest
     if nearly_stacked:
         reward += 2.0 - dx
     if stacked:
@@ -57,31 +81,35 @@ def stack_reward(box_positions: np.ndarray, box_velocities: np.ndarray, action: 
 class MembraneStackEnv(MembraneEnv):
     """Stack one box on the other with the five-pin Membrane (MuJoCo).
 
-    Observation (18, float64): box 0 xy, box 1 xy, box 0 velocity xy, box 1 velocity xy, 5 pin
-    positions, 5 pin velocities, in model units (u, u/s), each entry with Gaussian noise of std
-    ``obs_noise_std``. Action (5, float32): pin-velocity commands in ``[-1, 1]``. Reward and
-    termination: :func:`stack_reward`; ``gymnasium.make`` truncates at 256 steps. Each reset
-    drops the two boxes at random, non-overlapping places onto a random membrane shape.
+    Observation (20, float64): box 0 xy, box 1 xy, box 0 velocity xy, box 1 velocity xy, 5 pin
+    positions, 5 pin velocities (model units: u, u/s), and the two boxes' :func:`face_angle`
+    (rad), each entry with Gaussian noise of std ``obs_noise_std``. Action (5, float32):
+    pin-velocity commands in ``[-1, 1]``. Reward and termination: :func:`stack_reward`;
+    ``gymnasium.make`` truncates at 256 steps; ``info["stacked"]`` says whether the episode
+    ended stacked. Each reset starts as the original task did: a flat membrane, box 0 on it and
+    box 1 dropped from just above box 0's height, at random x positions.
 
     Keyword arguments are those of :class:`~torchrl_mbae_envs.membrane.base_env.MembraneEnv`.
 
     Examples:
         >>> import gymnasium as gym
-        >>> import envs
+        >>> import torchrl_mbae_envs
         >>> env = gym.make("MembraneStack-v0")
         >>> observation, _ = env.reset(seed=0)
         >>> observation.shape
-        (18,)
+        (20,)
     """
 
     task = "stack"
-    observation_size = 18
+    observation_size = 20
 
     def _observe(self) -> np.ndarray:
         sim = self.sim
-        return self._measured(sim.box_positions, sim.box_velocities, sim.pin_positions, sim.pin_velocities)
+        return self._measured(sim.box_positions, sim.box_velocities, sim.pin_positions, sim.pin_velocities,
+                              face_angle(sim.box_angles))
 
     def _reward(self, command: np.ndarray) -> tuple[float, bool, dict[str, Any]]:
+        sim = self.sim
         reward, nearly_stacked, stacked = stack_reward(
-            self.sim.box_positions, self.sim.box_velocities, command, box_side=2.0 * self.sim.geometry.box_half_size)
+            sim.box_positions, sim.box_velocities, sim.box_angles, command, box_side=2.0 * sim.geometry.box_half_size)
         return reward, stacked, {"nearly_stacked": nearly_stacked, "stacked": stacked}

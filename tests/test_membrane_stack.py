@@ -1,0 +1,178 @@
+"""Tests of the Membrane stack task: its starts, observation, reward rules, termination and physics."""
+import subprocess
+import sys
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+
+import torchrl_mbae_envs  # noqa: F401  (registers the gymnasium ids)
+from torchrl_mbae.experiments.membrane_stack_scripted import StackPlanner, run_episode
+from torchrl_mbae_envs.membrane.base_env import REWARD_LENGTH_SCALE
+from torchrl_mbae_envs.membrane.sim import OBJECT_X_RANGE, MembraneSim
+from torchrl_mbae_envs.membrane.stack import (REST_SPEED, STACKED_BONUS, STACKED_DX, STACKED_DY, STACKED_TILT,
+                                              face_angle, stack_reward)
+
+SIDE = 4.0
+CENTRE_X = 13.35  # the middle pin's x
+RESTING_Y = 2.5  # a box's centre on the lowered membrane: link radius 0.5 plus half a side
+ON_TOP = np.array([[10.0, RESTING_Y], [10.0, RESTING_Y + SIDE]])
+
+
+def _place_angle(sim: MembraneSim, box: int, angle: float) -> None:
+    sim.data.qpos[sim.model.joint(f"box{box}_rot").qposadr[0]] = angle
+    mujoco.mj_forward(sim.model, sim.data)
+
+
+# ---------------------------------------------------------------------- starts and observation
+
+
+def test_random_starts_are_the_original_tasks():
+    sim = MembraneSim("stack")
+    rng = np.random.default_rng(0)
+    overlapping = 0
+    for _ in range(200):
+        sim.reset(rng=rng)
+        np.testing.assert_array_equal(sim.pin_positions, 0.0)  # a flat, lowered membrane
+        boxes = sim.box_positions
+        np.testing.assert_allclose(boxes[:, 1], [RESTING_Y, 0.5 + 1.6 * SIDE])  # box 1 dropped from 1.6 sides
+        assert np.all((OBJECT_X_RANGE[0] <= boxes[:, 0]) & (boxes[:, 0] <= OBJECT_X_RANGE[1]))
+        overlapping += abs(boxes[0, 0] - boxes[1, 0]) < SIDE
+    # independent uniform x over 18.7 u overlap with probability 1 - (1 - 4/18.7)^2 = 0.38
+    assert 0.28 < overlapping / 200 < 0.48
+
+
+def test_stack_observation_layout():
+    env = gym.make("MembraneStack-v0", obs_noise_std=0.0)
+    env.reset(seed=1)
+    for _ in range(5):
+        observation, *_ = env.step(np.full(5, 0.5, np.float32))
+    sim = env.unwrapped.sim
+    expected = np.concatenate([sim.box_positions.ravel(), sim.box_velocities.ravel(), sim.pin_positions,
+                               sim.pin_velocities, face_angle(sim.box_angles)])
+    np.testing.assert_array_equal(observation, expected)
+
+
+def test_face_angle_wraps_quarter_turns():
+    angles = np.array([0.0, np.pi / 2, -np.pi, 0.3 + np.pi / 2, np.pi / 4 - 1e-3, np.pi / 4 + 1e-3])
+    np.testing.assert_allclose(face_angle(angles), [0.0, 0.0, 0.0, 0.3, np.pi / 4 - 1e-3, -np.pi / 4 + 1e-3],
+                               atol=1e-12)
+
+
+# ---------------------------------------------------------------------- reward rules
+
+
+def test_stack_reward_far_apart():
+    apart = np.array([[8.0, RESTING_Y], [18.0, RESTING_Y]])
+    reward, nearly, stacked = stack_reward(apart, np.zeros((2, 2)), np.zeros(2), np.ones(5), box_side=SIDE)
+    assert not nearly and not stacked
+    assert reward == pytest.approx(-10.0 / REWARD_LENGTH_SCALE - SIDE / REWARD_LENGTH_SCALE - 0.25)
+
+
+def test_stack_reward_on_top_moving_and_at_rest():
+    on_top = ON_TOP[::-1] + [[0.5, 0.0], [0.0, 0.0]]  # order does not matter: the higher box is on top
+    moving = np.full((2, 2), REST_SPEED)
+    reward, nearly, stacked = stack_reward(on_top, moving, np.zeros(2), np.zeros(5), box_side=SIDE)
+    assert nearly and not stacked
+    assert reward == pytest.approx(-0.5 / REWARD_LENGTH_SCALE + 2.0 - 0.5 / REWARD_LENGTH_SCALE)
+    reward, nearly, stacked = stack_reward(on_top, np.zeros((2, 2)), np.zeros(2), np.zeros(5), box_side=SIDE)
+    assert nearly and stacked
+    assert reward == pytest.approx(2.0 + STACKED_BONUS - 1.0 / REWARD_LENGTH_SCALE)
+
+
+@pytest.mark.parametrize("offset, nearly_expected", [
+    ((STACKED_DX + 0.1, 0.0), True),     # overhanging: still nearly stacked, not stacked
+    ((0.0, STACKED_DY + 0.05), False),   # hovering above the bottom box
+    ((2.1, 0.0), False),                 # more than half a side off
+])
+def test_stack_reward_tolerances(offset, nearly_expected):
+    boxes = ON_TOP + [[0.0, 0.0], list(offset)]
+    _, nearly, stacked = stack_reward(boxes, np.zeros((2, 2)), np.zeros(2), np.zeros(5), box_side=SIDE)
+    assert nearly == nearly_expected and not stacked
+
+
+def test_a_tipped_top_box_is_not_stacked():
+    def stacked(angles):
+        return stack_reward(ON_TOP, np.zeros((2, 2)), np.asarray(angles), np.zeros(5), box_side=SIDE)[2]
+
+    assert not stacked([0.0, STACKED_TILT + 0.02])
+    assert stacked([0.0, STACKED_TILT - 0.02])
+    assert stacked([0.0, np.pi / 2])  # a quarter turn shows the same faces
+    assert stacked([0.2, 0.2])  # both tilted alike: faces parallel
+
+
+# ---------------------------------------------------------------------- the env's termination
+
+
+def test_stacked_at_rest_gives_the_bonus_and_ends_the_episode():
+    env = gym.make("MembraneStack-v0")
+    env.reset(seed=0, options={"box_positions": ON_TOP})
+    _, reward, terminated, _, info = env.step(np.zeros(5, np.float32))
+    assert terminated and info["stacked"] and reward > STACKED_BONUS + 1.9
+
+
+def test_a_tipped_box_on_top_gets_no_bonus():
+    env = gym.make("MembraneStack-v0")
+    sim = env.unwrapped.sim
+    # box 1 on box 0, turned 45 degrees onto a corner
+    env.reset(seed=0, options={"box_positions": ON_TOP + [[0.0, 0.0], [0.0, 2.0 * np.sqrt(2.0) - 2.0 + 0.01]]})
+    _place_angle(sim, 1, np.pi / 4)
+    _, reward, terminated, _, info = env.step(np.zeros(5, np.float32))
+    assert not terminated and not info["stacked"] and not info["nearly_stacked"] and reward < 0.0
+
+
+def test_a_box_dropped_onto_the_other_stacks_under_zero_actions():
+    env = gym.make("MembraneStack-v0")
+    env.reset(seed=0, options={"box_positions": [[CENTRE_X, RESTING_Y], [CENTRE_X + 0.8, 6.9]]})
+    for step in range(1, 101):
+        _, reward, terminated, truncated, info = env.step(np.zeros(5, np.float32))
+        if terminated:
+            break
+    assert terminated and info["stacked"] and reward > STACKED_BONUS and step < 100
+
+
+def test_side_by_side_boxes_do_not_end_the_episode():
+    env = gym.make("MembraneStack-v0")
+    env.reset(seed=0, options={"box_positions": [[8.0, RESTING_Y], [18.0, RESTING_Y]]})
+    for _ in range(50):
+        _, reward, terminated, _, info = env.step(np.zeros(5, np.float32))
+        assert not terminated and not info["nearly_stacked"] and reward < 0.0
+
+
+# ---------------------------------------------------------------------- physics
+
+
+@pytest.mark.parametrize("slope_degrees, slides", [(28.0, False), (34.0, True)])
+def test_a_box_slides_on_slopes_steeper_than_its_friction_angle(slope_degrees, slides):
+    # friction 0.6, as the original boxes: the friction angle is atan(0.6) = 31 degrees
+    sim = MembraneSim("stack")
+    slope = np.radians(slope_degrees)
+    rise = 6.025 * np.tan(slope)
+    x = 10.3375  # midway between pins 1 and 2
+    normal = np.array([-np.sin(slope), np.cos(slope)])
+    on_slope = np.array([x, rise / 2 + 0.5 / np.cos(slope)]) + 2.01 * normal
+    sim.reset(pin_positions=[0.0, 0.0, rise, rise, rise], box_positions=[on_slope, [22.0, rise + RESTING_Y + 0.01]])
+    _place_angle(sim, 0, slope)
+    start = sim.box_positions[0]
+    for _ in range(25):
+        sim.step(np.zeros(5))
+    moved = np.linalg.norm(sim.box_positions[0] - start)
+    assert (moved > 0.3) if slides else (moved < 0.05)
+
+
+# ---------------------------------------------------------------------- the planner and the layout
+
+
+@pytest.mark.slow
+def test_the_planner_stacks_from_a_random_start():
+    env = gym.make("MembraneStack-v0")
+    episode = run_episode(env, StackPlanner(seed=0), seed=0)
+    assert episode["stacked"] and episode["length"] < 256
+    assert episode["return"] > STACKED_BONUS
+
+
+def test_drawing_does_not_import_the_simulation():
+    code = ("import sys, torchrl_mbae_envs.membrane.drawing; "
+            "sys.exit('torchrl_mbae_envs.membrane.sim' in sys.modules)")
+    assert subprocess.run([sys.executable, "-c", code]).returncode == 0
