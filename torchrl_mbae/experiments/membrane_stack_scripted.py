@@ -124,7 +124,9 @@ def run_episode(env: gym.Env, planner: StackPlanner, *, seed: int, frame_every: 
                 frames.append(_labelled(sim.draw(*frame_size), f"t={steps / 50:.2f}s"))
             if done:
                 break
-    return {"seed": seed, "return": total, "length": steps, "stacked": bool(stacked), "frames": frames}
+    return {"seed": seed, "return": total, "length": steps, "stacked": bool(stacked),
+            "final_box_positions": sim.box_positions.round(3).tolist(),
+            "final_box_angles": sim.box_angles.round(3).tolist(), "frames": frames}
 
 
 def _labelled(frame: np.ndarray, text: str) -> np.ndarray:
