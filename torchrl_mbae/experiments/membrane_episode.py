@@ -1,9 +1,11 @@
-"""A trained Membrane policy: its return against random actions, and a picture strip of one episode.
+"""A trained Membrane policy against random and zero actions, and a picture strip of one episode.
 
 Loads a ``train.py`` run with :func:`torchrl_mbae.pipeline.load.load_run`, evaluates the
-deterministic policy and uniformly random actions over the same episodes (the pipeline's
-evaluation, same seeds), prints both, and writes a PNG strip of state-drawn frames (every
-``--every``-th step of one deterministic episode). Writes the numbers to a JSON file beside the PNG.
+deterministic policy, uniformly random actions and zero actions over the same episodes (the
+pipeline's evaluation, same seeds), prints them, and writes a PNG strip of state-drawn frames
+(every ``--every``-th step of one deterministic episode). Writes the numbers to a JSON file
+beside the PNG. ``terminated`` in them is the share of episodes that ended by termination: in the
+stack task, stacked.
 
 Usage::
 
@@ -59,6 +61,8 @@ def main(argv: list[str] | None = None) -> dict:
     env.set_seed(args.eval_seed)
     torch.manual_seed(args.eval_seed)
     random = evaluate(env, RandomPolicy(env.action_spec), episodes=args.episodes, max_steps=steps)
+    env.set_seed(args.eval_seed)
+    zero = evaluate(env, lambda td: td.set("action", env.action_spec.zero()), episodes=args.episodes, max_steps=steps)
     env.close()
 
     single, _, _ = load_run(args.run, num_envs=1, seed=args.seed)
@@ -66,11 +70,12 @@ def main(argv: list[str] | None = None) -> dict:
     strip = episode_strip(single, agent.actor, every=args.every, steps=steps)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     cv2.imwrite(str(args.out), strip)
-    result = {"run": str(args.run), "episodes": args.episodes, "trained": trained, "random": random,
+    result = {"run": str(args.run), "episodes": args.episodes, "trained": trained, "random": random, "zero": zero,
               "picture": str(args.out), "picture_seed": args.seed}
     args.out.with_suffix(".json").write_text(json.dumps(result, indent=2))
-    print(f"trained: {trained['reward']:.1f} ± {trained['reward_std']:.1f}; "
-          f"random: {random['reward']:.1f} ± {random['reward_std']:.1f} over {args.episodes} episodes")
+    for name, numbers in (("trained", trained), ("random", random), ("zero", zero)):
+        print(f"{name}: {numbers['reward']:.1f} ± {numbers['reward_std']:.1f}, terminated in "
+              f"{numbers['terminated']:.0%} of {args.episodes} episodes")
     return result
 
 

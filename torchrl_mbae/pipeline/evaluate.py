@@ -21,6 +21,9 @@ def evaluate(
 ) -> dict[str, float]:
     """Mean return and length of ``episodes`` episodes of ``policy`` under ``DETERMINISTIC`` exploration.
 
+    ``"terminated"`` is the share of episodes that ended by termination rather than truncation
+    (in the Membrane stack task: stacked).
+
     The env's batch runs in parallel; each of its environments contributes its first episode per round,
     and rounds repeat until ``episodes`` episodes are complete. An episode still running after
     ``max_steps`` steps counts as ended there.
@@ -31,10 +34,10 @@ def evaluate(
         >>> env = ParticleEnv(n_dims=2, batch_size=[4], max_steps=20, seed=0)
         >>> result = evaluate(env, RandomPolicy(env.action_spec), episodes=6, max_steps=20)
         >>> sorted(result), result["episodes"]
-        (['episode_length', 'episodes', 'reward', 'reward_std'], 6)
+        (['episode_length', 'episodes', 'reward', 'reward_std', 'terminated'], 6)
     """
     batch = max(env.batch_size.numel(), 1)
-    returns, lengths = [], []
+    returns, lengths, terminated = [], [], []
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         for _ in range(math.ceil(episodes / batch)):
             rollout = env.rollout(max_steps, policy, break_when_any_done=False, auto_cast_to_device=True)
@@ -44,11 +47,15 @@ def evaluate(
             before_done = (done.long().cumsum(-1) - done.long()) == 0
             returns.append((reward * before_done).sum(-1))
             lengths.append(before_done.sum(-1))
+            ended_by = rollout.get(("next", "terminated")).reshape(batch, -1) & done & before_done
+            terminated.append(ended_by.any(-1))
     returns = torch.cat(returns)[:episodes].float()
     lengths = torch.cat(lengths)[:episodes].float()
+    terminated = torch.cat(terminated)[:episodes].float()
     return {
         "reward": returns.mean().item(),
         "reward_std": returns.std().item() if episodes > 1 else 0.0,
         "episode_length": lengths.mean().item(),
         "episodes": episodes,
+        "terminated": terminated.mean().item(),
     }
