@@ -1,6 +1,6 @@
 # @package _global_
 # Membrane robot, stack one box on the other (MuJoCo; DESIGN.md §6, docs/membrane.md).
-# 18-D observation, 5-D action; terminates when stacked at rest.
+# 20-D observation (with the boxes' face angles), 5-D action; terminates when stacked at rest.
 env:
   name: membrane_stack
   backend: gym
