@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from torchrl_mbae.pipeline.compose import compose_config
+from torchrl_mbae.pipeline.config import ConfigError
 from torchrl_mbae.pipeline.multirun import continue_run
 from torchrl_mbae.pipeline.trainer import Trainer
 
@@ -71,6 +72,13 @@ def test_an_unfinished_job_resumes_without_duplicate_log_rows(tmp_path):
     assert continue_run(compose_config(smoke), tmp_path) is None
 
 
+def test_a_job_with_a_transition_log_does_not_resume_in_place(tmp_path):
+    smoke = ["+experiment=smoke", "mbae.enabled=false", "replay_buffer.transition_log=true"]
+    Trainer(compose_config([*smoke, "collector.total_frames=200"]), tmp_path).train()
+    with pytest.raises(ConfigError, match=r"cannot resume in place with replay_buffer.transition_log=true"):
+        continue_run(compose_config(smoke), tmp_path)
+
+
 # each launcher starts fresh processes that import torch: about a minute each on 2 shared cores,
 # so the SLURM launcher's local stand-in runs with -m slow
 @pytest.mark.parametrize("launcher", ["joblib", pytest.param("submitit_local", marks=pytest.mark.slow)])
@@ -84,3 +92,21 @@ def test_the_local_launchers_run_a_sweep(tmp_path, launcher):
     assert result.returncode == 0, result.stderr[-3000:]
     for arm in ("False", "True"):
         assert eval_steps(sweep_dir / f"+experiment=smoke,mbae.enabled={arm}") == [0, 200, 400]
+
+
+@pytest.mark.slow
+def test_sweep_py_runs_one_multirun_per_arm_and_collects_the_curves(tmp_path, monkeypatch):
+    from torchrl_mbae.experiments.sweep import main
+
+    monkeypatch.chdir(tmp_path)
+    arguments = ["--out", "out", "--arm", "cacla=mbae=off", "--arm", "smbae=mbae=on,world_model=mse",
+                 "--seeds", "0", "1", "--override", "+experiment=smoke"]
+    main(arguments)
+    runs = tmp_path / "outputs" / "sweeps" / "out"
+    for arm in ("cacla", "smbae"):
+        for seed in (0, 1):
+            assert eval_steps(runs / arm / f"seed_{seed}") == [0, 200, 400]
+            curve = (tmp_path / "out" / "curves" / f"{arm}_seed{seed}.csv").read_text()
+            assert curve == (runs / arm / f"seed_{seed}" / "logs" / "scalars" / "eval" / "reward.csv").read_text()
+    assert (runs / "smbae" / "seed_0" / ".hydra" / "overrides.yaml").read_text().count("world_model=mse") == 1
+    assert (tmp_path / "out" / "command.txt").read_text().startswith("python -m torchrl_mbae.experiments.sweep --out out")
