@@ -5,7 +5,8 @@ same keys), so arms of a sweep share their overrides. The types are enforced by 
 config is composed; the ranges and the allowed choices are declared here, next to each default, and
 checked by :func:`check_schema`. The choices come from the components that take them.
 
-A config key is one field: its default, a short "why" comment, and ``rule=`` its range or choices.
+A config key is one field: ``name: type = key(default, rule)``, with a short "why" comment above it;
+the rule is its range or its choices (docs/guide.md, "How to add a config key / a learner").
 """
 from __future__ import annotations
 
@@ -25,7 +26,10 @@ from torchrl_mbae.pipeline.builders.mbae import STEP_SCALES, WORLD_MODELS
 from torchrl_mbae.pipeline.env import ENV_BACKENDS
 from torchrl_mbae.pipeline.logger import LOGGER_BACKENDS, WANDB_MODES
 
-__all__ = ["TrainConfig", "Range", "OneOf", "Sizes", "key", "check_schema", "section_schema", "EVAL_MAX_NUM_ENVS", "SCHEMA_NAME"]
+__all__ = [
+    "TrainConfig", "key", "Range", "OneOf", "Sizes", "POSITIVE_INT", "NON_NEGATIVE_INT", "POSITIVE", "NON_NEGATIVE",
+    "UNIT", "check_schema", "section_schema", "EVAL_MAX_NUM_ENVS", "SCHEMA_NAME",
+]
 
 SCHEMA_NAME = "train_schema"
 # eval.num_envs defaults to min(eval.episodes, this): one batched round of episodes, within reason
@@ -281,7 +285,7 @@ class EvalConfig:
     # deterministic episodes per evaluation
     episodes: int = key(10, POSITIVE_INT)
     # parallel eval envs, at most `episodes`; by default min(episodes, EVAL_MAX_NUM_ENVS)
-    num_envs: Optional[int] = key(f"${{min:${{eval.episodes}},{EVAL_MAX_NUM_ENVS}}}", POSITIVE_INT)
+    num_envs: int = key(f"${{min:${{eval.episodes}},{EVAL_MAX_NUM_ENVS}}}", POSITIVE_INT)
 
 
 @dataclass
