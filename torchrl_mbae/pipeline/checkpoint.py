@@ -1,50 +1,172 @@
-"""Checkpoint files: one torch file per run, replaced atomically."""
+"""Checkpoint files: one torch file per run, replaced atomically, read back without running code."""
 from __future__ import annotations
 
 import os
+import pickle
 import random
+import re
+import warnings
+import zipfile
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
+from tensordict import TensorDict, TensorDictBase
 
-__all__ = ["save_checkpoint", "load_checkpoint", "load_modules", "rng_state", "set_rng_state"]
+__all__ = [
+    "CheckpointError",
+    "save_checkpoint",
+    "load_checkpoint",
+    "load_plain_file",
+    "load_modules",
+    "rng_state",
+    "set_rng_state",
+    "tensordict_state",
+    "tensordict_from_state",
+    "non_finite_entries",
+    "config_changes",
+]
+
+# numpy's RNG state is a uint32 array; rebuilding one runs no code, so these are allowed on load
+_NUMPY_ARRAY_GLOBALS = (np._core.multiarray._reconstruct, np.ndarray, np.dtype, np.dtypes.UInt32DType)
+# what every checkpoint written by the trainer holds; a file without them is not one
+_REQUIRED_KEYS = ("frames", "updates", "update_credit", "modules", "optimizers", "config")
+
+
+class CheckpointError(ValueError):
+    """A checkpoint (or transition-log) file that cannot be used. The message is one line naming the file."""
 
 
 def save_checkpoint(path: str | Path, state: dict[str, Any]) -> Path:
     """Writes ``state`` to ``path`` through a temporary file, so a crash never leaves half a checkpoint.
 
+    ``state`` holds only what :func:`load_plain_file` reads back: tensors, numbers, strings, lists,
+    tuples and dicts of them, and numpy's RNG state (:func:`rng_state`); :func:`tensordict_state`
+    turns a tensordict into such data.
+
     Examples:
         >>> import tempfile, torch
         >>> path = save_checkpoint(tempfile.mkdtemp() + "/last.pt", {"frames": 10, "w": torch.ones(2)})
-        >>> load_checkpoint(path)["frames"]
+        >>> load_plain_file(path)["frames"]
         10
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
     torch.save(state, tmp)
+    # the data reaches the disk before the rename makes it the checkpoint (a power cut keeps the old one)
+    with open(tmp, "rb") as file:
+        os.fsync(file.fileno())
     os.replace(tmp, path)
     return path
 
 
+def load_plain_file(path: str | Path, *, what: str = "checkpoint") -> Any:
+    """Reads a torch file with ``weights_only=True``: plain data loads, a pickled object never runs.
+
+    Every failure is a :class:`CheckpointError` whose one line names the file and what is wrong with it.
+
+    Examples:
+        >>> import pickle, tempfile
+        >>> path = tempfile.mkdtemp() + "/last.pt"
+        >>> with open(path, "wb") as file:
+        ...     pickle.dump(print, file, protocol=2)
+        >>> load_plain_file(path)  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        torchrl_mbae.pipeline.checkpoint.CheckpointError: checkpoint .../last.pt holds a Python object (print), not plain data: it was not loaded, since loading it could run code
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"{what} {path} does not exist")
+    if path.stat().st_size == 0:
+        raise CheckpointError(f"{what} {path} is empty (0 bytes): its write never completed")
+    try:
+        with warnings.catch_warnings():
+            # a foreign pickle makes torch warn about its protocol before refusing it
+            warnings.simplefilter("ignore", UserWarning)
+            with torch.serialization.safe_globals(list(_NUMPY_ARRAY_GLOBALS)):
+                return torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as error:
+        # the weights-only unpickler names what it refused: "Unsupported global: GLOBAL posix.system ..."
+        refused_global = re.search(r"GLOBAL (\S+)", str(error))
+        if refused_global:
+            name = refused_global.group(1)
+            raise CheckpointError(
+                f"{what} {path} holds a Python object ({name}), not plain data: it was not loaded, since "
+                "loading it could run code"
+            ) from None
+        operand = re.search(r"Unsupported [^\n]*", str(error))
+        reason = operand.group(0).strip() if operand else _first_line(str(error))
+        raise CheckpointError(f"{what} {path} is not a torch file of plain data ({reason}): it was not loaded") from None
+    except (EOFError, RuntimeError, zipfile.BadZipFile, OSError, ValueError) as error:
+        size = path.stat().st_size
+        raise CheckpointError(
+            f"{what} {path} is truncated or corrupt ({size} bytes; {type(error).__name__}: {_first_sentence(error)})"
+        ) from None
+
+
+def _first_line(message: str) -> str:
+    return message.strip().splitlines()[0] if message.strip() else "no detail"
+
+
+def _first_sentence(error: BaseException) -> str:
+    return _first_line(str(error)).split(". ")[0]
+
+
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
-    """Reads a checkpoint written by :func:`save_checkpoint` (on the CPU)."""
-    # checkpoints hold numpy and python RNG states besides tensors
-    return torch.load(Path(path), map_location="cpu", weights_only=False)
+    """Reads a checkpoint written by the trainer (on the CPU), checking that it is one.
+
+    Examples:
+        >>> import tempfile
+        >>> path = save_checkpoint(tempfile.mkdtemp() + "/last.pt", {"frames": 10})
+        >>> load_checkpoint(path)  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        torchrl_mbae.pipeline.checkpoint.CheckpointError: checkpoint .../last.pt is not a training checkpoint: it lacks updates, update_credit, modules, optimizers, config
+    """
+    state = load_plain_file(path)
+    if not isinstance(state, Mapping):
+        raise CheckpointError(f"checkpoint {path} is not a training checkpoint: it holds a {type(state).__name__}")
+    missing = [key for key in _REQUIRED_KEYS if key not in state]
+    if missing:
+        raise CheckpointError(f"checkpoint {path} is not a training checkpoint: it lacks {', '.join(missing)}")
+    return dict(state)
 
 
-def load_modules(modules: dict[str, torch.nn.Module], state: dict[str, Any], names) -> None:
-    """Loads ``state["modules"][name]`` into ``modules[name]`` for each name; a missing one is an error."""
+def load_modules(modules: Mapping[str, torch.nn.Module], state: dict[str, Any], names: Iterable[str]) -> None:
+    """Loads ``state["modules"][name]`` into ``modules[name]`` for each name.
+
+    A missing module, or one whose tensors do not fit (another network size), is a
+    :class:`CheckpointError` naming the module and the first mismatching entries.
+    """
     for name in names:
         if name not in state["modules"]:
-            raise KeyError(f"the checkpoint has no module {name!r}; it has {sorted(state['modules'])}")
-        modules[name].load_state_dict(state["modules"][name])
+            raise CheckpointError(
+                f"the checkpoint has no module {name!r} (this config needs it); it has {sorted(state['modules'])}"
+            )
+        try:
+            modules[name].load_state_dict(state["modules"][name])
+        except RuntimeError as error:
+            # torch lists every mismatch on its own line; the first ones say enough
+            details = [line.strip() for line in str(error).splitlines()[1:] if line.strip()]
+            shown = "; ".join(details[:2]) + ("; ..." if len(details) > 2 else "")
+            raise CheckpointError(f"module {name!r} of the checkpoint does not fit this config: {shown}") from None
 
 
 def rng_state() -> dict[str, Any]:
-    """The global torch, numpy and python RNG states."""
+    """The global torch, numpy and python RNG states.
+
+    Examples:
+        >>> import numpy as np
+        >>> state = rng_state()
+        >>> first = np.random.rand()
+        >>> set_rng_state(state)
+        >>> np.random.rand() == first
+        True
+    """
     return {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()}
 
 
@@ -52,4 +174,77 @@ def set_rng_state(state: dict[str, Any]) -> None:
     """Restores what :func:`rng_state` returned."""
     torch.set_rng_state(state["torch"])
     np.random.set_state(state["numpy"])
-    random.setstate(state["python"])
+    version, internal, gauss_next = state["python"]
+    # a weights-only load gives lists where python wrote tuples
+    random.setstate((version, tuple(internal), gauss_next))
+
+
+def tensordict_state(tensordict: TensorDictBase) -> dict[str, Any]:
+    """A tensordict as plain data (its batch size and nested dict of tensors), for a safe file.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> td = TensorDict({"a": torch.ones(3, 2), ("next", "b"): torch.zeros(3, 1)}, batch_size=[3])
+        >>> (tensordict_from_state(tensordict_state(td)) == td).all()
+        True
+    """
+    return {"batch_size": list(tensordict.batch_size), "data": tensordict.detach().cpu().to_dict()}
+
+
+def tensordict_from_state(state: Mapping[str, Any]) -> TensorDict:
+    """Inverts :func:`tensordict_state`."""
+    return TensorDict(state["data"], batch_size=state["batch_size"])
+
+
+def non_finite_entries(state: Any, prefix: str = "") -> list[str]:
+    """The dotted names of the floating-point tensors in a nested state that hold a NaN or an inf.
+
+    Examples:
+        >>> import torch
+        >>> non_finite_entries({"actor": {"w": torch.tensor([1.0, float("nan")]), "n": torch.tensor([3])}})
+        ['actor.w']
+    """
+    if isinstance(state, torch.Tensor):
+        return [prefix] if state.is_floating_point() and not torch.isfinite(state).all() else []
+    if isinstance(state, Mapping):
+        items = state.items()
+    elif isinstance(state, (list, tuple)):
+        items = enumerate(state)
+    else:
+        return []
+    found = []
+    for key, value in items:
+        found += non_finite_entries(value, f"{prefix}.{key}" if prefix else str(key))
+    return found
+
+
+def _flatten(config: Any, prefix: str = "") -> dict[str, Any]:
+    if isinstance(config, Mapping):
+        flat: dict[str, Any] = {}
+        for key, value in config.items():
+            flat.update(_flatten(value, f"{prefix}.{key}" if prefix else str(key)))
+        return flat or {prefix: {}}
+    return {prefix: config}
+
+
+def config_changes(saved: Mapping[str, Any], current: Mapping[str, Any], *, may_change: Iterable[str]) -> list[str]:
+    """The dotted keys whose values differ between two configs (plain nested dicts), each as
+    ``key: old -> new``, leaving out the keys under any of the ``may_change`` prefixes.
+
+    Examples:
+        >>> saved = {"env": {"name": "particle"}, "collector": {"total_frames": 10}}
+        >>> current = {"env": {"name": "membrane"}, "collector": {"total_frames": 20}}
+        >>> config_changes(saved, current, may_change=["collector.total_frames"])
+        ["env.name: 'particle' -> 'membrane'"]
+    """
+    allowed = tuple(may_change)
+    old, new = _flatten(saved), _flatten(current)
+    changes = []
+    for key in sorted(old.keys() | new.keys()):
+        if any(key == prefix or key.startswith(prefix + ".") for prefix in allowed):
+            continue
+        before, after = old.get(key, "<absent>"), new.get(key, "<absent>")
+        if before != after:
+            changes.append(f"{key}: {before!r} -> {after!r}")
+    return changes

@@ -7,6 +7,8 @@ from pathlib import Path
 import torch
 from tensordict import TensorDictBase
 
+from torchrl_mbae.pipeline.checkpoint import CheckpointError, load_plain_file, tensordict_from_state, tensordict_state
+
 __all__ = ["TransitionLog"]
 
 
@@ -15,7 +17,8 @@ class TransitionLog:
 
     A replay buffer lives in memory and reaches disk only with a checkpoint; on a robot, where each
     transition costs wall-clock time and wear, the log makes every batch durable as soon as it is
-    collected. Files are written through a temporary name, so a crash never leaves a torn one.
+    collected. Files are written through a temporary name, so a crash never leaves a torn one. They
+    hold plain tensors only and load with ``weights_only=True``, so a planted file cannot run code.
 
     Args:
         directory (str or Path): where the batch files go (created if missing).
@@ -43,7 +46,7 @@ class TransitionLog:
         """Writes ``batch`` (flat, on the CPU) as the next file."""
         path = self.directory / f"batch_{self._next_index:08d}.pt"
         tmp = path.with_name(path.name + ".tmp")
-        torch.save(batch.detach().cpu(), tmp)
+        torch.save(tensordict_state(batch), tmp)
         os.replace(tmp, path)
         self._next_index += 1
         return path
@@ -55,7 +58,10 @@ class TransitionLog:
         for path in reversed(self.files()):
             if frames >= max_frames:
                 break
-            batch = torch.load(path, weights_only=False)
+            stored = load_plain_file(path, what="transition-log file")
+            if not isinstance(stored, dict) or set(stored) != {"batch_size", "data"}:
+                raise CheckpointError(f"transition-log file {path} is not a batch written by TransitionLog")
+            batch = tensordict_from_state(stored)
             batches.append(batch)
             frames += batch.numel()
         if not batches:
