@@ -1,7 +1,6 @@
 """The training loop: collect, store, update, evaluate, log, checkpoint."""
 from __future__ import annotations
 
-import signal
 import time
 from collections import defaultdict, deque
 from pathlib import Path
@@ -18,21 +17,50 @@ from tqdm import tqdm
 
 from torchrl_mbae.pipeline.agent import Agent, make_agent
 from torchrl_mbae.pipeline.checkpoint import (
+    config_changes,
     load_checkpoint,
     load_modules,
+    non_finite_entries,
     rng_state,
     save_checkpoint,
     set_rng_state,
+    tensordict_from_state,
+    tensordict_state,
 )
-from torchrl_mbae.pipeline.config import CHECKPOINT_NAME, checkpoint_path, validate_config
+from torchrl_mbae.pipeline.config import CHECKPOINT_NAME, ConfigError, checkpoint_path, validate_config
 from torchrl_mbae.pipeline.env import make_env, observation_norm_stats
 from torchrl_mbae.pipeline.evaluate import evaluate
+from torchrl_mbae.pipeline.guard import DivergenceError, DivergenceGuard
+from torchrl_mbae.pipeline.stop import StopSignals
 from torchrl_mbae.pipeline.transition_log import TransitionLog
 
-__all__ = ["Trainer", "train"]
+__all__ = ["Trainer", "train", "RESUME_MAY_CHANGE"]
 
 # the eval env's seed is offset so that evaluation never replays the training episodes
 _EVAL_SEED_OFFSET = 10_000
+
+#: The config keys (and key prefixes) a resumed run may set differently from the run it resumes:
+#: how long it runs, how it reports, how often it evaluates and checkpoints. They change no
+#: learning, so the guarantee of docs/guide.md ("Reliability") holds across them.
+RESUME_MAY_CHANGE = (
+    "collector.total_frames",
+    "eval",
+    "checkpoint",
+    "logger",
+    "progress_bar",
+    "num_threads",
+    "resume",
+    "resume_force",
+    "init_from",
+    "guard",
+)
+
+
+def _generator(env) -> torch.Generator | None:
+    """The torch generator of a pure-torch env (the particle world), whose draws a resume continues."""
+    # read from the instance dict, since batched envs forward unknown attributes to closed workers
+    generator = vars(env.base_env).get("rng")
+    return generator if isinstance(generator, torch.Generator) else None
 
 
 def _make_logger(cfg: DictConfig, run_dir: Path) -> Logger:
@@ -78,6 +106,8 @@ class Trainer:
         torch.manual_seed(cfg.seed)
         resume = load_checkpoint(checkpoint_path(cfg.resume)) if cfg.resume else None
         init = load_checkpoint(checkpoint_path(cfg.init_from)) if cfg.init_from else None
+        if resume is not None and not cfg.get("resume_force", False):
+            self._check_resumable(resume["config"])
         saved = resume or init
         self.env = make_env(
             cfg.env,
@@ -94,10 +124,12 @@ class Trainer:
             obs_stats=observation_norm_stats(self.env),
         )
         self.agent: Agent = make_agent(cfg, self.env)
-        # a pure-torch env (the particle world) owns a torch generator, whose resets a resume continues;
-        # read from the instance dict, since batched envs forward unknown attributes to closed workers
-        generator = vars(self.env.base_env).get("rng")
-        self._env_generator = generator if isinstance(generator, torch.Generator) else None
+        self._env_generator = _generator(self.env)
+        self._eval_env_generator = _generator(self.eval_env)
+        self.guard = DivergenceGuard(
+            check_parameters_every=OmegaConf.select(cfg, "guard.check_params_every", default=100),
+            collapse_updates=OmegaConf.select(cfg, "guard.collapse_updates", default=500),
+        )
         self.replay_buffer = TensorDictReplayBuffer(
             storage=LazyTensorStorage(cfg.replay_buffer.size, device=cfg.device),
             batch_size=cfg.replay_buffer.batch_size,
@@ -107,8 +139,16 @@ class Trainer:
         )
         self.frames = 0
         self.updates = 0
-        # fractional updates owed to the collected frames (optim.utd_ratio)
+        # updates owed to the collected frames (optim.utd_ratio): a fraction, or more after a stop
+        # that cut an update loop short
         self.update_credit = 0.0
+        self.last_eval: float | None = None
+        self.last_eval_frames: int | None = None
+        # what the collector needs restored once it exists: RNG states, env generators, the env's carrier
+        self._pending_runtime: dict[str, Any] | None = None
+        self._collector: Collector | None = None
+        self._stop = StopSignals()
+        self._last_checkpoint: tuple[Path, int] | None = None
         if resume is not None:
             self._load_state(resume)
         elif init is not None:
@@ -122,25 +162,53 @@ class Trainer:
         # a resumed run logs into its own run directory, its steps continuing from the checkpoint's
         self.logger = _make_logger(cfg, self.run_dir)
         self.recent_returns: deque[float] = deque(maxlen=20)
-        self.last_eval: float | None = None
-        self.last_eval_frames: int | None = None
-        self._stop_requested = False
+
+    def _check_resumable(self, saved_config: dict[str, Any]) -> None:
+        current = OmegaConf.to_container(self.cfg, resolve=True)
+        changes = config_changes(saved_config, current, may_change=RESUME_MAY_CHANGE)
+        if changes:
+            shown = "; ".join(changes[:4]) + (f"; and {len(changes) - 4} more" if len(changes) > 4 else "")
+            raise ConfigError(
+                f"resume={self.cfg.resume}: the config differs from the checkpoint's in {shown}. On resume only "
+                f"{', '.join(RESUME_MAY_CHANGE)} may change; resume_force=true resumes anyway"
+            )
 
     # ---------------------------------------------------------------- state
-    def state_dict(self) -> dict[str, Any]:
-        """Everything a resumed run needs to continue where this one is."""
+    def state_dict(self, *, at_batch_boundary: bool = True) -> dict[str, Any]:
+        """Everything a resumed run needs to continue where this one is.
+
+        Only at a batch boundary does it hold the collector's carrier (the envs' state between two
+        steps, for an env whose state lives in the tensordict), which lets a resumed run continue
+        the very episodes in progress.
+        """
+        carrier = None
+        if at_batch_boundary and self._collector is not None and self._env_generator is not None:
+            # the collector keeps the envs' current step and its trajectory counter privately
+            carrier = {
+                "tensordict": tensordict_state(self._collector._carrier),
+                "traj_pool": self._collector._traj_pool.state_dict() if self._collector.track_traj_ids else None,
+            }
         return {
             "frames": self.frames,
             "updates": self.updates,
             "update_credit": self.update_credit,
+            "last_eval_frames": self.last_eval_frames,
             "modules": {name: module.state_dict() for name, module in self.agent.modules.items()},
             "optimizers": {name: step.optimizer.state_dict() for name, step in self.agent.loss_steps.items()},
+            # a hard target update counts the updates since its last copy
+            "target_updaters": {
+                name: step.target_updater.counter
+                for name, step in self.agent.loss_steps.items()
+                if hasattr(step.target_updater, "counter")
+            },
             # with a transition log the data is on disk already; the checkpoint only points at it
             "replay_buffer": None if self.transition_log else self.replay_buffer.state_dict(),
             "transition_log": str(self.transition_log.directory) if self.transition_log else None,
             "obs_stats": observation_norm_stats(self.env),
             "rng": rng_state(),
             "env_rng": self._env_generator.get_state() if self._env_generator is not None else None,
+            "eval_env_rng": self._eval_env_generator.get_state() if self._eval_env_generator is not None else None,
+            "carrier": carrier,
             "config": OmegaConf.to_container(self.cfg, resolve=True),
         }
 
@@ -148,6 +216,8 @@ class Trainer:
         load_modules(self.agent.modules, state, self.agent.modules)
         for name, step in self.agent.loss_steps.items():
             step.optimizer.load_state_dict(state["optimizers"][name])
+        for name, counter in state.get("target_updaters", {}).items():
+            self.agent.loss_steps[name].target_updater.counter = counter
         if state["replay_buffer"] is not None:
             self.replay_buffer.load_state_dict(state["replay_buffer"])
         else:
@@ -160,17 +230,47 @@ class Trainer:
         self.frames = state["frames"]
         self.updates = state["updates"]
         self.update_credit = state["update_credit"]
-        set_rng_state(state["rng"])
-        if self._env_generator is not None and state.get("env_rng") is not None:
-            self._env_generator.set_state(state["env_rng"])
+        self.last_eval_frames = state.get("last_eval_frames", self.frames)
+        # building the collector resets the envs and may draw random numbers: these wait for it
+        self._pending_runtime = {key: state.get(key) for key in ("rng", "env_rng", "eval_env_rng", "carrier")}
+        self._restore_runtime()
 
-    def save(self) -> Path:
-        """Writes the checkpoint ``<run dir>/checkpoints/last.pt``."""
-        return save_checkpoint(self.run_dir / "checkpoints" / CHECKPOINT_NAME, self.state_dict())
+    def _restore_runtime(self) -> None:
+        """Restores the RNG states, the envs' generators and the collector's carrier of a resumed checkpoint."""
+        runtime = self._pending_runtime
+        set_rng_state(runtime["rng"])
+        for generator, saved in ((self._env_generator, runtime["env_rng"]), (self._eval_env_generator, runtime["eval_env_rng"])):
+            if generator is not None and saved is not None:
+                generator.set_state(saved)
+        carrier = runtime["carrier"]
+        if self._collector is not None and carrier is not None:
+            self._collector._carrier.update(tensordict_from_state(carrier["tensordict"]))
+            if carrier["traj_pool"] is not None and self._collector.track_traj_ids:
+                self._collector._traj_pool.load_state_dict(carrier["traj_pool"])
+
+    def save(self, *, at_batch_boundary: bool = True) -> Path:
+        """Writes the checkpoint ``<run dir>/checkpoints/last.pt``, unless the state holds a NaN or an inf.
+
+        A non-finite state raises :class:`DivergenceError` and leaves the last checkpoint in place.
+        """
+        path = self.run_dir / "checkpoints" / CHECKPOINT_NAME
+        state = self.state_dict(at_batch_boundary=at_batch_boundary)
+        bad = non_finite_entries(state["modules"]) + non_finite_entries(state["optimizers"])
+        if bad:
+            raise DivergenceError(
+                f"{bad[0]} is non-finite at frame {self.frames} (update {self.updates}) "
+                f"({len(bad)} non-finite tensors)"
+            )
+        save_checkpoint(path, state)
+        self._last_checkpoint = (path, self.frames)
+        return path
 
     # ---------------------------------------------------------------- loop
-    def _make_collector(self) -> Collector:
+    def _make_collector(self) -> Collector | None:
+        """The collector for the frames still to collect (``None`` if there are none)."""
         collector_cfg = self.cfg.collector
+        if self.frames >= collector_cfg.total_frames:
+            return None
         return Collector(
             self.env,
             self.agent.policy,
@@ -183,20 +283,22 @@ class Trainer:
             auto_register_policy_transforms=False,
         )
 
-    def _request_stop(self, signum, frame) -> None:
-        # a second Ctrl-C interrupts at once
-        signal.signal(signal.SIGINT, signal.default_int_handler)
-        self._stop_requested = True
-
-    def _update(self, num_updates: int) -> dict[str, float]:
+    def _update(self) -> dict[str, float]:
+        """Runs the whole updates the credit holds; a stop request ends them between two updates,
+        and what was not run stays owed in the credit (and so in the checkpoint)."""
         outputs: dict[str, list[TensorDictBase]] = defaultdict(list)
         pretraining = self.cfg.mbae.enabled and self.frames < self.cfg.world_model.pretrain_frames
-        for _ in range(num_updates):
+        while self.update_credit >= 1 and not self._stop.requested:
             batch = self.replay_buffer.sample()
             for name, step in self.agent.loss_steps.items():
                 if self.updates % step.every == 0 and not (pretraining and name in self.agent.agent_steps):
-                    outputs[name].append(step(batch))
+                    output = step(batch)
+                    self.guard.check_losses(name, output, frames=self.frames, updates=self.updates + 1)
+                    outputs[name].append(output)
             self.updates += 1
+            self.update_credit -= 1
+            if self.guard.parameters_due(self.updates):
+                self.guard.check_parameters(self.agent.modules, frames=self.frames, updates=self.updates)
         return {
             f"{name}/{key}": value
             for name, step_outputs in outputs.items()
@@ -248,14 +350,16 @@ class Trainer:
         warm = self.frames >= cfg.collector.init_random_frames
         if warm and len(self.replay_buffer) >= cfg.replay_buffer.batch_size:
             self.update_credit += data.numel() * cfg.optim.utd_ratio
-            num_updates = int(self.update_credit)
-            self.update_credit -= num_updates
-            if num_updates:
-                update_start = time.perf_counter()
-                metrics.update(self._update(num_updates))
-                metrics["train/updates_per_s"] = num_updates / max(time.perf_counter() - update_start, 1e-9)
+            metrics.update(self._timed_update())
         metrics["train/fps"] = (self.frames - self._run_start_frames) / (time.perf_counter() - self._run_start)
         self._log_batch(data, metrics)
+
+    def _timed_update(self) -> dict[str, float]:
+        updates_before, update_start = self.updates, time.perf_counter()
+        metrics = self._update()
+        if self.updates > updates_before:
+            metrics["train/updates_per_s"] = (self.updates - updates_before) / max(time.perf_counter() - update_start, 1e-9)
+        return metrics
 
     def evaluate(self) -> dict[str, float]:
         """Evaluates the actor's mean action and logs ``eval/*``."""
@@ -272,11 +376,28 @@ class Trainer:
         return result
 
     def train(self) -> dict[str, Any]:
-        """Runs until ``collector.total_frames`` frames, or Ctrl-C; returns a summary."""
+        """Runs until ``collector.total_frames`` frames, a stop signal, or divergence; returns a summary.
+
+        SIGINT (Ctrl-C) and SIGTERM end the batch in hand (cutting its update loop short between two
+        updates, the rest stays owed), write the checkpoint and return with ``"interrupted"`` set to
+        the signal's name. A second signal during an update exits at once, writing nothing; elsewhere
+        it raises ``KeyboardInterrupt`` after writing the checkpoint. A non-finite loss or parameter
+        raises :class:`DivergenceError` and writes nothing: the last checkpoint stays the last good one.
+        """
+        with self._stop:
+            self._collector = self._make_collector()
+            if self._pending_runtime is not None:
+                self._restore_runtime()
+                self._pending_runtime = None
+            try:
+                return self._train(self._collector)
+            finally:
+                if self._collector is not None:
+                    self._collector.shutdown()
+                self._collector = None
+
+    def _train(self, collector: Collector | None) -> dict[str, Any]:
         cfg = self.cfg
-        previous_handler = signal.signal(signal.SIGINT, self._request_stop)
-        self._stop_requested = False
-        collector = self._make_collector()
         progress = tqdm(
             total=cfg.collector.total_frames,
             initial=self.frames,
@@ -288,34 +409,51 @@ class Trainer:
         start_frames = self._run_start_frames = self.frames
         if self.frames == 0:
             self.evaluate()
-        next_eval = self._next_multiple(cfg.eval.every_frames)
-        next_checkpoint = self._next_multiple(cfg.checkpoint.every_frames)
+        # a resumed run evaluates where the run it continues would have, even if that one stopped first
+        next_eval = self._next_multiple(cfg.eval.every_frames, self.last_eval_frames or 0)
+        next_checkpoint = self._next_multiple(cfg.checkpoint.every_frames, self.frames)
+        # with a batch boundary every state is consistent; inside a batch's processing it is not
+        consistent = True
         try:
-            collect_start = time.perf_counter()
-            for data in collector:
-                collect_time = time.perf_counter() - collect_start
-                self._process_batch(data.reshape(-1), collect_time)
+            if self.update_credit >= 1:
+                # a stop cut the last update loop short: make up what is owed on the same data
+                consistent = False
+                with self._stop.critical():
+                    self._timed_update()
+                consistent = True
+            batches = iter(collector) if collector is not None else iter(())
+            # a stop skips the boundary tasks: a resumed run does them, after making up any owed updates
+            while not self._stop.requested:
+                # the boundary tasks of the batch just processed (or of the checkpoint resumed from)
                 if next_eval and self.frames >= next_eval:
                     self.evaluate()
-                    next_eval = self._next_multiple(cfg.eval.every_frames)
+                    next_eval = self._next_multiple(cfg.eval.every_frames, self.frames)
                 if next_checkpoint and self.frames >= next_checkpoint:
                     self.save()
-                    next_checkpoint = self._next_multiple(cfg.checkpoint.every_frames)
-                progress.update(data.numel())
-                progress.set_postfix(self._postfix(), refresh=False)
-                if self._stop_requested:
+                    next_checkpoint = self._next_multiple(cfg.checkpoint.every_frames, self.frames)
+                if self._stop.requested:
                     break
                 collect_start = time.perf_counter()
+                data = next(batches, None)
+                if data is None:
+                    break
+                consistent = False
+                with self._stop.critical():
+                    self._process_batch(data.reshape(-1), time.perf_counter() - collect_start)
+                consistent = True
+                progress.update(data.numel())
+                progress.set_postfix(self._postfix(), refresh=False)
+        except DivergenceError as error:
+            raise DivergenceError(f"training diverged: {error}; {self._last_good_checkpoint()}") from None
         except BaseException:
-            # whatever stopped training, keep what was learned and collected up to here
-            self.save()
+            # whatever stopped training between batches, keep what was learned and collected up to here
+            if consistent:
+                self.save(at_batch_boundary=False)
             raise
         finally:
-            collector.shutdown()
             progress.close()
-            signal.signal(signal.SIGINT, previous_handler)
-        interrupted = self._stop_requested
-        if not interrupted and self.last_eval_frames != self.frames:
+        interrupted = self._stop.signal_name
+        if interrupted is None and self.last_eval_frames != self.frames:
             self.evaluate()
         path = self.save()
         elapsed = time.perf_counter() - start
@@ -330,8 +468,18 @@ class Trainer:
             "run_dir": str(self.run_dir),
         }
 
-    def _next_multiple(self, every: int) -> int:
-        return (self.frames // every + 1) * every if every else 0
+    def _last_good_checkpoint(self) -> str:
+        if self._last_checkpoint is not None:
+            path, frames = self._last_checkpoint
+            return f"the last good checkpoint is {path} (frame {frames}), and it was kept"
+        if self.cfg.resume:
+            return f"no checkpoint was written; the run resumed from {checkpoint_path(self.cfg.resume)} is intact"
+        return "no checkpoint was written before it"
+
+    @staticmethod
+    def _next_multiple(every: int, frames: int) -> int:
+        """The first multiple of ``every`` after ``frames`` (0 when ``every`` is 0: never)."""
+        return (frames // every + 1) * every if every else 0
 
     def _postfix(self) -> dict[str, str]:
         postfix = {}
