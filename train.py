@@ -7,6 +7,7 @@ composed config. Results land in the Hydra run directory (``outputs/<date>/<time
 from __future__ import annotations
 
 import json
+import signal
 import sys
 
 import hydra
@@ -25,10 +26,22 @@ def main(cfg: DictConfig) -> None:
     except ConfigError as error:
         sys.exit(f"config error: {error}")
     # torch and torchrl load only once the config is known to be good, so a bad one fails fast
+    from torchrl_mbae.pipeline.checkpoint import CheckpointError
+    from torchrl_mbae.pipeline.guard import DivergenceError
     from torchrl_mbae.pipeline.trainer import train
 
-    summary = train(cfg, run_dir)
+    try:
+        summary = train(cfg, run_dir)
+    except (ConfigError, CheckpointError) as error:
+        sys.exit(f"config error: {error}")
+    except DivergenceError as error:
+        sys.exit(str(error))
     print(json.dumps(summary, indent=2))
+    if summary["interrupted"]:
+        # a stopped run is not a finished one: schedulers and shells see the signal in the status
+        print(f"stopped by {summary['stopped_by']} at frame {summary['frames']}; checkpoint {summary['checkpoint']}; "
+              f"continue with resume={summary['run_dir']}", file=sys.stderr)
+        sys.exit(128 + signal.Signals[summary["stopped_by"]].value)
 
 
 if __name__ == "__main__":

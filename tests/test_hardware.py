@@ -422,7 +422,9 @@ def test_training_on_the_emulator_starts_from_the_simulation_run(sim_run, tmp_pa
     summary = trainer.train()
     assert summary["frames"] == 100 and not summary["interrupted"]
     # every transition is on disk, batch by batch; the checkpoint points at the log
-    batches = [torch.load(path, weights_only=False) for path in sorted((tmp_path / "transitions").glob("batch_*.pt"))]
+    from torchrl_mbae.pipeline.checkpoint import load_plain_file, tensordict_from_state
+
+    batches = [tensordict_from_state(load_plain_file(path)) for path in sorted((tmp_path / "transitions").glob("batch_*.pt"))]
     assert [batch.numel() for batch in batches] == [50, 50]
     assert torch.isfinite(torch.cat(batches)["next", "observation"]).all()
     checkpoint = torch.load(tmp_path / "checkpoints" / "last.pt", weights_only=False)

@@ -117,9 +117,11 @@ def test_sigint_writes_a_checkpoint_and_exits_cleanly(tmp_path):
         time.sleep(0.2)
     process.send_signal(signal.SIGINT)
     stdout, stderr = process.communicate(timeout=120)
-    assert process.returncode == 0, stderr
+    # a stopped run is not a finished one: the status says which signal stopped it (128 + SIGINT)
+    assert process.returncode == 130, stderr
     summary = json.loads(stdout[stdout.index("{"):])
-    assert summary["interrupted"] and 0 < summary["frames"] < 10_000_000
+    assert summary["interrupted"] and summary["stopped_by"] == "SIGINT" and 0 < summary["frames"] < 10_000_000
+    assert f"stopped by SIGINT at frame {summary['frames']}" in stderr
     resumed = Trainer(compose_config([*SHORT, f"resume={tmp_path}"]), tmp_path / "resumed")
     # nothing collected before the interrupt is lost
     assert resumed.frames == summary["frames"] and len(resumed.replay_buffer) == summary["frames"]

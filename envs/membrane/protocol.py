@@ -572,7 +572,18 @@ def decode(frame: bytes) -> Message:
     frame = bytes(frame)
     if len(frame) < 2 or frame[0] != FRAME_DELIMITER or frame[-1] != FRAME_DELIMITER:
         raise BadFraming(f"a frame starts and ends with the 0x00 delimiter, got {frame[:4].hex(' ')}...")
-    return decode_packet(cobs_decode(frame[1:-1]))
+    return _decode_piece(frame[1:-1])
+
+
+_OVERLONG_PIECE = f"more than {MAX_ENCODED_SIZE} bytes between delimiters"
+
+
+def _decode_piece(piece: bytes) -> Message:
+    """Decode the bytes between two delimiters, in the documented order: an overlong piece is
+    :class:`BadLength` before any COBS decoding (as on the firmware, whose buffer holds no more)."""
+    if len(piece) > MAX_ENCODED_SIZE:
+        raise BadLength(_OVERLONG_PIECE)
+    return decode_packet(cobs_decode(piece))
 
 
 class FrameDecoder:
@@ -609,12 +620,13 @@ class FrameDecoder:
         *pieces, rest = (self._buffer + data).split(b"\x00")
         decoded = []
         for piece in pieces:
-            if self._overflowed or len(piece) > MAX_ENCODED_SIZE:
+            if self._overflowed:
+                # the piece's start was dropped to bound the buffer: only its length is known
                 self._overflowed = False
-                self._reject(BadLength(f"more than {MAX_ENCODED_SIZE} bytes between delimiters"))
+                self._reject(BadLength(_OVERLONG_PIECE))
             elif piece:  # an empty piece lies between two adjacent delimiters
                 try:
-                    decoded.append(decode_packet(cobs_decode(piece)))
+                    decoded.append(_decode_piece(piece))
                 except ProtocolError as error:
                     self._reject(error)
         if len(rest) > MAX_ENCODED_SIZE:

@@ -22,7 +22,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-import torch
+from torchrl_mbae.pipeline.checkpoint import load_checkpoint
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -45,7 +45,7 @@ def finished(run_dir: Path, total_frames: int) -> bool:
     checkpoint = run_dir / "checkpoints" / "last.pt"
     if not checkpoint.is_file():
         return False
-    return torch.load(checkpoint, map_location="cpu", weights_only=False)["frames"] >= total_frames
+    return load_checkpoint(checkpoint)["frames"] >= total_frames
 
 
 def run_one(run_dir: Path, overrides: list[str], total_frames: int, log: Path) -> float:

@@ -31,6 +31,7 @@ from torchrl_mbae.pipeline.config import CHECKPOINT_NAME, ConfigError, checkpoin
 from torchrl_mbae.pipeline.env import make_env, observation_norm_stats
 from torchrl_mbae.pipeline.evaluate import evaluate
 from torchrl_mbae.pipeline.guard import DivergenceError, DivergenceGuard
+from torchrl_mbae.pipeline.preflight import device_problem, serial_port_problem
 from torchrl_mbae.pipeline.stop import StopSignals
 from torchrl_mbae.pipeline.transition_log import TransitionLog
 
@@ -54,6 +55,15 @@ RESUME_MAY_CHANGE = (
     "init_from",
     "guard",
 )
+
+
+def _check_machine(cfg: DictConfig) -> None:
+    """The device and the robot's serial port must exist before any env (or camera) opens."""
+    for key, problem in (("device", device_problem), ("env.port", serial_port_problem)):
+        value = OmegaConf.select(cfg, key)
+        reason = problem(value) if value is not None else None
+        if reason is not None:
+            raise ConfigError(f"{key}={value!r} is invalid: {reason}")
 
 
 def _generator(env) -> torch.Generator | None:
@@ -100,6 +110,7 @@ class Trainer:
 
     def __init__(self, cfg: DictConfig, run_dir: str | Path) -> None:
         validate_config(cfg)
+        _check_machine(cfg)
         self.cfg = cfg
         self.run_dir = Path(run_dir)
         torch.set_num_threads(cfg.num_threads)
@@ -452,8 +463,8 @@ class Trainer:
             raise
         finally:
             progress.close()
-        interrupted = self._stop.signal_name
-        if interrupted is None and self.last_eval_frames != self.frames:
+        stopped_by = self._stop.signal_name
+        if stopped_by is None and self.last_eval_frames != self.frames:
             self.evaluate()
         path = self.save()
         elapsed = time.perf_counter() - start
@@ -463,7 +474,8 @@ class Trainer:
             "eval_reward": self.last_eval,
             "fps": (self.frames - start_frames) / max(elapsed, 1e-9),
             "seconds": elapsed,
-            "interrupted": interrupted,
+            "interrupted": stopped_by is not None,
+            "stopped_by": stopped_by,
             "checkpoint": str(path),
             "run_dir": str(self.run_dir),
         }
