@@ -101,7 +101,9 @@ def test_init_from_loads_the_modules_only(tmp_path):
     assert torch.equal(first_env_norm.loc, started.env.transform[-1].loc)
 
 
-def test_sigint_writes_a_checkpoint_and_exits_cleanly(tmp_path):
+@pytest.mark.parametrize("stop_signal", [signal.SIGINT, signal.SIGTERM])
+def test_a_stop_signal_writes_a_checkpoint_and_exits_with_its_status(tmp_path, stop_signal):
+    # SIGTERM is what timeout, SLURM preemption and docker stop send
     env = {**os.environ, "RL_WARNINGS": "0"}
     overrides = [o for o in SHORT if not o.startswith("collector.total_frames")]
     process = subprocess.Popen(
@@ -115,13 +117,14 @@ def test_sigint_writes_a_checkpoint_and_exits_cleanly(tmp_path):
         assert process.poll() is None, process.communicate()
         assert time.monotonic() < deadline, "training never started"
         time.sleep(0.2)
-    process.send_signal(signal.SIGINT)
+    process.send_signal(stop_signal)
     stdout, stderr = process.communicate(timeout=120)
-    # a stopped run is not a finished one: the status says which signal stopped it (128 + SIGINT)
-    assert process.returncode == 130, stderr
+    # a stopped run is not a finished one: the status says which signal stopped it
+    assert process.returncode == 128 + stop_signal, stderr
     summary = json.loads(stdout[stdout.index("{"):])
-    assert summary["interrupted"] and summary["stopped_by"] == "SIGINT" and 0 < summary["frames"] < 10_000_000
-    assert f"stopped by SIGINT at frame {summary['frames']}" in stderr
+    assert summary["interrupted"] and summary["stopped_by"] == stop_signal.name
+    assert 0 < summary["frames"] < 10_000_000
+    assert f"stopped by {stop_signal.name} at frame {summary['frames']}" in stderr
     resumed = Trainer(compose_config([*SHORT, f"resume={tmp_path}"]), tmp_path / "resumed")
     # nothing collected before the interrupt is lost
     assert resumed.frames == summary["frames"] and len(resumed.replay_buffer) == summary["frames"]

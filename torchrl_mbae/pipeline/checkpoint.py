@@ -151,7 +151,7 @@ def load_modules(modules: Mapping[str, torch.nn.Module], state: dict[str, Any], 
             modules[name].load_state_dict(state["modules"][name])
         except RuntimeError as error:
             # torch lists every mismatch on its own line; the first ones say enough
-            details = [line.strip() for line in str(error).splitlines()[1:] if line.strip()]
+            details = [line.strip().rstrip(".") for line in str(error).splitlines()[1:] if line.strip()]
             shown = "; ".join(details[:2]) + ("; ..." if len(details) > 2 else "")
             raise CheckpointError(f"module {name!r} of the checkpoint does not fit this config: {shown}") from None
 
@@ -228,23 +228,45 @@ def _flatten(config: Any, prefix: str = "") -> dict[str, Any]:
     return {prefix: config}
 
 
+# the keys whose change makes a config section another thing altogether
+_SECTION_IDENTITY = ("name", "enabled")
+
+
 def config_changes(saved: Mapping[str, Any], current: Mapping[str, Any], *, may_change: Iterable[str]) -> list[str]:
     """The dotted keys whose values differ between two configs (plain nested dicts), each as
     ``key: old -> new``, leaving out the keys under any of the ``may_change`` prefixes.
 
+    A section whose ``name`` or ``enabled`` changed (another env, MBAE turned off) is one entry,
+    which counts its other changed keys rather than listing them.
+
     Examples:
-        >>> saved = {"env": {"name": "particle"}, "collector": {"total_frames": 10}}
-        >>> current = {"env": {"name": "membrane"}, "collector": {"total_frames": 20}}
+        >>> saved = {"env": {"name": "particle", "n_dims": 10}, "collector": {"total_frames": 10}, "seed": 0}
+        >>> current = {"env": {"name": "membrane", "n_dims": 5}, "collector": {"total_frames": 20}, "seed": 1}
         >>> config_changes(saved, current, may_change=["collector.total_frames"])
-        ["env.name: 'particle' -> 'membrane'"]
+        ["env.name: 'particle' -> 'membrane' (and 1 other env key)", 'seed: 0 -> 1']
     """
     allowed = tuple(may_change)
     old, new = _flatten(saved), _flatten(current)
+    differing = [
+        key
+        for key in sorted(old.keys() | new.keys())
+        if old.get(key, "<absent>") != new.get(key, "<absent>")
+        and not any(key == prefix or key.startswith(prefix + ".") for prefix in allowed)
+    ]
+    # the section of each changed identifying key, and that key
+    renamed = {
+        key.rpartition(".")[0]: key for key in differing if key.rpartition(".")[2] in _SECTION_IDENTITY and "." in key
+    }
     changes = []
-    for key in sorted(old.keys() | new.keys()):
-        if any(key == prefix or key.startswith(prefix + ".") for prefix in allowed):
+    for key in differing:
+        section = key.rpartition(".")[0]
+        within_renamed = next((s for s in renamed if key.startswith(s + ".")), None)
+        if within_renamed is not None and key != renamed[within_renamed]:
             continue
-        before, after = old.get(key, "<absent>"), new.get(key, "<absent>")
-        if before != after:
-            changes.append(f"{key}: {before!r} -> {after!r}")
+        change = f"{key}: {old.get(key, '<absent>')!r} -> {new.get(key, '<absent>')!r}"
+        if section in renamed:
+            others = sum(1 for other in differing if other.startswith(section + ".") and other != key)
+            if others:
+                change += f" (and {others} other {section} key{'s' if others > 1 else ''})"
+        changes.append(change)
     return changes

@@ -178,7 +178,8 @@ class Trainer:
         current = OmegaConf.to_container(self.cfg, resolve=True)
         changes = config_changes(saved_config, current, may_change=RESUME_MAY_CHANGE)
         if changes:
-            shown = "; ".join(changes[:4]) + (f"; and {len(changes) - 4} more" if len(changes) > 4 else "")
+            more = [change.partition(":")[0] for change in changes[4:]]
+            shown = "; ".join(changes[:4]) + (f"; and in {', '.join(more)}" if more else "")
             raise ConfigError(
                 f"resume={self.cfg.resume}: the config differs from the checkpoint's in {shown}. On resume only "
                 f"{', '.join(RESUME_MAY_CHANGE)} may change; resume_force=true resumes anyway"
