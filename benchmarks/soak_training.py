@@ -1,0 +1,182 @@
+"""Fault-injection soak for training: stop short runs at random with SIGINT, SIGTERM or SIGKILL, resume each,
+and count the runs whose final state is the promised one.
+
+Each run is ``train.py`` with the same short config. A fault lands at a random moment of training
+(after the first logged batch); the run is then resumed from the newest checkpoint any of its
+attempts wrote (from scratch if none did), and again after each further fault, until it finishes.
+The promised state is the one of an uninterrupted reference run: its frame count, its update count
+and its replay-buffer size. The soak also counts the runs that match the reference bit for bit
+(every parameter and optimiser tensor), which docs/guide.md ("Reliability") promises for the
+particle env.
+
+    nice -n 10 python benchmarks/soak_training.py --train-py train.py --work-dir /tmp/soak \\
+        --results soak.json --runs 10 --faults 2
+
+It prints one line per attempt and writes a JSON summary to ``--results``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import torch
+
+from torchrl_mbae.pipeline.checkpoint import load_checkpoint
+
+# a short particle run with MBAE: 8 batches, a checkpoint every 2, updates from the 3rd batch on
+RUN = [
+    "collector.total_frames=2000",
+    "collector.frames_per_batch=250",
+    "collector.num_envs=10",
+    "collector.init_random_frames=500",
+    "replay_buffer.batch_size=64",
+    "eval.every_frames=1000",
+    "eval.episodes=4",
+    "eval.num_envs=4",
+    "checkpoint.every_frames=500",
+    "env.obs_norm_init_steps=200",
+    "progress_bar=false",
+]
+FAULTS = (signal.SIGINT, signal.SIGTERM, signal.SIGKILL)
+
+
+def final_state(run_dir: Path) -> dict:
+    """Frames, updates and replay size of a run directory's checkpoint, and its learned tensors."""
+    state = load_checkpoint(run_dir / "checkpoints" / "last.pt")
+    tensors = {
+        f"{part}/{name}/{key}": value
+        for part in ("modules", "optimizers")
+        for name, entries in state[part].items()
+        for key, value in _flat(entries).items()
+    }
+    return {
+        "frames": state["frames"],
+        "updates": state["updates"],
+        "replay_size": state["replay_buffer"]["_storage"]["_len"],
+        "tensors": tensors,
+    }
+
+
+def _flat(state, prefix=""):
+    if isinstance(state, torch.Tensor):
+        return {prefix: state}
+    items = state.items() if isinstance(state, dict) else enumerate(state) if isinstance(state, (list, tuple)) else ()
+    out = {}
+    for key, value in items:
+        out.update(_flat(value, f"{prefix}.{key}" if prefix else str(key)))
+    return out
+
+
+def start(train_py: Path, run_dir: Path, overrides: list[str]) -> subprocess.Popen:
+    command = [sys.executable, str(train_py), *RUN, *overrides, f"hydra.run.dir={run_dir}"]
+    log = open(run_dir.with_suffix(".log"), "w")
+    return subprocess.Popen(command, cwd=train_py.parent, stdout=log, stderr=subprocess.STDOUT,
+                            env={**os.environ, "RL_WARNINGS": "0"})
+
+
+def wait_for_training(process: subprocess.Popen, run_dir: Path, timeout: float) -> bool:
+    """Waits until the run logged its first batch; False if it ended first."""
+    deadline = time.monotonic() + timeout
+    while not (run_dir / "logs" / "scalars" / "train" / "fps.csv").exists():
+        if process.poll() is not None or time.monotonic() > deadline:
+            return False
+        time.sleep(0.1)
+    return True
+
+
+def newest_checkpoint(attempts: list[Path]) -> Path | None:
+    with_checkpoint = [run for run in attempts if (run / "checkpoints" / "last.pt").is_file()]
+    return max(with_checkpoint, key=lambda run: (run / "checkpoints" / "last.pt").stat().st_mtime, default=None)
+
+
+def soak_run(index: int, args: argparse.Namespace, rng: random.Random, train_seconds: float) -> dict:
+    attempts: list[Path] = []
+    faults = []
+    while True:
+        run_dir = args.work_dir / f"run_{index:02d}" / f"attempt_{len(attempts)}"
+        run_dir.parent.mkdir(parents=True, exist_ok=True)
+        source = newest_checkpoint(attempts)
+        overrides = [f"resume={source}"] if source is not None else []
+        attempts.append(run_dir)
+        process = start(args.train_py, run_dir, overrides)
+        if len(faults) < args.faults and wait_for_training(process, run_dir, timeout=300):
+            fault = rng.choice(FAULTS)
+            time.sleep(rng.uniform(0.0, train_seconds))
+            if process.poll() is None:
+                process.send_signal(fault)
+                faults.append(fault.name)
+        returncode = process.wait(timeout=600)
+        print(f"run {index} attempt {len(attempts) - 1}: resume={source} faults={faults} exit {returncode}", flush=True)
+        if returncode == 0:
+            return {"attempts": [str(run) for run in attempts], "faults": faults, "final": run_dir}
+        if len(attempts) > args.faults + 3:
+            return {"attempts": [str(run) for run in attempts], "faults": faults, "final": None}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--train-py", type=Path, required=True, help="the project's train.py")
+    parser.add_argument("--work-dir", type=Path, required=True, help="where the run directories go")
+    parser.add_argument("--results", type=Path, required=True, help="the JSON summary to write")
+    parser.add_argument("--runs", type=int, default=10)
+    parser.add_argument("--faults", type=int, default=2, help="faults injected into each run")
+    parser.add_argument("--seed", type=int, default=0, help="seeds the faults' kinds and moments")
+    args = parser.parse_args()
+    args.train_py = args.train_py.resolve()
+    args.work_dir = args.work_dir.resolve()
+    rng = random.Random(args.seed)
+
+    reference_dir = args.work_dir / "reference"
+    reference_dir.parent.mkdir(parents=True, exist_ok=True)
+    began = time.monotonic()
+    process = start(args.train_py, reference_dir, [])
+    wait_for_training(process, reference_dir, timeout=300)
+    trained = time.monotonic()
+    if process.wait(timeout=600) != 0:
+        sys.exit(f"the reference run failed: see {reference_dir.with_suffix('.log')}")
+    train_seconds = time.monotonic() - trained
+    reference = final_state(reference_dir)
+    print(f"reference: frames {reference['frames']} updates {reference['updates']} replay {reference['replay_size']}"
+          f" ({time.monotonic() - began:.0f} s, {train_seconds:.0f} s training)", flush=True)
+
+    results = []
+    for index in range(args.runs):
+        outcome = soak_run(index, args, rng, train_seconds)
+        final = final_state(outcome["final"]) if outcome["final"] is not None else None
+        keys = ("frames", "updates", "replay_size")
+        outcome["state"] = {key: final[key] for key in keys} if final else None
+        outcome["promised_state"] = final is not None and all(final[key] == reference[key] for key in keys)
+        outcome["bit_identical"] = final is not None and final["tensors"].keys() == reference["tensors"].keys() and all(
+            torch.equal(value, reference["tensors"][key]) for key, value in final["tensors"].items()
+        )
+        outcome["final"] = str(outcome["final"])
+        results.append(outcome)
+        print(f"run {index}: {outcome['state']} promised={outcome['promised_state']} "
+              f"bit_identical={outcome['bit_identical']}", flush=True)
+
+    summary = {
+        "command": " ".join(sys.argv),
+        "config": RUN,
+        "reference": {key: reference[key] for key in ("frames", "updates", "replay_size")},
+        "runs": len(results),
+        "faults": sorted(fault for outcome in results for fault in outcome["faults"]),
+        "promised_state": sum(outcome["promised_state"] for outcome in results),
+        "bit_identical": sum(outcome["bit_identical"] for outcome in results),
+        "details": results,
+    }
+    args.results.parent.mkdir(parents=True, exist_ok=True)
+    args.results.write_text(json.dumps(summary, indent=2))
+    counts = {name: summary["faults"].count(name) for name in sorted(set(summary["faults"]))}
+    print(f"{summary['promised_state']}/{len(results)} runs reached the promised state, "
+          f"{summary['bit_identical']}/{len(results)} bit for bit; faults {counts}; {args.results}")
+
+
+if __name__ == "__main__":
+    main()
