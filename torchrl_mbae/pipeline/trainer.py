@@ -455,6 +455,9 @@ class Trainer:
                 consistent = True
                 progress.update(data.numel())
                 progress.set_postfix(self._postfix(), refresh=False)
+            if not self._stop.requested and self.last_eval_frames != self.frames:
+                self.evaluate()
+            path = self.save()
         except DivergenceError as error:
             raise DivergenceError(f"training diverged: {error}; {self._last_good_checkpoint()}") from None
         except BaseException:
@@ -465,9 +468,6 @@ class Trainer:
         finally:
             progress.close()
         stopped_by = self._stop.signal_name
-        if stopped_by is None and self.last_eval_frames != self.frames:
-            self.evaluate()
-        path = self.save()
         elapsed = time.perf_counter() - start
         return {
             "frames": self.frames,
