@@ -108,10 +108,13 @@ def soak_run(index: int, args: argparse.Namespace, rng: random.Random, train_sec
         process = start(args.train_py, run_dir, overrides)
         if len(faults) < args.faults and wait_for_training(process, run_dir, timeout=300):
             fault = rng.choice(FAULTS)
-            time.sleep(rng.uniform(0.0, train_seconds))
+            # within the first 70% of the reference's training time, so that most faults land
+            time.sleep(rng.uniform(0.0, 0.7 * train_seconds))
             if process.poll() is None:
                 process.send_signal(fault)
                 faults.append(fault.name)
+            else:
+                faults.append(f"late {fault.name}: the run had ended")
         returncode = process.wait(timeout=600)
         print(f"run {index} attempt {len(attempts) - 1}: resume={source} faults={faults} exit {returncode}", flush=True)
         if returncode == 0:
@@ -166,7 +169,8 @@ def main() -> None:
         "config": RUN,
         "reference": {key: reference[key] for key in ("frames", "updates", "replay_size")},
         "runs": len(results),
-        "faults": sorted(fault for outcome in results for fault in outcome["faults"]),
+        "faults": sorted(fault for outcome in results for fault in outcome["faults"] if not fault.startswith("late")),
+        "late_faults": sum(fault.startswith("late") for outcome in results for fault in outcome["faults"]),
         "promised_state": sum(outcome["promised_state"] for outcome in results),
         "bit_identical": sum(outcome["bit_identical"] for outcome in results),
         "details": results,
@@ -175,7 +179,8 @@ def main() -> None:
     args.results.write_text(json.dumps(summary, indent=2))
     counts = {name: summary["faults"].count(name) for name in sorted(set(summary["faults"]))}
     print(f"{summary['promised_state']}/{len(results)} runs reached the promised state, "
-          f"{summary['bit_identical']}/{len(results)} bit for bit; faults {counts}; {args.results}")
+          f"{summary['bit_identical']}/{len(results)} bit for bit; faults {counts} "
+          f"({summary['late_faults']} more came after the run had ended); {args.results}")
 
 
 if __name__ == "__main__":
