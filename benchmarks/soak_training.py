@@ -30,9 +30,10 @@ import torch
 
 from torchrl_mbae.pipeline.checkpoint import load_checkpoint
 
+TOTAL_FRAMES = 2000
 # a short particle run with MBAE: 8 batches, a checkpoint every 2, updates from the 3rd batch on
 RUN = [
-    "collector.total_frames=2000",
+    f"collector.total_frames={TOTAL_FRAMES}",
     "collector.frames_per_batch=250",
     "collector.num_envs=10",
     "collector.init_random_frames=500",
@@ -96,31 +97,44 @@ def newest_checkpoint(attempts: list[Path]) -> Path | None:
     return max(with_checkpoint, key=lambda run: (run / "checkpoints" / "last.pt").stat().st_mtime, default=None)
 
 
+def training_finished(run_dir: Path) -> bool:
+    """Whether the attempt got as far as its final summary (a fault after that hits no training)."""
+    log = run_dir.with_suffix(".log").read_text()
+    return '"interrupted": false' in log
+
+
 def soak_run(index: int, args: argparse.Namespace, rng: random.Random, train_seconds: float) -> dict:
-    attempts: list[Path] = []
-    faults = []
+    attempts: list[dict] = []
     while True:
         run_dir = args.work_dir / f"run_{index:02d}" / f"attempt_{len(attempts)}"
         run_dir.parent.mkdir(parents=True, exist_ok=True)
-        source = newest_checkpoint(attempts)
-        overrides = [f"resume={source}"] if source is not None else []
-        attempts.append(run_dir)
-        process = start(args.train_py, run_dir, overrides)
-        if len(faults) < args.faults and wait_for_training(process, run_dir, timeout=300):
-            fault = rng.choice(FAULTS)
-            # within the first 70% of the reference's training time, so that most faults land
-            time.sleep(rng.uniform(0.0, 0.7 * train_seconds))
+        source = newest_checkpoint([Path(attempt["run_dir"]) for attempt in attempts])
+        process = start(args.train_py, run_dir, [f"resume={source}"] if source is not None else [])
+        fault = None
+        if sum(attempt["fault_hit_training"] for attempt in attempts) < args.faults and wait_for_training(
+            process, run_dir, timeout=300
+        ):
+            # within the first 70% of the training left, so that most faults land
+            done = load_checkpoint(source / "checkpoints" / "last.pt")["frames"] / TOTAL_FRAMES if source else 0.0
+            time.sleep(rng.uniform(0.0, 0.7 * train_seconds * (1.0 - done)))
             if process.poll() is None:
+                fault = rng.choice(FAULTS)
                 process.send_signal(fault)
-                faults.append(fault.name)
-            else:
-                faults.append(f"late {fault.name}: the run had ended")
         returncode = process.wait(timeout=600)
-        print(f"run {index} attempt {len(attempts) - 1}: resume={source} faults={faults} exit {returncode}", flush=True)
-        if returncode == 0:
-            return {"attempts": [str(run) for run in attempts], "faults": faults, "final": run_dir}
+        attempt = {
+            "run_dir": str(run_dir),
+            "resumed_from": str(source) if source is not None else None,
+            "fault": fault.name if fault is not None else None,
+            # a fault that came after the final summary stopped no training
+            "fault_hit_training": fault is not None and not training_finished(run_dir),
+            "exit": returncode,
+        }
+        attempts.append(attempt)
+        print(f"run {index} attempt {len(attempts) - 1}: {attempt}", flush=True)
+        if returncode == 0 or (fault is not None and not attempt["fault_hit_training"]):
+            return {"attempts": attempts, "final": run_dir if training_finished(run_dir) else None}
         if len(attempts) > args.faults + 3:
-            return {"attempts": [str(run) for run in attempts], "faults": faults, "final": None}
+            return {"attempts": attempts, "final": None}
 
 
 def main() -> None:
@@ -164,23 +178,26 @@ def main() -> None:
         print(f"run {index}: {outcome['state']} promised={outcome['promised_state']} "
               f"bit_identical={outcome['bit_identical']}", flush=True)
 
+    attempts = [attempt for outcome in results for attempt in outcome["attempts"]]
     summary = {
         "command": " ".join(sys.argv),
         "config": RUN,
         "reference": {key: reference[key] for key in ("frames", "updates", "replay_size")},
         "runs": len(results),
-        "faults": sorted(fault for outcome in results for fault in outcome["faults"] if not fault.startswith("late")),
-        "late_faults": sum(fault.startswith("late") for outcome in results for fault in outcome["faults"]),
+        "attempts": len(attempts),
+        "faults_hitting_training": sorted(a["fault"] for a in attempts if a["fault_hit_training"]),
+        "faults_after_training": sorted(a["fault"] for a in attempts if a["fault"] and not a["fault_hit_training"]),
         "promised_state": sum(outcome["promised_state"] for outcome in results),
         "bit_identical": sum(outcome["bit_identical"] for outcome in results),
         "details": results,
     }
     args.results.parent.mkdir(parents=True, exist_ok=True)
     args.results.write_text(json.dumps(summary, indent=2))
-    counts = {name: summary["faults"].count(name) for name in sorted(set(summary["faults"]))}
+    hits = summary["faults_hitting_training"]
+    counts = {name: hits.count(name) for name in sorted(set(hits))}
     print(f"{summary['promised_state']}/{len(results)} runs reached the promised state, "
-          f"{summary['bit_identical']}/{len(results)} bit for bit; faults {counts} "
-          f"({summary['late_faults']} more came after the run had ended); {args.results}")
+          f"{summary['bit_identical']}/{len(results)} bit for bit; faults during training {counts}, "
+          f"{len(summary['faults_after_training'])} more after it; {args.results}")
 
 
 if __name__ == "__main__":
