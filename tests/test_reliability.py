@@ -272,7 +272,7 @@ def test_resume_may_change_the_length_logging_eval_and_checkpoint_frequency(fini
 
 
 def test_a_forced_resume_into_another_network_size_says_which_module_does_not_fit(finished_run, tmp_path):
-    cfg = compose_config([*RUN, "network.actor_hidden=[32]", "+resume_force=true", f"resume={finished_run}"])
+    cfg = compose_config([*RUN, "network.actor_hidden=[32]", "resume_force=true", f"resume={finished_run}"])
     with pytest.raises(CheckpointError) as error:
         Trainer(cfg, tmp_path)
     message = str(error.value)

@@ -63,8 +63,11 @@ def save_checkpoint(path: str | Path, state: dict[str, Any]) -> Path:
     return path
 
 
-def load_plain_file(path: str | Path, *, what: str = "checkpoint") -> Any:
+def load_plain_file(path: str | Path, *, what: str = "checkpoint", mmap: bool = False) -> Any:
     """Reads a torch file with ``weights_only=True``: plain data loads, a pickled object never runs.
+
+    ``what`` names the file in errors; ``mmap`` maps the tensors rather than reading them (to read a
+    counter out of a large checkpoint).
 
     Every failure is a :class:`CheckpointError` whose one line names the file and what is wrong with it.
 
@@ -88,7 +91,7 @@ def load_plain_file(path: str | Path, *, what: str = "checkpoint") -> Any:
             # a foreign pickle makes torch warn about its protocol before refusing it
             warnings.simplefilter("ignore", UserWarning)
             with torch.serialization.safe_globals(list(_NUMPY_ARRAY_GLOBALS)):
-                return torch.load(path, map_location="cpu", weights_only=True)
+                return torch.load(path, map_location="cpu", weights_only=True, mmap=mmap)
     except pickle.UnpicklingError as error:
         # the weights-only unpickler names what it refused: "Unsupported global: GLOBAL posix.system ..."
         refused_global = re.search(r"GLOBAL (\S+)", str(error))

@@ -12,10 +12,10 @@ from tensordict import TensorDictBase
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs.utils import ExplorationType
-from torchrl.record.loggers import Logger, get_logger
 from tqdm import tqdm
 
-from torchrl_mbae.pipeline.agent import Agent, make_agent
+from torchrl_mbae.pipeline.agent import Agent
+from torchrl_mbae.pipeline.builders import make_agent
 from torchrl_mbae.pipeline.checkpoint import (
     config_changes,
     load_checkpoint,
@@ -31,7 +31,7 @@ from torchrl_mbae.pipeline.config import CHECKPOINT_NAME, ConfigError, checkpoin
 from torchrl_mbae.pipeline.env import make_env, observation_norm_stats
 from torchrl_mbae.pipeline.evaluate import evaluate
 from torchrl_mbae.pipeline.guard import DivergenceError, DivergenceGuard
-from torchrl_mbae.pipeline.preflight import device_problem, serial_port_problem
+from torchrl_mbae.pipeline.logger import make_logger
 from torchrl_mbae.pipeline.stop import StopSignals
 from torchrl_mbae.pipeline.transition_log import TransitionLog
 
@@ -57,31 +57,11 @@ RESUME_MAY_CHANGE = (
 )
 
 
-def _check_machine(cfg: DictConfig) -> None:
-    """The device and the robot's serial port must exist before any env (or camera) opens."""
-    for key, problem in (("device", device_problem), ("env.port", serial_port_problem)):
-        value = OmegaConf.select(cfg, key)
-        reason = problem(value) if value is not None else None
-        if reason is not None:
-            raise ConfigError(f"{key}={value!r} is invalid: {reason}")
-
-
 def _generator(env) -> torch.Generator | None:
     """The torch generator of a pure-torch env (the particle world), whose draws a resume continues."""
     # read from the instance dict, since batched envs forward unknown attributes to closed workers
     generator = vars(env.base_env).get("rng")
     return generator if isinstance(generator, torch.Generator) else None
-
-
-def _make_logger(cfg: DictConfig, run_dir: Path) -> Logger:
-    kwargs: dict[str, Any] = {}
-    if cfg.logger.backend == "wandb":
-        kwargs["wandb_kwargs"] = {
-            "project": cfg.logger.project,
-            "offline": cfg.logger.mode == "offline",
-            "config": OmegaConf.to_container(cfg, resolve=True),
-        }
-    return get_logger(cfg.logger.backend, logger_name=str(run_dir), experiment_name=cfg.logger.exp_name, **kwargs)
 
 
 def _mean_outputs(outputs: list[TensorDictBase]) -> dict[str, float]:
@@ -110,14 +90,13 @@ class Trainer:
 
     def __init__(self, cfg: DictConfig, run_dir: str | Path) -> None:
         validate_config(cfg)
-        _check_machine(cfg)
         self.cfg = cfg
         self.run_dir = Path(run_dir)
         torch.set_num_threads(cfg.num_threads)
         torch.manual_seed(cfg.seed)
         resume = load_checkpoint(checkpoint_path(cfg.resume)) if cfg.resume else None
         init = load_checkpoint(checkpoint_path(cfg.init_from)) if cfg.init_from else None
-        if resume is not None and not cfg.get("resume_force", False):
+        if resume is not None and not cfg.resume_force:
             self._check_resumable(resume["config"])
         saved = resume or init
         self.env = make_env(
@@ -138,8 +117,8 @@ class Trainer:
         self._env_generator = _generator(self.env)
         self._eval_env_generator = _generator(self.eval_env)
         self.guard = DivergenceGuard(
-            check_parameters_every=OmegaConf.select(cfg, "guard.check_params_every", default=100),
-            collapse_updates=OmegaConf.select(cfg, "guard.collapse_updates", default=500),
+            check_parameters_every=cfg.guard.check_params_every,
+            collapse_updates=cfg.guard.collapse_updates,
         )
         self.replay_buffer = TensorDictReplayBuffer(
             storage=LazyTensorStorage(cfg.replay_buffer.size, device=cfg.device),
@@ -171,7 +150,7 @@ class Trainer:
                 if step.target_updater is not None:
                     step.target_updater.init_()
         # a resumed run logs into its own run directory, its steps continuing from the checkpoint's
-        self.logger = _make_logger(cfg, self.run_dir)
+        self.logger = make_logger(cfg.logger, self.run_dir, config=OmegaConf.to_container(cfg, resolve=True))
         self.recent_returns: deque[float] = deque(maxlen=20)
 
     def _check_resumable(self, saved_config: dict[str, Any]) -> None:
