@@ -30,8 +30,8 @@ def group_options(group: str) -> list[str]:
          "collector.total_frame is not a config key: the collector section has total_frames, frames_per_batch, "
          "num_envs, init_random_frames"),
         (["+foo=1"],
-         "foo is not a config key: the config has seed, device, resume, init_from, progress_bar, num_threads, env, "
-         "algo, mbae, world_model, dyna, collector, replay_buffer, optim, network, eval, checkpoint, logger"),
+         "foo is not a config key: the config has seed, device, resume, init_from, resume_force, progress_bar, num_threads, "
+         "env, algo, mbae, world_model, dyna, collector, replay_buffer, optim, network, eval, checkpoint, logger, guard"),
         (["+mbae.q=1"], "mbae.q is not a config key: the mbae section has enabled, p, action_lr_init, action_lr_end, "
          "annealing_num_steps, schedule, temperature_exponent, temperature_min, normalize, random_length, "
          "num_samples, start_from, step_scale, use_reward_model, value_use_target"),
