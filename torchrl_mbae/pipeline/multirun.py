@@ -9,9 +9,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import torch
 from omegaconf import DictConfig
 
+from torchrl_mbae.pipeline.checkpoint import load_plain_file
 from torchrl_mbae.pipeline.config import CHECKPOINT_NAME, ConfigError
 from torchrl_mbae.pipeline.logger import drop_rows_after
 
@@ -24,7 +24,7 @@ def checkpoint_frames(run_dir: str | Path) -> int | None:
     if not path.is_file():
         return None
     # memory-mapped: only the counter is read, not the replay buffer
-    return int(torch.load(path, map_location="cpu", weights_only=False, mmap=True)["frames"])
+    return int(load_plain_file(path, mmap=True)["frames"])
 
 
 def continue_run(cfg: DictConfig, run_dir: str | Path) -> DictConfig | None:

@@ -25,6 +25,7 @@ from torchrl_mbae.pipeline.builders.common import ACTIVATIONS, TARGET_UPDATES
 from torchrl_mbae.pipeline.builders.mbae import STEP_SCALES, WORLD_MODELS
 from torchrl_mbae.pipeline.env import ENV_BACKENDS
 from torchrl_mbae.pipeline.logger import LOGGER_BACKENDS, WANDB_MODES
+from torchrl_mbae.pipeline.preflight import device_problem, serial_port_problem
 
 __all__ = [
     "TrainConfig", "key", "Range", "OneOf", "Sizes", "POSITIVE_INT", "NON_NEGATIVE_INT", "POSITIVE", "NON_NEGATIVE",
@@ -144,7 +145,7 @@ class EnvConfig:
     obstacles: bool = key(True)
     observe_position: bool = key(False)
     # membrane hardware: the serial port, the camera and the tracker calibration (conf/env/membrane_hw_target.yaml)
-    port: Optional[str] = key(None)
+    port: Optional[str] = key(None, serial_port_problem, optional=True)
     camera: Optional[str] = key(None)
     calibration: Optional[str] = key(None)
 
@@ -305,17 +306,29 @@ class LoggerConfig:
 
 
 @dataclass
+class GuardConfig:
+    """The divergence guard (docs/guide.md, "Reliability"); every update's losses are checked always."""
+
+    # check every parameter for NaN and inf every this many updates (0: never)
+    check_params_every: int = key(100, NON_NEGATIVE_INT)
+    # warn when the actor loss has been exactly 0 for this many updates in a row (0: never)
+    collapse_updates: int = key(500, NON_NEGATIVE_INT)
+
+
+@dataclass
 class TrainConfig:
     """The whole training config. ``python train.py --cfg job`` prints it composed."""
 
     seed: int = key(0, NON_NEGATIVE_INT)
-    device: str = key("cpu")
+    device: str = key("cpu", device_problem)
     # a run directory (or its checkpoint file) to continue from: modules, optimisers, replay buffer,
     # frame counter, annealing and RNG state are restored; the config is the one given now
     resume: Optional[str] = key(None)
     # a checkpoint (or run directory) whose trained modules and observation statistics initialise this
     # run; optimisers, replay buffer and counters start fresh (sim-to-real transfer)
     init_from: Optional[str] = key(None)
+    # resume even where the config differs from the checkpoint's outside the keys a resume may change
+    resume_force: bool = key(False)
     progress_bar: bool = key(True)
     # torch intra-op threads; small nets run fastest on one thread
     num_threads: int = key(1, POSITIVE_INT)
@@ -331,6 +344,7 @@ class TrainConfig:
     eval: EvalConfig = _section(EvalConfig)
     checkpoint: CheckpointConfig = _section(CheckpointConfig)
     logger: LoggerConfig = _section(LoggerConfig)
+    guard: GuardConfig = _section(GuardConfig)
 
 
 def _section_type(schema_field) -> type | None:
