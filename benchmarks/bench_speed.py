@@ -1,0 +1,273 @@
+"""Benchmark: the four speed ratios of MBAE against its baselines, each measured side by side.
+
+(a) ``policy``: one policy call at batch 64 under ``torch.no_grad()`` (as a collector makes it),
+    the Gaussian actor alone against the actor followed by MBAE (cGAN world model, ``p = 0.25``,
+    the pipeline's sizes and step scale); with ``--compile`` also MBAE built with ``compile=True``.
+(b) ``pipeline``: the training pipeline's frames/s on the 10-D particle world, the default MBAE
+    run against the CACLA-only run (``mbae=off``), at the default update ratio, in alternating
+    rounds; ``--pipeline-override`` adds overrides to the MBAE arm (e.g. ``mbae.compile=true``).
+(c) ``collector``: a TorchRL ``Collector``'s frames/s on the Membrane target task, the actor
+    followed by MBAE against the actor alone (Gaussian exploration only), in alternating rounds.
+(d) ``update``: one optimisation step of the pipeline's CACLA loss against TorchRL's ``DDPGLoss``
+    with the same network sizes (128-64), batch (256) and optimiser, in alternating rounds.
+
+Every ratio is "MBAE (or ours) over the baseline" measured in one process, so both sides see the
+same machine load. Prints them and writes them, with the raw timings, to a JSON file.
+
+Usage::
+
+    python benchmarks/bench_speed.py --out docs/results/bench_speed.json
+    python benchmarks/bench_speed.py --only policy update --compile
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import torch
+from tensordict import TensorDict
+from tensordict.nn import TensorDictModule, TensorDictSequential
+from torch import nn
+from torchrl.data import Bounded
+from torchrl.modules import MLP, ValueOperator
+from torchrl.objectives import DDPGLoss, SoftUpdate
+
+from torchrl_mbae.modules import ConditionalGANGenerator, DenseNetMLP, MBAEExploration
+from torchrl_mbae.modules.actor import make_gaussian_actor
+from torchrl_mbae.modules.value import make_value_network
+from torchrl_mbae.pipeline.agent import make_agent
+from torchrl_mbae.pipeline.compose import compose_config
+from torchrl_mbae.pipeline.env import make_env
+from torchrl_mbae.pipeline.loss_step import LossStep, trainable_parameters
+from torchrl_mbae.pipeline.trainer import Trainer
+
+PARTS = ("policy", "pipeline", "collector", "update")
+
+
+def interleaved_seconds(
+    calls: dict[str, Callable[[], object]], *, repeats: int, number: int
+) -> dict[str, float]:
+    """Median seconds per call of each of ``calls``, timed in alternating runs of ``number`` calls.
+
+    Examples:
+        >>> seconds = interleaved_seconds({"a": lambda: None, "b": lambda: None}, repeats=2, number=3)
+        >>> sorted(seconds)
+        ['a', 'b']
+    """
+    for call in calls.values():
+        for _ in range(number):
+            call()
+    runs: dict[str, list[float]] = {name: [] for name in calls}
+    for _ in range(repeats):
+        for name, call in calls.items():
+            start = time.perf_counter()
+            for _ in range(number):
+                call()
+            runs[name].append((time.perf_counter() - start) / number)
+    return {name: statistics.median(values) for name, values in runs.items()}
+
+
+def policy_call(*, batch: int, compile: bool, repeats: int, number: int) -> dict:
+    """(a): ms per policy call of the actor and of actor + MBAE, and MBAE's compile time."""
+    torch.manual_seed(0)
+    dim, noise_dim = 10, 8
+    spec = Bounded(-torch.ones(dim), torch.ones(dim), (dim,))
+    actor = make_gaussian_actor(dim, spec)
+    world_model = ConditionalGANGenerator(DenseNetMLP(2 * dim + noise_dim, dim), noise_dim=noise_dim)
+    value = make_value_network(dim)
+    options = {"spec": spec, "p": 0.25, "policy_scale_key": "scale"}
+    policies = {"actor": actor, "actor+mbae": TensorDictSequential(actor, MBAEExploration(world_model, value, **options))}
+    data = TensorDict({"observation": torch.randn(batch, dim)}, [batch])
+    result: dict = {}
+    if compile:
+        compiled = TensorDictSequential(actor, MBAEExploration(world_model, value, compile=True, **options))
+        start = time.perf_counter()
+        with torch.no_grad():
+            # the chosen rows vary in number: a few calls compile the shapes the timing will see
+            for _ in range(5):
+                compiled(data.clone())
+        result["compile_seconds"] = time.perf_counter() - start
+        policies["actor+mbae[compile]"] = compiled
+
+    def timed(policy):
+        def call():
+            with torch.no_grad():
+                policy(data.clone())
+
+        return call
+
+    seconds = interleaved_seconds({name: timed(policy) for name, policy in policies.items()},
+                                  repeats=repeats, number=number)
+    result["ms_per_call"] = {name: 1e3 * value for name, value in seconds.items()}
+    result["ratios"] = {name: value / seconds["actor"] for name, value in seconds.items() if name != "actor"}
+    return result
+
+
+def pipeline_fps(*, frames: int, rounds: int, mbae_overrides: list[str]) -> dict:
+    """(b): training frames/s of the default MBAE run and of the CACLA-only run, alternating."""
+    common = [
+        f"collector.total_frames={frames}",
+        # the updates start after one batch, so that the run is at its steady-state update ratio
+        "collector.init_random_frames=1000",
+        "eval.every_frames=0",
+        "checkpoint.every_frames=0",
+        "progress_bar=false",
+    ]
+    arms = {"mbae": ["mbae=on", *mbae_overrides], "cacla": ["mbae=off"]}
+    fps: dict[str, list[float]] = {name: [] for name in arms}
+    for _ in range(rounds):
+        for name, overrides in arms.items():
+            with tempfile.TemporaryDirectory() as run_dir:
+                summary = Trainer(compose_config([*common, *overrides]), run_dir).train()
+            fps[name].append(summary["fps"])
+    median = {name: statistics.median(values) for name, values in fps.items()}
+    return {"frames_per_run": frames, "rounds": rounds, "mbae_overrides": mbae_overrides,
+            "fps": median, "fps_all_rounds": fps, "ratio": median["mbae"] / median["cacla"]}
+
+
+def collector_fps(*, frames: int, rounds: int, num_envs: int, mbae_overrides: list[str]) -> dict:
+    """(c): Collector frames/s on the Membrane target task, actor + MBAE against the actor alone."""
+    # imported here: the Membrane env needs MuJoCo, which only this part uses
+    from torchrl.collectors import Collector
+    from torchrl.envs.utils import ExplorationType
+
+    cfg = compose_config(["env=membrane_target", f"collector.num_envs={num_envs}", *mbae_overrides])
+    torch.manual_seed(cfg.seed)
+    env = make_env(cfg.env, num_envs=num_envs, seed=cfg.seed)
+    agent = make_agent(cfg, env)
+    frames_per_batch = 10 * num_envs
+
+    def run(policy) -> float:
+        collector = Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=frames,
+                              exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False)
+        start = time.perf_counter()
+        for _ in collector:
+            pass
+        elapsed = time.perf_counter() - start
+        collector.shutdown()
+        return frames / elapsed
+
+    policies = {"mbae": agent.policy, "gaussian": agent.actor}
+    for policy in policies.values():
+        run(policy)  # warm-up
+    fps: dict[str, list[float]] = {name: [] for name in policies}
+    for _ in range(rounds):
+        for name, policy in policies.items():
+            fps[name].append(run(policy))
+    median = {name: statistics.median(values) for name, values in fps.items()}
+    return {"num_envs": num_envs, "frames_per_round": frames, "rounds": rounds, "fps": median,
+            "fps_all_rounds": fps, "ratio": median["mbae"] / median["gaussian"]}
+
+
+def _ddpg_step(observation_dim: int, action_spec, cfg) -> LossStep:
+    """TorchRL's DDPG at the pipeline's sizes, stepped as the pipeline steps its own losses."""
+    action_dim = action_spec.shape[-1]
+    hidden = list(cfg.network.actor_hidden)
+    actor = TensorDictModule(
+        nn.Sequential(MLP(in_features=observation_dim, out_features=action_dim, num_cells=hidden), nn.Tanh()),
+        in_keys=["observation"], out_keys=["action"],
+    )
+    qvalue = ValueOperator(
+        MLP(in_features=observation_dim + action_dim, out_features=1, num_cells=list(cfg.network.value_hidden)),
+        in_keys=["observation", "action"],
+    )
+    loss = DDPGLoss(actor, qvalue, delay_actor=True, delay_value=True)
+    loss.make_value_estimator(gamma=cfg.algo.gamma)
+    optimizer = torch.optim.Adam(
+        [{"params": trainable_parameters(loss.actor_network_params), "lr": cfg.optim.actor_lr},
+         {"params": trainable_parameters(loss.value_network_params), "lr": cfg.optim.value_lr}]
+    )
+    return LossStep(loss, optimizer, target_updater=SoftUpdate(loss, tau=cfg.algo.tau))
+
+
+def update_step(*, repeats: int, number: int) -> dict:
+    """(d): ms per CACLA step (the pipeline's) and per TorchRL DDPGLoss step, equal sizes and batch."""
+    cfg = compose_config(["mbae=off"])
+    torch.manual_seed(cfg.seed)
+    env = make_env(cfg.env, num_envs=cfg.collector.num_envs, seed=cfg.seed)
+    agent = make_agent(cfg, env)
+    batch_size = cfg.replay_buffer.batch_size
+    steps = -(-batch_size // cfg.collector.num_envs)
+    with torch.no_grad():
+        batch = env.rollout(steps, agent.policy, break_when_any_done=False).reshape(-1)[:batch_size]
+    observation_dim = env.observation_spec["observation"].shape[-1]
+    ddpg = _ddpg_step(observation_dim, env.action_spec_unbatched, cfg)
+    steps_by_name = {"cacla": agent.loss_steps["cacla"], "ddpg": ddpg}
+    seconds = interleaved_seconds({name: (lambda step=step: step(batch)) for name, step in steps_by_name.items()},
+                                  repeats=repeats, number=number)
+    return {"batch_size": batch_size, "ms_per_step": {name: 1e3 * value for name, value in seconds.items()},
+            "ratio": seconds["cacla"] / seconds["ddpg"]}
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", nargs="+", choices=PARTS, default=list(PARTS))
+    parser.add_argument("--compile", action="store_true", help="(a): also time MBAE(compile=True)")
+    parser.add_argument("--batch", type=int, default=64)
+    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--number", type=int, default=200, help="calls per timed run in (a) and (d)")
+    parser.add_argument("--pipeline-frames", type=int, default=11_000)
+    parser.add_argument("--pipeline-rounds", type=int, default=2)
+    parser.add_argument("--pipeline-override", action="append", default=[],
+                        help="a config override for the MBAE arm of (b) and (c), repeatable")
+    parser.add_argument("--collector-frames", type=int, default=5_000)
+    parser.add_argument("--collector-rounds", type=int, default=3)
+    parser.add_argument("--label", default="", help="a note stored in the JSON, e.g. 'before'")
+    parser.add_argument("--out", type=Path, default=Path("docs/results/bench_speed.json"))
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+
+    record: dict = {
+        "label": args.label,
+        "command_line": vars(args) | {"out": str(args.out)},
+        "load_average_at_start": os.getloadavg(),
+        "machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "torch": torch.__version__},
+    }
+    if "policy" in args.only:
+        record["policy"] = policy_call(batch=args.batch, compile=args.compile,
+                                       repeats=args.repeats, number=args.number)
+    if "update" in args.only:
+        record["update"] = update_step(repeats=args.repeats, number=args.number // 4)
+    if "collector" in args.only:
+        record["collector"] = collector_fps(frames=args.collector_frames, rounds=args.collector_rounds,
+                                            num_envs=10, mbae_overrides=args.pipeline_override)
+    if "pipeline" in args.only:
+        record["pipeline"] = pipeline_fps(frames=args.pipeline_frames, rounds=args.pipeline_rounds,
+                                          mbae_overrides=args.pipeline_override)
+    record["load_average_at_end"] = os.getloadavg()
+
+    print(f"load average {record['load_average_at_start']} -> {record['load_average_at_end']}")
+    if "policy" in record:
+        policy = record["policy"]
+        for name, ms in policy["ms_per_call"].items():
+            ratio = policy["ratios"].get(name, 1.0)
+            print(f"(a) {name:<22} {ms:7.3f} ms per call at batch {args.batch}, {ratio:5.2f}x the actor")
+        if "compile_seconds" in policy:
+            print(f"(a) compiling MBAE took {policy['compile_seconds']:.1f} s")
+    if "pipeline" in record:
+        fps = record["pipeline"]["fps"]
+        print(f"(b) pipeline frames/s, particle: mbae {fps['mbae']:.0f}, cacla {fps['cacla']:.0f}, "
+              f"ratio {record['pipeline']['ratio']:.3f}")
+    if "collector" in record:
+        fps = record["collector"]["fps"]
+        print(f"(c) collector frames/s, membrane target: mbae {fps['mbae']:.0f}, gaussian {fps['gaussian']:.0f}, "
+              f"ratio {record['collector']['ratio']:.3f}")
+    if "update" in record:
+        ms = record["update"]["ms_per_step"]
+        print(f"(d) update at batch {record['update']['batch_size']}: cacla {ms['cacla']:.2f} ms, "
+              f"ddpg {ms['ddpg']:.2f} ms, ratio {record['update']['ratio']:.3f}")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(record, indent=2))
+    print(f"wrote {args.out}")
+    return record
+
+
+if __name__ == "__main__":
+    main()
