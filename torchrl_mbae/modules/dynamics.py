@@ -69,9 +69,13 @@ class DeterministicDynamicsModel(TensorDictModuleBase):
     ) -> tuple[torch.Tensor, ...]:
         return observation, action
 
+    def predict(self, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """The predicted next observation, from tensors (what :meth:`forward` writes)."""
+        change = self.network(*self._network_inputs(observation, action))
+        return observation + self.delta_scale * change
+
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         observation = tensordict.get(self.observation_key)
         action = tensordict.get(self.action_key)
-        change = self.network(*self._network_inputs(observation, action))
-        tensordict.set(self.out_keys[0], observation + self.delta_scale * change)
+        tensordict.set(self.out_keys[0], self.predict(observation, action))
         return tensordict

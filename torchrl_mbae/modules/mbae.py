@@ -1,20 +1,27 @@
 """Model-Based Action Exploration (MBAE) as a TorchRL exploration module."""
 from __future__ import annotations
 
+import functools
 import math
+
+from collections.abc import Callable, Mapping
 
 import torch
 from tensordict import TensorDict, TensorDictBase
-from tensordict.nn import TensorDictModuleBase
+from tensordict.nn import TensorDictModule, TensorDictModuleBase
 from tensordict.utils import NestedKey
 from torchrl.data.tensor_specs import Bounded, Composite, TensorSpec, Unbounded
 from torchrl.envs.utils import exploration_type, ExplorationType
+
+from torchrl_mbae.modules.dynamics import DeterministicDynamicsModel
 
 __all__ = ["MBAEExploration"]
 
 _NORMALIZATIONS = ("std", "l2", "none")
 _STARTS = ("sample", "mean")
 _SCHEDULES = ("linear", "temperature")
+# with compile=True, the chosen rows are padded to a multiple of this
+_ROW_BUCKET = 8
 
 
 class MBAEExploration(TensorDictModuleBase):
@@ -198,6 +205,7 @@ class MBAEExploration(TensorDictModuleBase):
         schedule: str = "linear",
         temperature_exponent: float = 3.0,
         temperature_min: float = 0.25,
+        compile: bool = False,
     ) -> None:
         _check_choice("normalize", normalize, _NORMALIZATIONS)
         _check_choice("start_from", start_from, _STARTS)
@@ -251,6 +259,7 @@ class MBAEExploration(TensorDictModuleBase):
         self.schedule = schedule
         self.temperature_exponent = temperature_exponent
         self.temperature_min = temperature_min
+        self.compile = compile
 
         self.register_buffer("frames", torch.zeros((), dtype=torch.long))
         self.register_buffer("action_lr", torch.tensor(float(action_lr_init)))
@@ -415,6 +424,32 @@ class MBAEExploration(TensorDictModuleBase):
         *,
         step_scale: torch.Tensor | None,
     ) -> torch.Tensor:
+        if not self.compile:
+            return self._eager_delta(observation, action, step_scale)
+        # The compiled graph has static shapes (dropout under torch.func.grad does not trace with
+        # symbolic ones), so the rows are padded to a multiple of _ROW_BUCKET: a few graphs serve
+        # every number of chosen rows. Rows are independent, so padding changes no real row.
+        num_rows = action.shape[0]
+        padding = -num_rows % _ROW_BUCKET
+
+        def padded(tensor: torch.Tensor | None, value: float = 0.0) -> torch.Tensor | None:
+            if tensor is None or not padding:
+                return tensor
+            return torch.cat([tensor, tensor.new_full((padding, *tensor.shape[1:]), value)])
+
+        # no_grad outside the compiled function: its results carry no graph to the parameters
+        with torch.no_grad():
+            delta = _compiled(MBAEExploration._eager_delta)(
+                self, padded(observation), padded(action), padded(step_scale, 1.0)
+            )
+        return delta[:num_rows]
+
+    def _eager_delta(
+        self,
+        observation: torch.Tensor,
+        action: torch.Tensor,
+        step_scale: torch.Tensor | None,
+    ) -> torch.Tensor:
         gradient, finite = self._action_gradient(observation, action)
         delta = self.action_lr * self._normalized(gradient)
         if self.random_length:
@@ -426,46 +461,58 @@ class MBAEExploration(TensorDictModuleBase):
             delta = delta * step_scale
         return torch.where(finite.unsqueeze(-1), delta, torch.nan)
 
+    def _objective(self, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """The value (mixed with the reward) of ``num_samples`` model draws per row, stacked."""
+        repeats, num_rows = self.num_samples, action.shape[0]
+        observation = observation.expand(repeats, *observation.shape).reshape(
+            repeats * num_rows, *observation.shape[1:]
+        )
+        action = action.expand(repeats, *action.shape).reshape(repeats * num_rows, -1)
+        inputs = {self.observation_key: observation, self.action_key: action}
+        next_observation = _first_output(self.world_model, inputs)
+        objective = _first_output(
+            self.value_network, {self.value_network.in_keys[0]: next_observation}
+        )
+        if self.reward_model is not None:
+            reward = _first_output(self.reward_model, inputs)
+            objective = self.gamma * objective + (1.0 - self.gamma) * reward
+        return objective
+
     def _action_gradient(
         self, observation: torch.Tensor, action: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """The action gradient averaged over ``num_samples`` draws, and which rows are finite."""
+
+        if torch.compiler.is_compiling():
+            # traced, the functional gradient lets the forward and the backward fuse into one graph
+
+            def total(action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+                objective = self._objective(observation, action)
+                return objective.sum(), objective
+
+            gradient, objective = torch.func.grad(total, has_aux=True)(action)
+        else:
+            gradient, objective = self._autograd_gradient(observation, action)
         num_rows = action.shape[0]
-        repeats = self.num_samples
+        finite = objective.reshape(self.num_samples, num_rows, -1).isfinite().all(-1).all(0)
+        gradient = gradient / self.num_samples
+        return gradient, finite & gradient.isfinite().all(-1)
+
+    def _autograd_gradient(
+        self, observation: torch.Tensor, action: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The gradient of the summed objective and the objective, in eager mode."""
         with torch.enable_grad():
             leaf = action.detach().requires_grad_(True)
-            # The repeated rows share the leaf, so autograd sums their gradients.
-            inputs = TensorDict(
-                {
-                    self.observation_key: observation.detach()
-                    .expand(repeats, *observation.shape)
-                    .reshape(repeats * num_rows, *observation.shape[1:]),
-                    self.action_key: leaf.expand(repeats, *leaf.shape).reshape(
-                        repeats * num_rows, -1
-                    ),
-                },
-                batch_size=[repeats * num_rows],
-            )
-            next_observation = self.world_model(inputs.copy()).get(
-                self.world_model.out_keys[0]
-            )
-            value_input = TensorDict(
-                {self.value_network.in_keys[0]: next_observation},
-                batch_size=[repeats * num_rows],
-            )
-            objective = self.value_network(value_input).get(self.value_network.out_keys[0])
-            if self.reward_model is not None:
-                reward = self.reward_model(inputs.copy()).get(self.reward_model.out_keys[0])
-                objective = self.gamma * objective + (1.0 - self.gamma) * reward
-            finite = objective.reshape(repeats, num_rows, -1).isfinite().all(-1).all(0)
+            objective = self._objective(observation.detach(), leaf)
+            # rows are independent, so the gradient of the sum is every row's own gradient
             if objective.requires_grad:
                 (gradient,) = torch.autograd.grad(
                     objective.sum(), leaf, allow_unused=True, materialize_grads=True
                 )
             else:
                 gradient = torch.zeros_like(leaf)
-        gradient = gradient / repeats
-        return gradient, finite & gradient.isfinite().all(-1)
+        return gradient, objective.detach()
 
     def _normalized(self, gradient: torch.Tensor) -> torch.Tensor:
         if self.normalize == "none":
@@ -498,6 +545,34 @@ class MBAEExploration(TensorDictModuleBase):
                 f"broadcast to the action's shape {tuple(action.shape)}; give "
                 "MBAEExploration the unbatched action spec."
             ) from error
+
+
+@functools.cache
+def _compiled(function: Callable) -> Callable:
+    """``function`` compiled once per process (compiling is lazy: it happens at the first call).
+
+    Static shapes: the caller pads its rows into a few sizes.
+    """
+    return torch.compile(function, dynamic=False)
+
+
+def _first_output(
+    module: TensorDictModuleBase, inputs: Mapping[NestedKey, torch.Tensor]
+) -> torch.Tensor:
+    """``module``'s ``out_keys[0]`` computed from ``inputs`` (tensors by key).
+
+    A plain :class:`~tensordict.nn.TensorDictModule` and a
+    :class:`~torchrl_mbae.modules.DeterministicDynamicsModel` are called on the
+    tensors, skipping the TensorDict, whose per-call overhead dominates at
+    MBAE's batch sizes; any other module runs on a TensorDict of ``inputs``.
+    """
+    if type(module).forward is TensorDictModule.forward and module._kwargs is None:
+        output = module._call_module(tuple(inputs[key] for key in module.in_keys))
+        return output[0] if isinstance(output, tuple) else output
+    if isinstance(module, DeterministicDynamicsModel):
+        return module.predict(inputs[module.observation_key], inputs[module.action_key])
+    batch_size = next(iter(inputs.values())).shape[:1]
+    return module(TensorDict(dict(inputs), batch_size=batch_size)).get(module.out_keys[0])
 
 
 def _check_choice(name: str, value: str, choices: tuple[str, ...]) -> None:
