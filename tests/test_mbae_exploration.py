@@ -67,7 +67,7 @@ GOAL = torch.tensor([1.0, -2.0, 0.5])
 
 
 def make_mbae(**kwargs) -> MBAEExploration:
-    options = dict(p=1.0, normalize="l2", random_length=False, action_lr_init=0.3)
+    options = dict(p=1.0, normalize="l2", random_length=False, action_lr_init=0.3, spec=Unbounded((3,)))
     options.update(kwargs)
     return MBAEExploration(make_world(3), make_value(GOAL), **options)
 
@@ -117,7 +117,7 @@ def test_normalize_std_for_one_dimensional_action_moves_by_lr():
     goal = torch.tensor([2.0])
     mbae = MBAEExploration(
         make_world(1), make_value(goal), p=1.0, normalize="std", random_length=False,
-        action_lr_init=0.4,
+        action_lr_init=0.4, spec=Unbounded((1,)),
     )
     data = TensorDict(
         {"observation": torch.tensor([[0.0], [5.0]]), "action": torch.zeros(2, 1)}, [2]
@@ -157,7 +157,7 @@ def test_gradient_independent_of_action_gives_zero_delta():
     world = TensorDictModule(
         lambda s, a: s * 2.0, in_keys=["observation", "action"], out_keys=["predicted"]
     )
-    mbae = MBAEExploration(world, make_value(GOAL), p=1.0, random_length=False)
+    mbae = MBAEExploration(world, make_value(GOAL), p=1.0, random_length=False, spec=Unbounded((3,)))
     data = make_data(5)
     out = mbae(data.clone())
     torch.testing.assert_close(out["action"], data["action"])
@@ -248,6 +248,35 @@ def test_spec_batched_like_the_env():
     assert (out["action"].abs() <= 1).all()
 
 
+def test_exploring_without_a_spec_raises_and_deterministic_calls_need_none():
+    mbae = make_mbae(spec=None)
+    message = "MBAEExploration has no action spec: pass spec=env.action_spec_unbatched"
+    with pytest.raises(RuntimeError, match=message):
+        mbae(make_data(4))
+    with pytest.raises(RuntimeError, match=message):
+        mbae.action_delta(torch.zeros(2, 3), torch.zeros(2, 3))
+    data = make_data(4)
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        out = mbae(data.clone())
+    torch.testing.assert_close(out["action"], data["action"])
+
+
+def test_spec_projects_with_its_own_project(monkeypatch):
+    spec = Bounded(-1.0, 1.0, (3,))
+    projected = []
+    original = Bounded.project
+
+    def recording_project(self, value):
+        projected.append(value.shape)
+        return original(self, value)
+
+    monkeypatch.setattr(Bounded, "project", recording_project)
+    mbae = make_mbae(spec=spec, action_lr_init=100.0)
+    out = mbae(make_data(6))
+    assert projected == [torch.Size([6, 3])]
+    assert (out["action"].abs() <= 1).all()
+
+
 def test_spec_can_be_set_later_and_is_validated():
     mbae = make_mbae(spec=None, action_lr_init=100.0)
     assert mbae.spec is None
@@ -323,7 +352,7 @@ def test_non_finite_falls_back_and_counts(bad):
             in_keys=["observation", "action"],
             out_keys=["predicted"],
         )
-    mbae = MBAEExploration(world, value, p=1.0, random_length=False)
+    mbae = MBAEExploration(world, value, p=1.0, random_length=False, spec=Unbounded((3,)))
     data = make_data(32)
     # The value sees the prediction s + a; the world model sees s.
     checked = data["observation"] + data["action"] if bad == "value" else data["observation"]
@@ -431,7 +460,7 @@ def test_num_samples_averages_the_gradient():
         mbae = MBAEExploration(
             TensorDictModule(world, in_keys=["observation", "action"], out_keys=["p"]),
             make_value(GOAL), p=1.0, normalize="none", random_length=False,
-            action_lr_init=1.0, num_samples=num_samples,
+            action_lr_init=1.0, num_samples=num_samples, spec=Unbounded((3,)),
         )
         out = mbae(data.clone())
         return out["action"] - action, world.rows_seen

@@ -38,21 +38,23 @@ class MBAEExploration(TensorDictModuleBase):
        ``action_lr``, by ``|N(0, 1)|`` (one draw per sample) if ``random_length``,
        and, for a bounded spec, by ``(high - low) / 2`` (or, with
        ``policy_scale_key``, by the policy's std instead);
-    4. ``a + Δ`` is projected into the spec's bounds.
+    4. ``a + Δ`` is projected into the spec (``spec.project``).
 
-    With ``normalize="l2"``, ``random_length=False``, ``num_samples=1`` and no
-    spec, a chosen action becomes exactly ``a + action_lr * g / ||g||``.
+    With ``normalize="l2"``, ``random_length=False``, ``num_samples=1`` and an
+    :class:`~torchrl.data.Unbounded` spec, a chosen action becomes exactly
+    ``a + action_lr * g / ||g||``.
 
     Exploration happens under ``interaction_type()`` ``RANDOM`` or ``None``.
     Under ``DETERMINISTIC``, ``MODE`` and ``MEAN`` the action passes through
     unchanged. In every case ``tensordict[mbae_key]`` is written as a bool of
     shape ``[*batch, 1]``, True where MBAE set the action.
 
-    The gradient is taken with :func:`torch.autograd.grad` with respect to a
-    detached copy of the action, inside :func:`torch.enable_grad`, so the module
-    works in a collector (which calls the policy under :func:`torch.no_grad`),
-    leaves no ``.grad`` on any parameter and keeps no graph. Only the chosen
-    samples are evaluated, in one vectorised pass; the batch may have any shape
+    The gradient is taken with respect to a detached copy of the action only
+    (:func:`torch.autograd.grad` inside :func:`torch.enable_grad`; with
+    ``compile=True``, :func:`torch.func.grad`), so the module works in a
+    collector (which calls the policy under :func:`torch.no_grad`), leaves no
+    ``.grad`` on any parameter and keeps no graph. Only the chosen samples are
+    evaluated, in one vectorised pass; the batch may have any shape
     (the action's last dimension is its only event dimension). Replaced actions
     are constants: they carry no gradient back to the policy.
 
@@ -90,11 +92,13 @@ class MBAEExploration(TensorDictModuleBase):
             code's variant.)
 
     Keyword Args:
-        spec (TensorSpec, optional): the action spec. A
+        spec (TensorSpec): the action spec, needed to explore. A
             :class:`~torchrl.data.Bounded` spec scales ``Δ`` by
-            ``(high - low) / 2`` and bounds the result; ``None`` or an unbounded
-            spec does neither. Can be set later through the :attr:`spec`
-            property. Defaults to ``None``.
+            ``(high - low) / 2`` and bounds the result; an
+            :class:`~torchrl.data.Unbounded` one does neither. It can be set
+            later through the :attr:`spec` property (TorchRL's collectors fill
+            in the spec only for their own exploration modules), but an
+            exploring call without one raises. Defaults to ``None``.
         p (float): probability, per sample, of replacing the action. Defaults to
             ``0.25``.
         action_lr_init (float): initial step size. Defaults to ``1.0``.
@@ -140,6 +144,15 @@ class MBAEExploration(TensorDictModuleBase):
         temperature_exponent (float): ``c``. Defaults to ``3.0``.
         temperature_min (float): ``τ_min`` (the reference code used 0.35 on the
             particle task and 0.25 on membrane-target). Defaults to ``0.25``.
+        compile (bool): compute ``Δ`` (the gradient through both networks, its
+            normalisation and scaling) in one graph compiled with
+            :func:`torch.compile` around :func:`torch.func.grad`. The chosen rows
+            are padded to a multiple of 8, and each padded size compiles once per
+            process on its first call (tens of seconds on a CPU; the inductor
+            cache, ``TORCHINDUCTOR_CACHE_DIR``, makes later processes faster).
+            Compiled random draws (model noise, dropout, ``|N(0, 1)|``) differ
+            from eager ones, so results agree in distribution, not number for
+            number. Defaults to ``False``.
 
     Attributes:
         frames (Tensor): buffer, frames passed to :meth:`step` so far.
@@ -167,13 +180,14 @@ class MBAEExploration(TensorDictModuleBase):
         >>> import torch
         >>> from tensordict import TensorDict
         >>> from tensordict.nn import TensorDictModule
+        >>> from torchrl.data import Unbounded
         >>> from torchrl_mbae.modules import MBAEExploration
         >>> world_model = TensorDictModule(
         ...     lambda s, a: s + a, in_keys=["observation", "action"], out_keys=["next_observation"])
         >>> value = TensorDictModule(
         ...     lambda s: -s.pow(2).sum(-1, keepdim=True), in_keys=["observation"], out_keys=["state_value"])
-        >>> mbae = MBAEExploration(world_model, value, p=1.0, normalize="l2", random_length=False,
-        ...                        action_lr_init=0.5)
+        >>> mbae = MBAEExploration(world_model, value, spec=Unbounded(shape=(2,)), p=1.0,
+        ...                        normalize="l2", random_length=False, action_lr_init=0.5)
         >>> td = TensorDict({"observation": torch.tensor([[3.0, 4.0]]), "action": torch.zeros(1, 2)}, [1])
         >>> with torch.no_grad():
         ...     td = mbae(td)
@@ -339,6 +353,7 @@ class MBAEExploration(TensorDictModuleBase):
     def _explore(
         self, tensordict: TensorDictBase, action: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor]:
+        self._check_spec()
         batch_shape = action.shape[:-1]
         flat_action = action.reshape(-1, action.shape[-1])
         num_total = flat_action.shape[0]
@@ -358,17 +373,15 @@ class MBAEExploration(TensorDictModuleBase):
         observation = chosen_rows(self.observation_key)
         start = chosen_rows(self.loc_key) if self.start_from == "mean" else flat_action[chosen]
         start = start.detach()
-        bounds = self._bounds(action)
-        if bounds is not None:
-            low, high = (bound.reshape(num_total, -1)[chosen] for bound in bounds)
         if self.policy_scale_key is not None:
             step_scale = chosen_rows(self.policy_scale_key).detach()
         else:
-            step_scale = None if bounds is None else (high - low) / 2
+            bounds = self._bounds(action)
+            step_scale = (
+                None if bounds is None else ((bounds[1] - bounds[0]) / 2).reshape(num_total, -1)[chosen]
+            )
         delta = self._delta(observation, start, step_scale=step_scale)
         new_action = start + delta
-        if bounds is not None:
-            new_action = torch.maximum(torch.minimum(new_action, high), low)
 
         finite = delta.isfinite().all(-1) & new_action.isfinite().all(-1)
         self.num_nonfinite.add_((~finite).sum())
@@ -380,7 +393,13 @@ class MBAEExploration(TensorDictModuleBase):
         self.last_mean_delta_norm.copy_(
             delta[finite].norm(dim=-1).mean().nan_to_num(0.0)
         )
-        flat_action = flat_action.index_put((kept,), new_action[finite].to(action.dtype))
+        # the spec projects the whole action (its bounds may be batched like the env); only the
+        # rows MBAE set are taken from it, so the others keep the actor's graph
+        proposal = flat_action.detach().index_put((kept,), new_action[finite].to(action.dtype))
+        projected = self._spec[self.action_key].project(proposal.reshape(action.shape))
+        flat_action = torch.where(
+            changed.unsqueeze(-1), projected.reshape(num_total, -1), flat_action
+        )
         return flat_action.reshape(action.shape), changed.reshape(batch_shape)
 
     def action_delta(
@@ -410,6 +429,7 @@ class MBAEExploration(TensorDictModuleBase):
             ``Δ`` of shape ``[N, action_dim]``; rows where the value, the reward
             or the gradient is non-finite are NaN.
         """
+        self._check_spec()
         if policy_scale is None:
             bounds = self._bounds(action)
             step_scale = None if bounds is None else (bounds[1] - bounds[0]) / 2
@@ -527,6 +547,15 @@ class MBAEExploration(TensorDictModuleBase):
             scale = torch.where(scale > tolerance, scale, rms)
         # g = 0 gives scale = 0: the normalised gradient is 0, not NaN.
         return gradient / torch.where(scale > 0, scale, torch.ones_like(scale))
+
+    def _check_spec(self) -> None:
+        if self._spec is None:
+            # a silent default would skip the step scaling and the bounds
+            raise RuntimeError(
+                "MBAEExploration has no action spec: pass spec=env.action_spec_unbatched (or set "
+                "its spec property), or spec=Unbounded(shape=...) for an unbounded action; "
+                "TorchRL's Collector fills in the spec only for its own exploration modules."
+            )
 
     def _bounds(self, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor] | None:
         """The spec's bounds expanded to ``action``'s shape, or ``None`` if unbounded."""
