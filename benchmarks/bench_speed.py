@@ -12,7 +12,10 @@
     with the same network sizes (128-64), batch (256) and optimiser, in alternating rounds.
 
 Every ratio is "MBAE (or ours) over the baseline" measured in one process, so both sides see the
-same machine load. Prints them and writes them, with the raw timings, to a JSON file.
+same machine load. Each is measured twice: in wall-clock time and in this process's CPU time
+(``time.process_time``; everything runs on one thread in this process). On a shared, loaded
+machine the CPU-time ratio is the stable one: the wall clock also counts the time the process
+waits for a core. Prints them and writes them, with the raw timings, to a JSON file.
 
 Usage::
 
@@ -51,27 +54,47 @@ from torchrl_mbae.pipeline.trainer import Trainer
 PARTS = ("policy", "pipeline", "collector", "update")
 
 
+CLOCKS = {"wall": time.perf_counter, "cpu": time.process_time}
+
+
+def timed(call: Callable[[], object]) -> dict[str, float]:
+    """Seconds ``call()`` took, by clock (``"wall"``, ``"cpu"``).
+
+    Examples:
+        >>> sorted(timed(lambda: sum(range(100))))
+        ['cpu', 'wall']
+    """
+    starts = {name: clock() for name, clock in CLOCKS.items()}
+    call()
+    return {name: clock() - starts[name] for name, clock in CLOCKS.items()}
+
+
 def interleaved_seconds(
     calls: dict[str, Callable[[], object]], *, repeats: int, number: int
-) -> dict[str, float]:
-    """Median seconds per call of each of ``calls``, timed in alternating runs of ``number`` calls.
+) -> dict[str, dict[str, float]]:
+    """Median seconds per call of each of ``calls`` by clock, timed in alternating runs of ``number`` calls.
 
     Examples:
         >>> seconds = interleaved_seconds({"a": lambda: None, "b": lambda: None}, repeats=2, number=3)
-        >>> sorted(seconds)
-        ['a', 'b']
+        >>> sorted(seconds), sorted(seconds["a"])
+        (['a', 'b'], ['cpu', 'wall'])
     """
     for call in calls.values():
         for _ in range(number):
             call()
-    runs: dict[str, list[float]] = {name: [] for name in calls}
+    runs: dict[str, list[dict[str, float]]] = {name: [] for name in calls}
     for _ in range(repeats):
         for name, call in calls.items():
-            start = time.perf_counter()
-            for _ in range(number):
-                call()
-            runs[name].append((time.perf_counter() - start) / number)
-    return {name: statistics.median(values) for name, values in runs.items()}
+            runs[name].append(timed(lambda call=call: [call() for _ in range(number)]))
+    return {name: _median_by_clock(values, scale=1 / number) for name, values in runs.items()}
+
+
+def _median_by_clock(runs: list[dict[str, float]], *, scale: float = 1.0) -> dict[str, float]:
+    return {clock: scale * statistics.median(run[clock] for run in runs) for clock in CLOCKS}
+
+
+def _ratios(values: dict[str, dict[str, float]], numerator: str, denominator: str) -> dict[str, float]:
+    return {clock: values[numerator][clock] / values[denominator][clock] for clock in CLOCKS}
 
 
 def policy_call(*, batch: int, compile: bool, repeats: int, number: int) -> dict:
@@ -96,17 +119,18 @@ def policy_call(*, batch: int, compile: bool, repeats: int, number: int) -> dict
         result["compile_seconds"] = time.perf_counter() - start
         policies["actor+mbae[compile]"] = compiled
 
-    def timed(policy):
+    def calling(policy):
         def call():
             with torch.no_grad():
                 policy(data.clone())
 
         return call
 
-    seconds = interleaved_seconds({name: timed(policy) for name, policy in policies.items()},
+    seconds = interleaved_seconds({name: calling(policy) for name, policy in policies.items()},
                                   repeats=repeats, number=number)
-    result["ms_per_call"] = {name: 1e3 * value for name, value in seconds.items()}
-    result["ratios"] = {name: value / seconds["actor"] for name, value in seconds.items() if name != "actor"}
+    result["ms_per_call"] = {name: {clock: 1e3 * value for clock, value in by_clock.items()}
+                             for name, by_clock in seconds.items()}
+    result["ratios"] = {name: _ratios(seconds, name, "actor") for name in seconds if name != "actor"}
     return result
 
 
@@ -121,15 +145,16 @@ def pipeline_fps(*, frames: int, rounds: int, mbae_overrides: list[str]) -> dict
         "progress_bar=false",
     ]
     arms = {"mbae": ["mbae=on", *mbae_overrides], "cacla": ["mbae=off"]}
-    fps: dict[str, list[float]] = {name: [] for name in arms}
+    fps: dict[str, list[dict[str, float]]] = {name: [] for name in arms}
     for _ in range(rounds):
         for name, overrides in arms.items():
             with tempfile.TemporaryDirectory() as run_dir:
-                summary = Trainer(compose_config([*common, *overrides]), run_dir).train()
-            fps[name].append(summary["fps"])
-    median = {name: statistics.median(values) for name, values in fps.items()}
+                trainer = Trainer(compose_config([*common, *overrides]), run_dir)
+                seconds = timed(trainer.train)
+            fps[name].append({clock: frames / value for clock, value in seconds.items()})
+    median = {name: _median_by_clock(values) for name, values in fps.items()}
     return {"frames_per_run": frames, "rounds": rounds, "mbae_overrides": mbae_overrides,
-            "fps": median, "fps_all_rounds": fps, "ratio": median["mbae"] / median["cacla"]}
+            "fps": median, "fps_all_rounds": fps, "ratio": _ratios(median, "mbae", "cacla")}
 
 
 def collector_fps(*, frames: int, rounds: int, num_envs: int, mbae_overrides: list[str]) -> dict:
@@ -144,26 +169,23 @@ def collector_fps(*, frames: int, rounds: int, num_envs: int, mbae_overrides: li
     agent = make_agent(cfg, env)
     frames_per_batch = 10 * num_envs
 
-    def run(policy) -> float:
+    def run(policy) -> dict[str, float]:
         collector = Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=frames,
                               exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False)
-        start = time.perf_counter()
-        for _ in collector:
-            pass
-        elapsed = time.perf_counter() - start
+        seconds = timed(lambda: [None for _ in collector])
         collector.shutdown()
-        return frames / elapsed
+        return {clock: frames / value for clock, value in seconds.items()}
 
     policies = {"mbae": agent.policy, "gaussian": agent.actor}
     for policy in policies.values():
         run(policy)  # warm-up
-    fps: dict[str, list[float]] = {name: [] for name in policies}
+    fps: dict[str, list[dict[str, float]]] = {name: [] for name in policies}
     for _ in range(rounds):
         for name, policy in policies.items():
             fps[name].append(run(policy))
-    median = {name: statistics.median(values) for name, values in fps.items()}
+    median = {name: _median_by_clock(values) for name, values in fps.items()}
     return {"num_envs": num_envs, "frames_per_round": frames, "rounds": rounds, "fps": median,
-            "fps_all_rounds": fps, "ratio": median["mbae"] / median["gaussian"]}
+            "fps_all_rounds": fps, "ratio": _ratios(median, "mbae", "gaussian")}
 
 
 def _ddpg_step(observation_dim: int, action_spec, cfg) -> LossStep:
@@ -202,8 +224,10 @@ def update_step(*, repeats: int, number: int) -> dict:
     steps_by_name = {"cacla": agent.loss_steps["cacla"], "ddpg": ddpg}
     seconds = interleaved_seconds({name: (lambda step=step: step(batch)) for name, step in steps_by_name.items()},
                                   repeats=repeats, number=number)
-    return {"batch_size": batch_size, "ms_per_step": {name: 1e3 * value for name, value in seconds.items()},
-            "ratio": seconds["cacla"] / seconds["ddpg"]}
+    return {"batch_size": batch_size,
+            "ms_per_step": {name: {clock: 1e3 * value for clock, value in by_clock.items()}
+                            for name, by_clock in seconds.items()},
+            "ratio": _ratios(seconds, "cacla", "ddpg")}
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -244,25 +268,31 @@ def main(argv: list[str] | None = None) -> dict:
     record["load_average_at_end"] = os.getloadavg()
 
     print(f"load average {record['load_average_at_start']} -> {record['load_average_at_end']}")
+    print("each line: wall-clock | CPU time of this process")
+
+    def both(values: dict[str, float], spec: str) -> str:
+        return " | ".join(format(values[clock], spec) for clock in CLOCKS)
+
     if "policy" in record:
         policy = record["policy"]
         for name, ms in policy["ms_per_call"].items():
-            ratio = policy["ratios"].get(name, 1.0)
-            print(f"(a) {name:<22} {ms:7.3f} ms per call at batch {args.batch}, {ratio:5.2f}x the actor")
+            ratio = policy["ratios"].get(name, {clock: 1.0 for clock in CLOCKS})
+            print(f"(a) {name:<22} ms per call at batch {args.batch}: {both(ms, '.3f')}; "
+                  f"x the actor: {both(ratio, '.2f')}")
         if "compile_seconds" in policy:
             print(f"(a) compiling MBAE took {policy['compile_seconds']:.1f} s")
     if "pipeline" in record:
         fps = record["pipeline"]["fps"]
-        print(f"(b) pipeline frames/s, particle: mbae {fps['mbae']:.0f}, cacla {fps['cacla']:.0f}, "
-              f"ratio {record['pipeline']['ratio']:.3f}")
+        print(f"(b) pipeline frames/s, particle: mbae {both(fps['mbae'], '.0f')}, cacla {both(fps['cacla'], '.0f')}, "
+              f"ratio {both(record['pipeline']['ratio'], '.3f')}")
     if "collector" in record:
         fps = record["collector"]["fps"]
-        print(f"(c) collector frames/s, membrane target: mbae {fps['mbae']:.0f}, gaussian {fps['gaussian']:.0f}, "
-              f"ratio {record['collector']['ratio']:.3f}")
+        print(f"(c) collector frames/s, membrane target: mbae {both(fps['mbae'], '.0f')}, "
+              f"gaussian {both(fps['gaussian'], '.0f')}, ratio {both(record['collector']['ratio'], '.3f')}")
     if "update" in record:
         ms = record["update"]["ms_per_step"]
-        print(f"(d) update at batch {record['update']['batch_size']}: cacla {ms['cacla']:.2f} ms, "
-              f"ddpg {ms['ddpg']:.2f} ms, ratio {record['update']['ratio']:.3f}")
+        print(f"(d) update at batch {record['update']['batch_size']}: cacla {both(ms['cacla'], '.2f')} ms, "
+              f"ddpg {both(ms['ddpg'], '.2f')} ms, ratio {both(record['update']['ratio'], '.3f')}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(record, indent=2))
     print(f"wrote {args.out}")

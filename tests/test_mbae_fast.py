@@ -12,7 +12,13 @@ from tensordict import TensorDict
 from tensordict.nn import TensorDictModule, TensorDictModuleBase
 from torchrl.data import Bounded
 
-from torchrl_mbae.modules import ConditionalGANGenerator, DenseNetMLP, MBAEExploration, RewardModel
+from torchrl_mbae.modules import (
+    ConditionalGANGenerator,
+    DenseNetMLP,
+    DeterministicDynamicsModel,
+    MBAEExploration,
+    RewardModel,
+)
 from torchrl_mbae.modules.value import make_value_network
 
 torch.set_num_threads(1)
@@ -125,13 +131,13 @@ def test_nonfinite_rows_are_nan_and_the_others_match():
 
 
 @pytest.fixture
-def fresh_compile_cache(monkeypatch):
+def fresh_compile_cache():
     """A clean dynamo cache, and random numbers drawn as in eager mode so that Δ can be compared."""
     import torch._inductor.config as inductor_config
 
     torch.compiler.reset()
-    monkeypatch.setattr(inductor_config, "fallback_random", True)
-    yield
+    with inductor_config.patch(fallback_random=True):
+        yield
     torch.compiler.reset()
 
 
@@ -156,12 +162,26 @@ def test_compiled_path_matches_the_eager_path(fresh_compile_cache, options):
     spec = Bounded(-1.0, 1.0, (DIM,))
     eager = MBAEExploration(world_model, value, spec=spec, **options)
     compiled = MBAEExploration(world_model, value, spec=spec, compile=True, **options)
-    observation, action, scale = make_inputs(13)  # not a multiple of the padding bucket
+    # a multiple of the padding bucket, so that both draw the same noise for the same rows
+    observation, action, scale = make_inputs(16)
     for mbae in (eager, compiled):
         torch.manual_seed(5)
         mbae.result = mbae.action_delta(observation, action, policy_scale=scale)
     assert counters["stats"]["unique_graphs"] >= 1
     torch.testing.assert_close(compiled.result, eager.result, rtol=1e-4, atol=1e-5)
+
+
+@pytest.mark.slow
+def test_compiled_padding_changes_no_real_row(fresh_compile_cache):
+    torch.manual_seed(0)
+    # no random draws at all, so 13 rows padded to 16 must give the eager rows exactly
+    world_model = DeterministicDynamicsModel(DenseNetMLP(2 * DIM, DIM, num_cells=(16, 16))).eval()
+    value = make_value_network(DIM, hidden_sizes=(16,))
+    options = {"spec": Bounded(-1.0, 1.0, (DIM,)), "random_length": False}
+    observation, action, scale = make_inputs(13)
+    eager = MBAEExploration(world_model, value, **options).action_delta(observation, action)
+    compiled = MBAEExploration(world_model, value, compile=True, **options)
+    torch.testing.assert_close(compiled.action_delta(observation, action), eager, rtol=1e-4, atol=1e-5)
 
 
 @pytest.mark.slow

@@ -152,7 +152,9 @@ class MBAEExploration(TensorDictModuleBase):
             cache, ``TORCHINDUCTOR_CACHE_DIR``, makes later processes faster).
             Compiled random draws (model noise, dropout, ``|N(0, 1)|``) differ
             from eager ones, so results agree in distribution, not number for
-            number. Defaults to ``False``.
+            number. Every padded size and every module instance is one more
+            compiled variant; past ``torch._dynamo.config.recompile_limit`` of
+            them, dynamo warns and runs the rest eagerly. Defaults to ``False``.
 
     Attributes:
         frames (Tensor): buffer, frames passed to :meth:`step` so far.
