@@ -45,7 +45,7 @@ from torchrl.objectives import DDPGLoss, SoftUpdate
 from torchrl_mbae.modules import ConditionalGANGenerator, DenseNetMLP, MBAEExploration
 from torchrl_mbae.modules.actor import make_gaussian_actor
 from torchrl_mbae.modules.value import make_value_network
-from torchrl_mbae.pipeline.agent import make_agent
+from torchrl_mbae.pipeline.builders import make_agent
 from torchrl_mbae.pipeline.compose import compose_config
 from torchrl_mbae.pipeline.env import make_env
 from torchrl_mbae.pipeline.loss_step import LossStep, trainable_parameters

@@ -34,7 +34,7 @@ def group_options(group: str) -> list[str]:
          "algo, mbae, world_model, dyna, collector, replay_buffer, optim, network, eval, checkpoint, logger"),
         (["+mbae.q=1"], "mbae.q is not a config key: the mbae section has enabled, p, action_lr_init, action_lr_end, "
          "annealing_num_steps, schedule, temperature_exponent, temperature_min, normalize, random_length, "
-         "num_samples, start_from, step_scale, use_reward_model, value_use_target"),
+         "num_samples, start_from, step_scale, use_reward_model, value_use_target, compile"),
         (["env.kwargs.foo=1"], "env.kwargs.foo is not set in the config: add it with +env.kwargs.foo=..."),
         (["collector.total_frames=abc"], "collector.total_frames='abc' is invalid: must be an integer"),
         (["collector.total_frames=1.5"], "collector.total_frames=1.5 is invalid: must be an integer"),

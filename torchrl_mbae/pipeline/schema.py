@@ -201,6 +201,9 @@ class MBAEConfig:
     use_reward_model: bool = key(False)
     # differentiate the target value network instead of the online one (a reference-code option)
     value_use_target: bool = key(False)
+    # compute MBAE's step in one torch.compile'd graph (compiles for tens of seconds at the start;
+    # TORCHINDUCTOR_CACHE_DIR keeps the result for later runs); see docs/results.md, Speed
+    compile: bool = key(False)
 
 
 @dataclass

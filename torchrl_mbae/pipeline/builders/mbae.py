@@ -170,6 +170,7 @@ def make_model_based_parts(
         schedule=mbae_cfg.schedule,
         temperature_exponent=mbae_cfg.temperature_exponent,
         temperature_min=mbae_cfg.temperature_min,
+        compile=mbae_cfg.compile,
     )
     modules["mbae"] = exploration
     return ModelBasedParts(
