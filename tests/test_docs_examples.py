@@ -16,3 +16,10 @@ def test_custom_pipeline_example_trains():
     before, after = load("custom_pipeline").main(total_frames=1_600)
     # a few hundred updates already move the policy away from its untrained return
     assert after > before
+
+
+def test_td3_mbae_example_trains():
+    before, after, mbae_fraction = load("td3_mbae").main(total_frames=960, updates_per_batch=40)
+    # MBAE sets about p = 25 % of the actions collected after the random warm-up batch
+    assert 0.15 < mbae_fraction < 0.35
+    assert after > before

@@ -182,3 +182,25 @@ def test_action_optimization_rejects_a_bad_iteration_count():
     mbae = quadratic_problem(torch.eye(2), torch.zeros(2))
     with pytest.raises(ValueError, match=re.escape("num_iterations must be a positive int, got 0.")):
         ActionOptimization(mbae, num_iterations=0)
+
+
+def test_td_lambda_advantage_is_gae_on_collected_trajectories():
+    # on-policy CACLA uses CACLALoss's TDLambda estimator (with delay_value=False) as its GAE:
+    # on a collector's [envs, time] batch (s'_t = s_{t+1} within an episode) the two are one number
+    from torchrl.objectives.value import GAE, TDLambdaEstimator
+
+    torch.manual_seed(0)
+    value = make_value_network(3, hidden_sizes=(8,))
+    states = torch.randn(2, 9, 3)
+    next_states = states[:, 1:].clone()
+    done = torch.zeros(2, 8, 1, dtype=torch.bool)
+    done[0, 3] = True  # env 0 terminates at t = 3 and restarts from a fresh state at t = 4
+    next_states[0, 3] = torch.randn(3)
+    terminated = done.clone()
+    done[1, -1] = True  # env 1 is truncated at the end of the batch
+    batch = TensorDict({"observation": states[:, :-1], ("next", "observation"): next_states,
+                        ("next", "reward"): torch.randn(2, 8, 1), ("next", "done"): done,
+                        ("next", "terminated"): terminated}, [2, 8])
+    gae = GAE(gamma=0.9, lmbda=0.95, value_network=value)(batch.clone())
+    td_lambda = TDLambdaEstimator(gamma=0.9, lmbda=0.95, value_network=value)(batch.clone())
+    torch.testing.assert_close(td_lambda["advantage"], gae["advantage"])
