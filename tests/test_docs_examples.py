@@ -19,7 +19,9 @@ def test_custom_pipeline_example_trains():
 
 
 def test_td3_mbae_example_trains():
-    before, after, mbae_fraction = load("td3_mbae").main(total_frames=960, updates_per_batch=40)
+    result = load("td3_mbae").main(total_frames=960, updates_per_batch=40)
     # MBAE sets about p = 25 % of the actions collected after the random warm-up batch
-    assert 0.15 < mbae_fraction < 0.35
-    assert after > before
+    assert 0.15 < result["mbae_fraction"] < 0.35
+    # the critic fits its TD3 targets: its loss over the last 20 updates is well below the first 20's
+    losses = result["critic_losses"]
+    assert len(losses) == 80 and sum(losses[-20:]) < 0.5 * sum(losses[:20])

@@ -3,8 +3,9 @@
 Run it from the repository root: ``python docs/examples/td3_mbae.py``. It trains TD3 on the 10-D
 particle world, with MBAE after TD3's Gaussian action noise. MBAE climbs V(s') = min_i Q_i(s', π(s'))
 of the world model's predicted next state (:class:`~torchrl_mbae.modules.PolicyStateValue`). It
-prints the evaluation return before and after, and the fraction of actions MBAE set.
-``tests/test_docs_examples.py`` runs it too.
+prints the evaluation return before and after, and the fraction of actions MBAE set. A few thousand
+frames are far too few for TD3 to improve the return (measured: −314.9 before, −324.3 after the
+default 3,200 frames); the loop is the point. ``tests/test_docs_examples.py`` runs it too.
 """
 import torch
 from tensordict.nn import TensorDictModule, TensorDictSequential
@@ -12,15 +13,21 @@ from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import ObservationNorm, RewardSum, StepCounter, TransformedEnv
 from torchrl.envs.utils import ExplorationType, set_exploration_type
-from torchrl.modules import MLP, AdditiveGaussianModule, TanhModule, ValueOperator
+from torchrl.modules import MLP, AdditiveGaussianModule, TanhModule
 from torchrl.objectives import SoftUpdate, TD3Loss
 
 from torchrl_mbae_envs.particle import ParticleEnv
-from torchrl_mbae.modules import DenseNetMLP, DeterministicDynamicsModel, MBAEExploration, PolicyStateValue
+from torchrl_mbae.modules import (
+    DenseNetMLP,
+    DeterministicDynamicsModel,
+    MBAEExploration,
+    PolicyStateValue,
+    make_qvalue_network,
+)
 from torchrl_mbae.objectives import WorldModelLoss
 
 
-def main(total_frames: int = 3_200, updates_per_batch: int = 80) -> tuple[float, float, float]:
+def main(total_frames: int = 3_200, updates_per_batch: int = 80, lr: float = 1e-3) -> dict:
     torch.manual_seed(0)
     env = TransformedEnv(
         ParticleEnv(n_dims=10, batch_size=[16], seed=0),
@@ -38,10 +45,10 @@ def main(total_frames: int = 3_200, updates_per_batch: int = 80) -> tuple[float,
                          in_keys=["observation"], out_keys=["param"]),
         TanhModule(in_keys=["param"], out_keys=["action"], spec=action_spec),
     )
-    qvalue = ValueOperator(MLP(in_features=obs_dim + action_dim, out_features=1, num_cells=[64, 64]),
-                           in_keys=["observation", "action"])
+    qvalue = make_qvalue_network(obs_dim, action_dim, hidden_sizes=(64, 64))
     td3 = TD3Loss(actor, qvalue, action_spec=action_spec, num_qvalue_nets=2, policy_noise=0.2, noise_clip=0.5)
-    td3.make_value_estimator(gamma=0.99)
+    # the reference code's discount on the particle world (DESIGN.md §5); TorchRL's sota TD3 uses 0.99
+    td3.make_value_estimator(gamma=0.8)
     target_update = SoftUpdate(td3, eps=0.995)
     world_model = DeterministicDynamicsModel(DenseNetMLP(obs_dim + action_dim, obs_dim, num_cells=(64, 64)))
     world_model_loss = WorldModelLoss(world_model)
@@ -53,9 +60,9 @@ def main(total_frames: int = 3_200, updates_per_batch: int = 80) -> tuple[float,
         actor, AdditiveGaussianModule(action_spec, sigma_init=1.0, sigma_end=1.0, std=0.1), mbae
     )
 
-    actor_optimizer = torch.optim.Adam(td3.actor_network_params.values(True, True), lr=3e-4)
-    critic_optimizer = torch.optim.Adam(td3.qvalue_network_params.values(True, True), lr=3e-4)
-    world_model_optimizer = torch.optim.Adam(world_model.parameters(), lr=1e-3)
+    actor_optimizer = torch.optim.Adam(td3.actor_network_params.values(True, True), lr=lr)
+    critic_optimizer = torch.optim.Adam(td3.qvalue_network_params.values(True, True), lr=lr)
+    world_model_optimizer = torch.optim.Adam(world_model.parameters(), lr=lr)
     buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(50_000), batch_size=128)
     collector = Collector(env, policy, frames_per_batch=320, total_frames=total_frames, init_random_frames=320,
                           exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False)
@@ -67,7 +74,7 @@ def main(total_frames: int = 3_200, updates_per_batch: int = 80) -> tuple[float,
         first_done = (done.long().cumsum(-1) - done.long()) == 0
         return (rollout["next", "reward"].squeeze(-1) * first_done).sum(-1).mean().item()
 
-    before, mbae_fractions, num_updates = evaluate(), [], 0
+    before, mbae_fractions, critic_losses = evaluate(), [], []
     for data in collector:
         # collect: MBAE set the actions where data["mbae"] is True (none in the random warm-up batch)
         buffer.extend(data.reshape(-1))
@@ -75,16 +82,18 @@ def main(total_frames: int = 3_200, updates_per_batch: int = 80) -> tuple[float,
         # update: the critic every step, the actor and the targets every second one (TD3's delay)
         for _ in range(updates_per_batch):
             batch = buffer.sample()
+            loss_qvalue, _ = td3.value_loss(batch)
             critic_optimizer.zero_grad()
-            td3(batch)["loss_qvalue"].backward()
+            loss_qvalue.backward()
             critic_optimizer.step()
+            critic_losses.append(loss_qvalue.item())
             world_model_optimizer.zero_grad()
             world_model_loss(batch)["loss_world_model"].backward()
             world_model_optimizer.step()
-            num_updates += 1
-            if num_updates % 2 == 0:
+            if len(critic_losses) % 2 == 0:
+                loss_actor, _ = td3.actor_loss(batch)
                 actor_optimizer.zero_grad()
-                td3(batch)["loss_actor"].backward()
+                loss_actor.backward()
                 actor_optimizer.step()
                 target_update.step()
         policy[1].step(data.numel())
@@ -92,7 +101,7 @@ def main(total_frames: int = 3_200, updates_per_batch: int = 80) -> tuple[float,
     collector.shutdown()
     after, mbae_fraction = evaluate(), sum(mbae_fractions[1:]) / max(len(mbae_fractions) - 1, 1)
     print(f"eval return before {before:.1f}, after {after:.1f}; MBAE set {mbae_fraction:.0%} of the actions")
-    return before, after, mbae_fraction
+    return {"before": before, "after": after, "mbae_fraction": mbae_fraction, "critic_losses": critic_losses}
 
 
 if __name__ == "__main__":

@@ -11,7 +11,7 @@ from torchrl_mbae.modules.generator import ConditionalGANGenerator
 from torchrl_mbae.modules.mbae import MBAEExploration
 from torchrl_mbae.modules.policy_value import PolicyStateValue
 from torchrl_mbae.modules.reward_model import RewardModel
-from torchrl_mbae.modules.value import make_value_network
+from torchrl_mbae.modules.value import make_qvalue_network, make_value_network
 
 __all__ = [
     "ActionOptimization",
@@ -25,5 +25,6 @@ __all__ = [
     "PolicyStateValue",
     "RewardModel",
     "make_gaussian_actor",
+    "make_qvalue_network",
     "make_value_network",
 ]
