@@ -4,8 +4,9 @@ Run it from the repository root: ``python docs/examples/td3_mbae.py``. It trains
 particle world, with MBAE after TD3's Gaussian action noise. MBAE climbs V(s') = min_i Q_i(s', π(s'))
 of the world model's predicted next state (:class:`~torchrl_mbae.modules.PolicyStateValue`). It
 prints the evaluation return before and after, and the fraction of actions MBAE set. A few thousand
-frames are far too few for TD3 to improve the return (measured: −314.9 before, −324.3 after the
-default 3,200 frames); the loop is the point. ``tests/test_docs_examples.py`` runs it too.
+frames are far too few for TD3 to improve the return (``python docs/examples/td3_mbae.py``: −314.9
+before, −324.3 after the default 3,200 frames); the loop is the point. ``tests/test_docs_examples.py``
+runs it too.
 """
 import torch
 from tensordict.nn import TensorDictModule, TensorDictSequential
