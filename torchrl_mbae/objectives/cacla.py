@@ -159,6 +159,9 @@ class CACLALoss(LossModule):
     default_keys = _AcceptedKeys
     default_value_estimator = ValueEstimators.TD0
     SUPPORTED_VALUE_ESTIMATORS = (ValueEstimators.TD0, ValueEstimators.TD1, ValueEstimators.TDLambda)
+    # the allowed ``weighting`` and ``loss_function``; the pipeline's config schema reads them
+    WEIGHTINGS = _WEIGHTINGS
+    LOSS_FUNCTIONS = _LOSS_FUNCTIONS
     out_keys = [
         "loss_actor",
         "loss_value",
