@@ -7,13 +7,13 @@ from typing import TYPE_CHECKING
 
 from tensordict.nn import TensorDictModuleBase, TensorDictSequential
 from torch import nn
-from torchrl.modules import ProbabilisticActor, ValueOperator
 
 from torchrl_mbae.modules import MBAEExploration
 from torchrl_mbae.pipeline.loss_step import LossStep
 
 if TYPE_CHECKING:
     from torchrl_mbae.pipeline.builders.mbae import ModelBasedParts
+    from torchrl_mbae.pipeline.on_policy import OnPolicyUpdate
 
 __all__ = ["Agent"]
 
@@ -23,30 +23,34 @@ class Agent:
     """Everything that learns, and the policy that collects data.
 
     Attributes:
-        actor: the Gaussian policy; evaluation runs it under ``DETERMINISTIC`` exploration.
-        value: the state-value network.
-        policy: what the collector runs (the actor, followed by MBAE when it is on).
-        loss_steps: the optimisation steps run on each replay batch, by name (the log prefix).
+        actor: the policy; evaluation runs it under ``DETERMINISTIC`` exploration.
+        value: the state value MBAE climbs (a critic, or TD3's and SAC's ``PolicyStateValue``).
+        policy: what the collector runs (the actor and its exploration, followed by MBAE when it is on).
+        loss_steps: the optimisation steps run on each replay batch, by name (the log prefix), but for
+            ``on_policy.name``.
         agent_steps: the names in ``loss_steps`` that wait for ``world_model.pretrain_frames``.
         modules: every module with state, by name, for checkpoints.
         transferable: the names in ``modules`` that ``init_from`` loads.
         exploration: the MBAE module, or ``None``.
+        on_policy: for an on-policy learner (PPO, on-policy CACLA), the update run on each collected
+            ``[envs, time]`` batch instead of replay steps; ``None`` for an off-policy one.
     """
 
-    actor: ProbabilisticActor
-    value: ValueOperator
+    actor: TensorDictModuleBase
+    value: TensorDictModuleBase
     policy: TensorDictModuleBase
     loss_steps: dict[str, LossStep]
     agent_steps: tuple[str, ...]
     modules: dict[str, nn.Module]
     transferable: tuple[str, ...]
     exploration: MBAEExploration | None = None
+    on_policy: OnPolicyUpdate | None = None
 
     def with_model_based_parts(self, parts: ModelBasedParts) -> Agent:
-        """This agent with MBAE after its actor and the world model's steps and modules added."""
+        """This agent with MBAE after its policy and the world model's steps and modules added."""
         return dataclasses.replace(
             self,
-            policy=TensorDictSequential(self.actor, parts.exploration),
+            policy=TensorDictSequential(self.policy, parts.exploration),
             loss_steps={**self.loss_steps, **parts.loss_steps},
             agent_steps=(*self.agent_steps, *parts.agent_steps),
             modules={**self.modules, **parts.modules},

@@ -72,6 +72,7 @@ def validate_config(cfg: DictConfig) -> None:
         )
     if cfg.eval.num_envs > cfg.eval.episodes:
         raise _fail("eval.num_envs", cfg.eval.num_envs, f"must not exceed eval.episodes={cfg.eval.episodes}")
+    _check_learner(cfg)
     for key in ("resume", "init_from"):
         value = cfg[key]
         if value is None:
@@ -87,3 +88,21 @@ def validate_config(cfg: DictConfig) -> None:
             f"logger.backend={cfg.logger.backend} needs the {cfg.logger.backend} package: "
             f"pip install 'torchrl-mbae[{cfg.logger.backend}]'"
         )
+
+
+def _check_learner(cfg: DictConfig) -> None:
+    """The MBAE options a learner cannot give: DYNA and a target value need CACLA's off-policy critic, a
+    step in units of the policy's std needs a Gaussian policy with one."""
+    algo, mbae = cfg.algo, cfg.mbae
+    if not mbae.enabled:
+        return
+    has_critic_target = algo.name == "cacla"
+    learner = f"algo={algo.name}"
+    if cfg.dyna.every and not has_critic_target:
+        raise _fail("dyna.every", cfg.dyna.every,
+                    f"DYNA trains a state-value network against its target; {learner} has none: set dyna.every=0")
+    if mbae.value_use_target and algo.name in ("ppo", "cacla_on_policy"):
+        raise _fail("mbae.value_use_target", True, f"{learner} has no target value network")
+    if mbae.step_scale == "policy_std" and algo.name in ("td3", "sac"):
+        raise _fail("mbae.step_scale", "policy_std",
+                    f"algo={algo.name}'s policy has no action-space std: use mbae.step_scale=range")

@@ -151,7 +151,8 @@ class AlgoConfig:
 
     name: str = key("cacla", OneOf(tuple(LEARNERS)))
     gamma: float = key(0.99, UNIT)
-    # the exploration std, as a fraction of the action half-range
+    # the exploration std, as a fraction of the action half-range (TD3: AdditiveGaussianModule's std;
+    # PPO: the initial std of the learned one)
     std: float = key(0.2, POSITIVE)
     learn_std: bool = key(False)
     # CACLA: none | td | var (classic CACLA, δ-weighted, CACLA+Var)
@@ -166,6 +167,20 @@ class AlgoConfig:
     target_update: str = key("hard", OneOf(TARGET_UPDATES))
     target_update_interval: int = key(250, POSITIVE_INT)
     tau: float = key(0.005, Range(0, 1, open_low=True))
+    # on-policy CACLA and PPO: GAE's λ, passes over each collected batch, and PPO's minibatch
+    gae_lambda: float = key(0.95, UNIT)
+    num_epochs: int = key(10, POSITIVE_INT)
+    minibatch_size: int = key(64, POSITIVE_INT)
+    # PPO: the ratio's clip range and the critic and entropy terms' weights
+    clip_epsilon: float = key(0.2, Range(0, 1, open_low=True))
+    critic_coeff: float = key(0.25, NON_NEGATIVE)
+    entropy_coeff: float = key(0.0, NON_NEGATIVE)
+    # TD3: target policy smoothing noise and its clip, actor/target updates every policy_update_delay updates
+    policy_noise: float = key(0.2, NON_NEGATIVE)
+    noise_clip: float = key(0.5, NON_NEGATIVE)
+    policy_update_delay: int = key(2, POSITIVE_INT)
+    # SAC: the initial entropy temperature (learned towards the target entropy -action_dim)
+    alpha_init: float = key(1.0, POSITIVE)
 
 
 @dataclass

@@ -180,10 +180,14 @@ class Trainer:
 
     def _update(self, num_updates: int) -> dict[str, float]:
         outputs: dict[str, list[TensorDictBase]] = defaultdict(list)
-        pretraining = self.cfg.mbae.enabled and self.frames < self.cfg.world_model.pretrain_frames
+        pretraining = self._pretraining()
+        # an on-policy learner's step runs on the collected batch (_on_policy_update), not on replay
+        on_policy_name = self.agent.on_policy.name if self.agent.on_policy is not None else None
         for _ in range(num_updates):
             batch = self.replay_buffer.sample()
             for name, step in self.agent.loss_steps.items():
+                if name == on_policy_name:
+                    continue
                 if self.updates % step.every == 0 and not (pretraining and name in self.agent.agent_steps):
                     outputs[name].append(step(batch))
             self.updates += 1
@@ -192,6 +196,16 @@ class Trainer:
             for name, step_outputs in outputs.items()
             for key, value in _mean_outputs(step_outputs).items()
         }
+
+    def _pretraining(self) -> bool:
+        return self.cfg.mbae.enabled and self.frames < self.cfg.world_model.pretrain_frames
+
+    def _on_policy_update(self, data: TensorDictBase) -> dict[str, float]:
+        """An on-policy learner's epochs over the batch just collected (``[envs, time]``)."""
+        on_policy = self.agent.on_policy
+        if on_policy is None or self._pretraining():
+            return {}
+        return {f"{on_policy.name}/{key}": value for key, value in _mean_outputs(on_policy(data)).items()}
 
     def _exploration_metrics(self, data: TensorDictBase) -> dict[str, float]:
         """MBAE's share of the batch's actions, its step and its fallbacks, and the world model's
@@ -224,9 +238,10 @@ class Trainer:
         for key, value in metrics.items():
             self.logger.log_scalar(key, value, step=self.frames)
 
-    def _process_batch(self, data: TensorDictBase, collect_time: float) -> None:
-        """Stores a collected batch, runs the updates it is owed and logs."""
+    def _process_batch(self, batch: TensorDictBase, collect_time: float) -> None:
+        """Stores a collected ``[envs, time]`` batch, runs the updates it is owed and logs."""
         cfg = self.cfg
+        data = batch.reshape(-1)
         metrics = {"train/collect_fps": data.numel() / max(collect_time, 1e-9)}
         metrics.update(self._exploration_metrics(data))
         if self.transition_log is not None:
@@ -236,7 +251,10 @@ class Trainer:
         if self.agent.exploration is not None:
             self.agent.exploration.step(data.numel())
         warm = self.frames >= cfg.collector.init_random_frames
-        if warm and len(self.replay_buffer) >= cfg.replay_buffer.batch_size:
+        if warm:
+            metrics.update(self._on_policy_update(batch))
+        replay_steps = len(self.agent.loss_steps) - (self.agent.on_policy is not None)
+        if warm and replay_steps and len(self.replay_buffer) >= cfg.replay_buffer.batch_size:
             self.update_credit += data.numel() * cfg.optim.utd_ratio
             num_updates = int(self.update_credit)
             self.update_credit -= num_updates
@@ -284,7 +302,7 @@ class Trainer:
             collect_start = time.perf_counter()
             for data in collector:
                 collect_time = time.perf_counter() - collect_start
-                self._process_batch(data.reshape(-1), collect_time)
+                self._process_batch(data, collect_time)
                 if next_eval and self.frames >= next_eval:
                     self.evaluate()
                     next_eval = self._next_multiple(cfg.eval.every_frames)

@@ -12,10 +12,20 @@ from torchrl.envs import EnvBase
 
 from torchrl_mbae.pipeline.agent import Agent
 from torchrl_mbae.pipeline.builders.cacla import make_cacla_agent
+from torchrl_mbae.pipeline.builders.ppo import make_ppo_agent
+from torchrl_mbae.pipeline.builders.sac import make_sac_agent
+from torchrl_mbae.pipeline.builders.td3 import make_td3_agent
 
 __all__ = ["LEARNERS", "make_agent"]
 
-LEARNERS: dict[str, Callable[[DictConfig, EnvBase], Agent]] = {"cacla": make_cacla_agent}
+LEARNERS: dict[str, Callable[[DictConfig, EnvBase], Agent]] = {
+    "cacla": make_cacla_agent,
+    # the paper appendix's on-policy CACLA: CACLA's builder, on the collected batch only
+    "cacla_on_policy": make_cacla_agent,
+    "ppo": make_ppo_agent,
+    "sac": make_sac_agent,
+    "td3": make_td3_agent,
+}
 
 
 def make_agent(cfg: DictConfig, env: EnvBase) -> Agent:

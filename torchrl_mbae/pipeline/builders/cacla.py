@@ -1,9 +1,11 @@
-"""CACLA (van Hasselt & Wiering 2007), optionally with MBAE: the agent, read top-down."""
+"""CACLA (van Hasselt & Wiering 2007) off-policy, or on-policy (``algo=cacla_on_policy``, the paper's
+appendix), optionally with MBAE: the agent, read top-down."""
 from __future__ import annotations
 
 from omegaconf import DictConfig
 from tensordict.nn import TensorDictSequential
 from torchrl.envs import EnvBase
+from torchrl.objectives.utils import ValueEstimators
 
 from torchrl_mbae.modules.actor import make_gaussian_actor
 from torchrl_mbae.modules.value import make_value_network
@@ -12,12 +14,17 @@ from torchrl_mbae.pipeline.agent import Agent
 from torchrl_mbae.pipeline.builders.common import ACTIVATIONS, make_adam, make_target_updater
 from torchrl_mbae.pipeline.builders.mbae import make_model_based_parts
 from torchrl_mbae.pipeline.loss_step import LossStep
+from torchrl_mbae.pipeline.on_policy import OnPolicyUpdate
 
 __all__ = ["make_cacla_agent"]
 
 
 def make_cacla_agent(cfg: DictConfig, env: EnvBase) -> Agent:
     """The Gaussian actor, the value network, CACLA and, with ``mbae.enabled``, MBAE and its world model.
+
+    ``algo.name=cacla_on_policy`` trains on each collected batch only (``algo.num_epochs`` full-batch
+    steps, :class:`~torchrl_mbae.pipeline.on_policy.OnPolicyUpdate`) with TD(λ) advantages and no
+    target network.
 
     Examples:
         >>> from torchrl_mbae.pipeline.compose import compose_config
@@ -42,7 +49,9 @@ def make_cacla_agent(cfg: DictConfig, env: EnvBase) -> Agent:
     )
     value = make_value_network(observation_dim, hidden_sizes=cfg.network.value_hidden, activation=activation)
 
-    # the loss, its optimiser (a parameter group per network) and its target network
+    # the loss, its optimiser (a parameter group per network) and its target network; on-policy CACLA
+    # (paper appendix) has no target network and TD(λ) advantages, which are GAE's on the fresh batch
+    on_policy = cfg.algo.name == "cacla_on_policy"
     loss = CACLALoss(
         actor,
         value,
@@ -51,15 +60,21 @@ def make_cacla_agent(cfg: DictConfig, env: EnvBase) -> Agent:
         var_beta=cfg.algo.var_beta,
         normalize_advantage=cfg.algo.normalize_advantage,
         exploratory_only=cfg.algo.exploratory_only,
+        delay_value=not on_policy,
     )
-    loss.make_value_estimator(gamma=cfg.algo.gamma)
+    if on_policy:
+        loss.make_value_estimator(ValueEstimators.TDLambda, gamma=cfg.algo.gamma, lmbda=cfg.algo.gae_lambda)
+    else:
+        loss.make_value_estimator(gamma=cfg.algo.gamma)
     optimizer = make_adam(
         [(loss.actor_network_params, cfg.optim.actor_lr), (loss.value_network_params, cfg.optim.value_lr)],
         weight_decay=cfg.optim.weight_decay,
     )
-    loss_steps = {
-        "cacla": LossStep(loss, optimizer, grad_clip=cfg.optim.grad_clip, target_updater=make_target_updater(cfg.algo, loss))
-    }
+    step = LossStep(
+        loss, optimizer, grad_clip=cfg.optim.grad_clip,
+        target_updater=None if on_policy else make_target_updater(cfg.algo, loss),
+    )
+    loss_steps = {"cacla": step}
     agent = Agent(
         actor=actor,
         value=value,
@@ -68,6 +83,7 @@ def make_cacla_agent(cfg: DictConfig, env: EnvBase) -> Agent:
         agent_steps=("cacla",),
         modules={"actor": actor, "value": value, "cacla": loss},
         transferable=("actor", "value"),
+        on_policy=OnPolicyUpdate("cacla", step, num_epochs=cfg.algo.num_epochs) if on_policy else None,
     )
     if not cfg.mbae.enabled:
         return agent

@@ -96,8 +96,9 @@ def make_world_model(cfg: DictConfig, observation_dim: int, action_dim: int) -> 
 def make_model_based_parts(
     cfg: DictConfig,
     *,
-    value: TensorDictModuleBase,
-    target_value_params: TensorDictBase,
+    value: TensorDictModuleBase | None,
+    target_value_params: TensorDictBase | None = None,
+    exploration_value: TensorDictModuleBase | None = None,
     observation_dim: int,
     action_spec: TensorSpec,
 ) -> ModelBasedParts:
@@ -108,8 +109,12 @@ def make_model_based_parts(
             ``algo.gamma`` and ``collector.total_frames``.
 
     Keyword Args:
-        value: the learner's state-value network ``V(s)``, which MBAE and DYNA use.
+        value: the learner's state-value network ``V(s)``, which MBAE and DYNA use; ``None`` for a
+            learner whose MBAE value is ``exploration_value`` (TD3, SAC, PPO), which has no DYNA
+            (``pipeline/config.py`` rejects ``dyna.every`` for it).
         target_value_params: its target parameters (DYNA's target, and MBAE's with ``mbae.value_use_target``).
+        exploration_value: the value MBAE climbs when it is not ``value`` (or its target): TD3's and
+            SAC's :class:`~torchrl_mbae.modules.PolicyStateValue`, PPO's critic.
         observation_dim: the observation size.
         action_spec: the unbatched action spec (MBAE's bounds and step scale).
     """
@@ -154,7 +159,7 @@ def make_model_based_parts(
     mbae_cfg = cfg.mbae
     exploration = MBAEExploration(
         world_model,
-        _WithParams(value, target_value_params) if mbae_cfg.value_use_target else value,
+        exploration_value or (_WithParams(value, target_value_params) if mbae_cfg.value_use_target else value),
         spec=action_spec,
         p=mbae_cfg.p,
         action_lr_init=mbae_cfg.action_lr_init,

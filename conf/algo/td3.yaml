@@ -1,0 +1,38 @@
+# @package _global_
+# TD3 (Fujimoto et al. 2018) with TorchRL's TD3Loss: OFF-POLICY (replay buffer).
+# Exploration: constant Gaussian noise on the deterministic actor's action (AdditiveGaussianModule),
+# then MBAE on top of it (mbae.enabled). MBAE's value: V(s') = min_i Q_i(s', π(s')) over the loss's twin
+# Q-networks (torchrl_mbae.modules.PolicyStateValue).
+# Defaults: TorchRL's sota-implementations/td3/config.yaml (and td3/utils.py for the noise std).
+algo:
+  name: td3
+  gamma: 0.99
+  # AdditiveGaussianModule(std=0.1) in td3/utils.py (absolute; the action bounds here are [-1, 1])
+  std: 0.1
+  loss_function: l2
+  # target_update_polyak: 0.995
+  tau: 0.005
+  policy_noise: 0.2
+  noise_clip: 0.5
+  policy_update_delay: 2
+optim:
+  utd_ratio: 1.0
+  actor_lr: 3.0e-4
+  value_lr: 3.0e-4
+network:
+  actor_hidden: [256, 256]
+  value_hidden: [256, 256]
+  activation: relu
+collector:
+  # sota collects with one env; the schema's 10 batched envs give the same frames in fewer steps
+  frames_per_batch: 1_000
+  init_random_frames: 25_000
+replay_buffer:
+  size: 1_000_000
+  batch_size: 256
+mbae:
+  # a deterministic actor has no std to measure the step in
+  step_scale: range
+dyna:
+  # DYNA trains a state-value network; TD3 has none
+  every: 0
