@@ -24,4 +24,4 @@ def test_td3_mbae_example_trains():
     assert 0.15 < result["mbae_fraction"] < 0.35
     # the critic fits its TD3 targets: its loss over the last 20 updates is well below the first 20's
     losses = result["critic_losses"]
-    assert len(losses) == 80 and sum(losses[-20:]) < 0.5 * sum(losses[:20])
+    assert len(losses) == 120 and sum(losses[-20:]) < 0.5 * sum(losses[:20])
