@@ -7,6 +7,7 @@ which is resumable (:mod:`torchrl_mbae.pipeline.multirun`, docs/guide.md).
 from __future__ import annotations
 
 import json
+import signal
 import sys
 
 import hydra
@@ -20,12 +21,10 @@ from torchrl_mbae.pipeline.config import ConfigError
 
 __all__ = ["main"]
 
-# the exit status of a sweep stopped by Ctrl-C (128 + SIGINT), after the job in hand saved its checkpoint
-_INTERRUPTED = 130
-
-
 @hydra.main(config_path=str(CONFIG_DIR), config_name="config", version_base=None)
 def _train(cfg: DictConfig) -> None:
+    from torchrl_mbae.pipeline.checkpoint import CheckpointError
+    from torchrl_mbae.pipeline.guard import DivergenceError
     from torchrl_mbae.pipeline.multirun import continue_run
     from torchrl_mbae.pipeline.trainer import train
 
@@ -36,11 +35,22 @@ def _train(cfg: DictConfig) -> None:
         if cfg is None:
             print(json.dumps({"run_dir": run_dir, "skipped": "finished already"}))
             return
-    summary = train(cfg, run_dir)
+    try:
+        summary = train(cfg, run_dir)
+    except (ConfigError, CheckpointError) as error:
+        sys.exit(f"config error: {error}")
+    except DivergenceError as error:
+        sys.exit(str(error))
     print(json.dumps(summary, indent=2))
-    if multirun and summary["interrupted"]:
-        # Ctrl-C stops the whole sweep, not only this job; running it again resumes here
-        sys.exit(_INTERRUPTED)
+    if summary["interrupted"]:
+        # a stopped run is not a finished one: shells and schedulers see the signal in the status, and a
+        # sweep stops rather than start its next job; running it again resumes here
+        print(
+            f"stopped by {summary['stopped_by']} at frame {summary['frames']}; checkpoint {summary['checkpoint']}; "
+            f"continue with resume={summary['run_dir']}",
+            file=sys.stderr,
+        )
+        sys.exit(128 + signal.Signals[summary["stopped_by"]].value)
 
 
 def main() -> None:

@@ -1,6 +1,6 @@
 # @package _global_
 # Membrane robot, stack one box on the other (MuJoCo; DESIGN.md §6, docs/membrane.md).
-# 18-D observation, 5-D action; terminates when stacked at rest.
+# 20-D observation (with the boxes' face angles), 5-D action; terminates when stacked at rest.
 env:
   name: membrane_stack
   backend: gym
@@ -26,6 +26,6 @@ network:
   actor_hidden: [128, 64]
   value_hidden: [128, 64]
 collector:
-  # the same budget as membrane_target; a run stopped at 500k frames had not learned to stack
-  # yet (docs/membrane.md)
+  # the same budget as membrane_target; a 600k-frame CACLA run stacked in 18 % of 50 evaluation
+  # episodes, zero actions in 16 % (docs/membrane.md)
   total_frames: 1_000_000

@@ -1,15 +1,19 @@
 """Model-Based Action Exploration (MBAE) as a TorchRL exploration module."""
 from __future__ import annotations
 
+import functools
 import math
+
+from collections.abc import Callable, Mapping
 
 import torch
 from tensordict import TensorDict, TensorDictBase
-from tensordict.nn import TensorDictModuleBase
+from tensordict.nn import TensorDictModule, TensorDictModuleBase
 from tensordict.utils import NestedKey
 from torchrl.data.tensor_specs import Bounded, Composite, TensorSpec, Unbounded
 from torchrl.envs.utils import exploration_type, ExplorationType
 
+from torchrl_mbae.modules.dynamics import DeterministicDynamicsModel
 from torchrl_mbae.modules.schedules import log_temperature
 
 __all__ = ["MBAEExploration"]
@@ -17,6 +21,8 @@ __all__ = ["MBAEExploration"]
 _NORMALIZATIONS = ("std", "l2", "none")
 _STARTS = ("sample", "mean")
 _SCHEDULES = ("linear", "temperature")
+# with compile=True, the chosen rows are padded to a multiple of this
+_ROW_BUCKET = 8
 
 
 class MBAEExploration(TensorDictModuleBase):
@@ -33,21 +39,23 @@ class MBAEExploration(TensorDictModuleBase):
        ``action_lr``, by ``|N(0, 1)|`` (one draw per sample) if ``random_length``,
        and, for a bounded spec, by ``(high - low) / 2`` (or, with
        ``policy_scale_key``, by the policy's std instead);
-    4. ``a + Δ`` is projected into the spec's bounds.
+    4. ``a + Δ`` is projected into the spec (``spec.project``).
 
-    With ``normalize="l2"``, ``random_length=False``, ``num_samples=1`` and no
-    spec, a chosen action becomes exactly ``a + action_lr * g / ||g||``.
+    With ``normalize="l2"``, ``random_length=False``, ``num_samples=1`` and an
+    :class:`~torchrl.data.Unbounded` spec, a chosen action becomes exactly
+    ``a + action_lr * g / ||g||``.
 
     Exploration happens under ``interaction_type()`` ``RANDOM`` or ``None``.
     Under ``DETERMINISTIC``, ``MODE`` and ``MEAN`` the action passes through
     unchanged. In every case ``tensordict[mbae_key]`` is written as a bool of
     shape ``[*batch, 1]``, True where MBAE set the action.
 
-    The gradient is taken with :func:`torch.autograd.grad` with respect to a
-    detached copy of the action, inside :func:`torch.enable_grad`, so the module
-    works in a collector (which calls the policy under :func:`torch.no_grad`),
-    leaves no ``.grad`` on any parameter and keeps no graph. Only the chosen
-    samples are evaluated, in one vectorised pass; the batch may have any shape
+    The gradient is taken with respect to a detached copy of the action only
+    (:func:`torch.autograd.grad` inside :func:`torch.enable_grad`; with
+    ``compile=True``, :func:`torch.func.grad`), so the module works in a
+    collector (which calls the policy under :func:`torch.no_grad`), leaves no
+    ``.grad`` on any parameter and keeps no graph. Only the chosen samples are
+    evaluated, in one vectorised pass; the batch may have any shape
     (the action's last dimension is its only event dimension). Replaced actions
     are constants: they carry no gradient back to the policy.
 
@@ -85,11 +93,13 @@ class MBAEExploration(TensorDictModuleBase):
             code's variant.)
 
     Keyword Args:
-        spec (TensorSpec, optional): the action spec. A
+        spec (TensorSpec): the action spec, needed to explore. A
             :class:`~torchrl.data.Bounded` spec scales ``Δ`` by
-            ``(high - low) / 2`` and bounds the result; ``None`` or an unbounded
-            spec does neither. Can be set later through the :attr:`spec`
-            property. Defaults to ``None``.
+            ``(high - low) / 2`` and bounds the result; an
+            :class:`~torchrl.data.Unbounded` one does neither. It can be set
+            later through the :attr:`spec` property (TorchRL's collectors fill
+            in the spec only for their own exploration modules), but an
+            exploring call without one raises. Defaults to ``None``.
         p (float): probability, per sample, of replacing the action. Defaults to
             ``0.25``.
         action_lr_init (float): initial step size. Defaults to ``1.0``.
@@ -141,6 +151,17 @@ class MBAEExploration(TensorDictModuleBase):
             (``mask_key="exploratory"``) this makes ``p`` the share of the
             *exploring* actions that MBAE sets, as in the reference code.
             Defaults to ``None`` (every sample can be chosen).
+        compile (bool): compute ``Δ`` (the gradient through both networks, its
+            normalisation and scaling) in one graph compiled with
+            :func:`torch.compile` around :func:`torch.func.grad`. The chosen rows
+            are padded to a multiple of 8, and each padded size compiles once per
+            process on its first call (tens of seconds on a CPU; the inductor
+            cache, ``TORCHINDUCTOR_CACHE_DIR``, makes later processes faster).
+            Compiled random draws (model noise, dropout, ``|N(0, 1)|``) differ
+            from eager ones, so results agree in distribution, not number for
+            number. Every padded size and every module instance is one more
+            compiled variant; past ``torch._dynamo.config.recompile_limit`` of
+            them, dynamo warns and runs the rest eagerly. Defaults to ``False``.
 
     Attributes:
         frames (Tensor): buffer, frames passed to :meth:`step` so far.
@@ -168,13 +189,14 @@ class MBAEExploration(TensorDictModuleBase):
         >>> import torch
         >>> from tensordict import TensorDict
         >>> from tensordict.nn import TensorDictModule
+        >>> from torchrl.data import Unbounded
         >>> from torchrl_mbae.modules import MBAEExploration
         >>> world_model = TensorDictModule(
         ...     lambda s, a: s + a, in_keys=["observation", "action"], out_keys=["next_observation"])
         >>> value = TensorDictModule(
         ...     lambda s: -s.pow(2).sum(-1, keepdim=True), in_keys=["observation"], out_keys=["state_value"])
-        >>> mbae = MBAEExploration(world_model, value, p=1.0, normalize="l2", random_length=False,
-        ...                        action_lr_init=0.5)
+        >>> mbae = MBAEExploration(world_model, value, spec=Unbounded(shape=(2,)), p=1.0,
+        ...                        normalize="l2", random_length=False, action_lr_init=0.5)
         >>> td = TensorDict({"observation": torch.tensor([[3.0, 4.0]]), "action": torch.zeros(1, 2)}, [1])
         >>> with torch.no_grad():
         ...     td = mbae(td)
@@ -212,6 +234,7 @@ class MBAEExploration(TensorDictModuleBase):
         temperature_exponent: float = 3.0,
         temperature_min: float = 0.25,
         mask_key: NestedKey | None = None,
+        compile: bool = False,
     ) -> None:
         _check_choice("normalize", normalize, _NORMALIZATIONS)
         _check_choice("start_from", start_from, _STARTS)
@@ -268,6 +291,7 @@ class MBAEExploration(TensorDictModuleBase):
         self.schedule = schedule
         self.temperature_exponent = temperature_exponent
         self.temperature_min = temperature_min
+        self.compile = compile
 
         self.register_buffer("frames", torch.zeros((), dtype=torch.long))
         self.register_buffer("action_lr", torch.tensor(float(action_lr_init)))
@@ -349,6 +373,7 @@ class MBAEExploration(TensorDictModuleBase):
     def _explore(
         self, tensordict: TensorDictBase, action: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor]:
+        self._check_spec()
         batch_shape = action.shape[:-1]
         flat_action = action.reshape(-1, action.shape[-1])
         num_total = flat_action.shape[0]
@@ -375,17 +400,15 @@ class MBAEExploration(TensorDictModuleBase):
         observation = chosen_rows(self.observation_key)
         start = chosen_rows(self.loc_key) if self.start_from == "mean" else flat_action[chosen]
         start = start.detach()
-        bounds = self._bounds(action)
-        if bounds is not None:
-            low, high = (bound.reshape(num_total, -1)[chosen] for bound in bounds)
         if self.policy_scale_key is not None:
             step_scale = chosen_rows(self.policy_scale_key).detach()
         else:
-            step_scale = None if bounds is None else (high - low) / 2
+            bounds = self._bounds(action)
+            step_scale = (
+                None if bounds is None else ((bounds[1] - bounds[0]) / 2).reshape(num_total, -1)[chosen]
+            )
         delta = self._delta(observation, start, step_scale=step_scale)
         new_action = start + delta
-        if bounds is not None:
-            new_action = torch.maximum(torch.minimum(new_action, high), low)
 
         finite = delta.isfinite().all(-1) & new_action.isfinite().all(-1)
         self.num_nonfinite.add_((~finite).sum())
@@ -397,7 +420,13 @@ class MBAEExploration(TensorDictModuleBase):
         self.last_mean_delta_norm.copy_(
             delta[finite].norm(dim=-1).mean().nan_to_num(0.0)
         )
-        flat_action = flat_action.index_put((kept,), new_action[finite].to(action.dtype))
+        # the spec projects the whole action (its bounds may be batched like the env); only the
+        # rows MBAE set are taken from it, so the others keep the actor's graph
+        proposal = flat_action.detach().index_put((kept,), new_action[finite].to(action.dtype))
+        projected = self._spec[self.action_key].project(proposal.reshape(action.shape))
+        flat_action = torch.where(
+            changed.unsqueeze(-1), projected.reshape(num_total, -1), flat_action
+        )
         return flat_action.reshape(action.shape), changed.reshape(batch_shape)
 
     def action_delta(
@@ -427,6 +456,7 @@ class MBAEExploration(TensorDictModuleBase):
             ``Δ`` of shape ``[N, action_dim]``; rows where the value, the reward
             or the gradient is non-finite are NaN.
         """
+        self._check_spec()
         if policy_scale is None:
             bounds = self._bounds(action)
             step_scale = None if bounds is None else (bounds[1] - bounds[0]) / 2
@@ -441,6 +471,32 @@ class MBAEExploration(TensorDictModuleBase):
         *,
         step_scale: torch.Tensor | None,
     ) -> torch.Tensor:
+        if not self.compile:
+            return self._eager_delta(observation, action, step_scale)
+        # The compiled graph has static shapes (dropout under torch.func.grad does not trace with
+        # symbolic ones), so the rows are padded to a multiple of _ROW_BUCKET: a few graphs serve
+        # every number of chosen rows. Rows are independent, so padding changes no real row.
+        num_rows = action.shape[0]
+        padding = -num_rows % _ROW_BUCKET
+
+        def padded(tensor: torch.Tensor | None, value: float = 0.0) -> torch.Tensor | None:
+            if tensor is None or not padding:
+                return tensor
+            return torch.cat([tensor, tensor.new_full((padding, *tensor.shape[1:]), value)])
+
+        # no_grad outside the compiled function: its results carry no graph to the parameters
+        with torch.no_grad():
+            delta = _compiled(MBAEExploration._eager_delta)(
+                self, padded(observation), padded(action), padded(step_scale, 1.0)
+            )
+        return delta[:num_rows]
+
+    def _eager_delta(
+        self,
+        observation: torch.Tensor,
+        action: torch.Tensor,
+        step_scale: torch.Tensor | None,
+    ) -> torch.Tensor:
         gradient, finite = self._action_gradient(observation, action)
         delta = self.action_lr * self._normalized(gradient)
         if self.random_length:
@@ -452,46 +508,58 @@ class MBAEExploration(TensorDictModuleBase):
             delta = delta * step_scale
         return torch.where(finite.unsqueeze(-1), delta, torch.nan)
 
+    def _objective(self, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """The value (mixed with the reward) of ``num_samples`` model draws per row, stacked."""
+        repeats, num_rows = self.num_samples, action.shape[0]
+        observation = observation.expand(repeats, *observation.shape).reshape(
+            repeats * num_rows, *observation.shape[1:]
+        )
+        action = action.expand(repeats, *action.shape).reshape(repeats * num_rows, -1)
+        inputs = {self.observation_key: observation, self.action_key: action}
+        next_observation = _first_output(self.world_model, inputs)
+        objective = _first_output(
+            self.value_network, {self.value_network.in_keys[0]: next_observation}
+        )
+        if self.reward_model is not None:
+            reward = _first_output(self.reward_model, inputs)
+            objective = self.gamma * objective + (1.0 - self.gamma) * reward
+        return objective
+
     def _action_gradient(
         self, observation: torch.Tensor, action: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """The action gradient averaged over ``num_samples`` draws, and which rows are finite."""
+
+        if torch.compiler.is_compiling():
+            # traced, the functional gradient lets the forward and the backward fuse into one graph
+
+            def total(action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+                objective = self._objective(observation, action)
+                return objective.sum(), objective
+
+            gradient, objective = torch.func.grad(total, has_aux=True)(action)
+        else:
+            gradient, objective = self._autograd_gradient(observation, action)
         num_rows = action.shape[0]
-        repeats = self.num_samples
+        finite = objective.reshape(self.num_samples, num_rows, -1).isfinite().all(-1).all(0)
+        gradient = gradient / self.num_samples
+        return gradient, finite & gradient.isfinite().all(-1)
+
+    def _autograd_gradient(
+        self, observation: torch.Tensor, action: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The gradient of the summed objective and the objective, in eager mode."""
         with torch.enable_grad():
             leaf = action.detach().requires_grad_(True)
-            # The repeated rows share the leaf, so autograd sums their gradients.
-            inputs = TensorDict(
-                {
-                    self.observation_key: observation.detach()
-                    .expand(repeats, *observation.shape)
-                    .reshape(repeats * num_rows, *observation.shape[1:]),
-                    self.action_key: leaf.expand(repeats, *leaf.shape).reshape(
-                        repeats * num_rows, -1
-                    ),
-                },
-                batch_size=[repeats * num_rows],
-            )
-            next_observation = self.world_model(inputs.copy()).get(
-                self.world_model.out_keys[0]
-            )
-            value_input = TensorDict(
-                {self.value_network.in_keys[0]: next_observation},
-                batch_size=[repeats * num_rows],
-            )
-            objective = self.value_network(value_input).get(self.value_network.out_keys[0])
-            if self.reward_model is not None:
-                reward = self.reward_model(inputs.copy()).get(self.reward_model.out_keys[0])
-                objective = self.gamma * objective + (1.0 - self.gamma) * reward
-            finite = objective.reshape(repeats, num_rows, -1).isfinite().all(-1).all(0)
+            objective = self._objective(observation.detach(), leaf)
+            # rows are independent, so the gradient of the sum is every row's own gradient
             if objective.requires_grad:
                 (gradient,) = torch.autograd.grad(
                     objective.sum(), leaf, allow_unused=True, materialize_grads=True
                 )
             else:
                 gradient = torch.zeros_like(leaf)
-        gradient = gradient / repeats
-        return gradient, finite & gradient.isfinite().all(-1)
+        return gradient, objective.detach()
 
     def _normalized(self, gradient: torch.Tensor) -> torch.Tensor:
         if self.normalize == "none":
@@ -506,6 +574,15 @@ class MBAEExploration(TensorDictModuleBase):
             scale = torch.where(scale > tolerance, scale, rms)
         # g = 0 gives scale = 0: the normalised gradient is 0, not NaN.
         return gradient / torch.where(scale > 0, scale, torch.ones_like(scale))
+
+    def _check_spec(self) -> None:
+        if self._spec is None:
+            # a silent default would skip the step scaling and the bounds
+            raise RuntimeError(
+                "MBAEExploration has no action spec: pass spec=env.action_spec_unbatched (or set "
+                "its spec property), or spec=Unbounded(shape=...) for an unbounded action; "
+                "TorchRL's Collector fills in the spec only for its own exploration modules."
+            )
 
     def _bounds(self, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor] | None:
         """The spec's bounds expanded to ``action``'s shape, or ``None`` if unbounded."""
@@ -524,6 +601,34 @@ class MBAEExploration(TensorDictModuleBase):
                 f"broadcast to the action's shape {tuple(action.shape)}; give "
                 "MBAEExploration the unbatched action spec."
             ) from error
+
+
+@functools.cache
+def _compiled(function: Callable) -> Callable:
+    """``function`` compiled once per process (compiling is lazy: it happens at the first call).
+
+    Static shapes: the caller pads its rows into a few sizes.
+    """
+    return torch.compile(function, dynamic=False)
+
+
+def _first_output(
+    module: TensorDictModuleBase, inputs: Mapping[NestedKey, torch.Tensor]
+) -> torch.Tensor:
+    """``module``'s ``out_keys[0]`` computed from ``inputs`` (tensors by key).
+
+    A plain :class:`~tensordict.nn.TensorDictModule` and a
+    :class:`~torchrl_mbae.modules.DeterministicDynamicsModel` are called on the
+    tensors, skipping the TensorDict, whose per-call overhead dominates at
+    MBAE's batch sizes; any other module runs on a TensorDict of ``inputs``.
+    """
+    if type(module).forward is TensorDictModule.forward and module._kwargs is None:
+        output = module._call_module(tuple(inputs[key] for key in module.in_keys))
+        return output[0] if isinstance(output, tuple) else output
+    if isinstance(module, DeterministicDynamicsModel):
+        return module.predict(inputs[module.observation_key], inputs[module.action_key])
+    batch_size = next(iter(inputs.values())).shape[:1]
+    return module(TensorDict(dict(inputs), batch_size=batch_size)).get(module.out_keys[0])
 
 
 def _check_choice(name: str, value: str, choices: tuple[str, ...]) -> None:

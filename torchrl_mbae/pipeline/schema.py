@@ -5,7 +5,8 @@ same keys), so arms of a sweep share their overrides. The types are enforced by 
 config is composed; the ranges and the allowed choices are declared here, next to each default, and
 checked by :func:`check_schema`. The choices come from the components that take them.
 
-A config key is one field: its default, a short "why" comment, and ``rule=`` its range or choices.
+A config key is one field: ``name: type = key(default, rule)``, with a short "why" comment above it;
+the rule is its range or its choices (docs/guide.md, "How to add a config key / a learner").
 """
 from __future__ import annotations
 
@@ -25,8 +26,12 @@ from torchrl_mbae.pipeline.builders.common import ACTIVATIONS, EXPLORATION_GATES
 from torchrl_mbae.pipeline.builders.mbae import STEP_SCALES, WORLD_MODELS
 from torchrl_mbae.pipeline.env import ENV_BACKENDS
 from torchrl_mbae.pipeline.logger import LOGGER_BACKENDS, WANDB_MODES
+from torchrl_mbae.pipeline.preflight import device_problem, serial_port_problem
 
-__all__ = ["TrainConfig", "Range", "OneOf", "Sizes", "Bounds", "key", "check_schema", "section_schema", "EVAL_MAX_NUM_ENVS", "SCHEMA_NAME"]
+__all__ = [
+    "TrainConfig", "key", "Range", "OneOf", "Sizes", "Bounds", "POSITIVE_INT", "NON_NEGATIVE_INT", "POSITIVE",
+    "NON_NEGATIVE", "UNIT", "check_schema", "section_schema", "EVAL_MAX_NUM_ENVS", "SCHEMA_NAME",
+]
 
 SCHEMA_NAME = "train_schema"
 # eval.num_envs defaults to min(eval.episodes, this): one batched round of episodes, within reason
@@ -159,7 +164,7 @@ class EnvConfig:
     obstacles: bool = key(True)
     observe_position: bool = key(False)
     # membrane hardware: the serial port, the camera and the tracker calibration (conf/env/membrane_hw_target.yaml)
-    port: Optional[str] = key(None)
+    port: Optional[str] = key(None, serial_port_problem, optional=True)
     camera: Optional[str] = key(None)
     calibration: Optional[str] = key(None)
 
@@ -170,7 +175,8 @@ class AlgoConfig:
 
     name: str = key("cacla", OneOf(tuple(LEARNERS)))
     gamma: float = key(0.99, UNIT)
-    # the exploration std, as a fraction of the action half-range
+    # the exploration std, as a fraction of the action half-range (TD3: AdditiveGaussianModule's std;
+    # PPO: the initial std of the learned one)
     std: float = key(0.2, POSITIVE)
     learn_std: bool = key(False)
     # CACLA: none | td | var (classic CACLA, δ-weighted, CACLA+Var)
@@ -185,6 +191,20 @@ class AlgoConfig:
     target_update: str = key("hard", OneOf(TARGET_UPDATES))
     target_update_interval: int = key(250, POSITIVE_INT)
     tau: float = key(0.005, Range(0, 1, open_low=True))
+    # on-policy CACLA and PPO: GAE's λ, passes over each collected batch, and PPO's minibatch
+    gae_lambda: float = key(0.95, UNIT)
+    num_epochs: int = key(10, POSITIVE_INT)
+    minibatch_size: int = key(64, POSITIVE_INT)
+    # PPO: the ratio's clip range and the critic and entropy terms' weights
+    clip_epsilon: float = key(0.2, Range(0, 1, open_low=True))
+    critic_coeff: float = key(0.25, NON_NEGATIVE)
+    entropy_coeff: float = key(0.0, NON_NEGATIVE)
+    # TD3: target policy smoothing noise and its clip, actor/target updates every policy_update_delay updates
+    policy_noise: float = key(0.2, NON_NEGATIVE)
+    noise_clip: float = key(0.5, NON_NEGATIVE)
+    policy_update_delay: int = key(2, POSITIVE_INT)
+    # SAC: the initial entropy temperature (learned towards the target entropy -action_dim)
+    alpha_init: float = key(1.0, POSITIVE)
 
 
 @dataclass
@@ -233,6 +253,9 @@ class MBAEConfig:
     # choose only among the exploring actions (needs exploration.gate=temperature): p is then the share
     # of the exploring actions that MBAE sets (the reference's model_based_action_omega)
     exploring_only: bool = key(False)
+    # compute MBAE's step in one torch.compile'd graph (compiles for tens of seconds at the start;
+    # TORCHINDUCTOR_CACHE_DIR keeps the result for later runs); see docs/results.md, Speed
+    compile: bool = key(False)
 
 
 @dataclass
@@ -325,7 +348,7 @@ class EvalConfig:
     # deterministic episodes per evaluation
     episodes: int = key(10, POSITIVE_INT)
     # parallel eval envs, at most `episodes`; by default min(episodes, EVAL_MAX_NUM_ENVS)
-    num_envs: Optional[int] = key(f"${{min:${{eval.episodes}},{EVAL_MAX_NUM_ENVS}}}", POSITIVE_INT)
+    num_envs: int = key(f"${{min:${{eval.episodes}},{EVAL_MAX_NUM_ENVS}}}", POSITIVE_INT)
 
 
 @dataclass
@@ -345,17 +368,29 @@ class LoggerConfig:
 
 
 @dataclass
+class GuardConfig:
+    """The divergence guard (docs/guide.md, "Reliability"); every update's losses are checked always."""
+
+    # check every parameter for NaN and inf every this many updates (0: never)
+    check_params_every: int = key(100, NON_NEGATIVE_INT)
+    # warn when the actor loss has been exactly 0 for this many updates in a row (0: never)
+    collapse_updates: int = key(500, NON_NEGATIVE_INT)
+
+
+@dataclass
 class TrainConfig:
     """The whole training config. ``python train.py --cfg job`` prints it composed."""
 
     seed: int = key(0, NON_NEGATIVE_INT)
-    device: str = key("cpu")
+    device: str = key("cpu", device_problem)
     # a run directory (or its checkpoint file) to continue from: modules, optimisers, replay buffer,
     # frame counter, annealing and RNG state are restored; the config is the one given now
     resume: Optional[str] = key(None)
     # a checkpoint (or run directory) whose trained modules and observation statistics initialise this
     # run; optimisers, replay buffer and counters start fresh (sim-to-real transfer)
     init_from: Optional[str] = key(None)
+    # resume even where the config differs from the checkpoint's outside the keys a resume may change
+    resume_force: bool = key(False)
     progress_bar: bool = key(True)
     # torch intra-op threads; small nets run fastest on one thread
     num_threads: int = key(1, POSITIVE_INT)
@@ -372,6 +407,7 @@ class TrainConfig:
     eval: EvalConfig = _section(EvalConfig)
     checkpoint: CheckpointConfig = _section(CheckpointConfig)
     logger: LoggerConfig = _section(LoggerConfig)
+    guard: GuardConfig = _section(GuardConfig)
 
 
 def _section_type(schema_field) -> type | None:
