@@ -15,13 +15,8 @@ import serial
 from torchrl_mbae_envs.membrane import protocol
 from torchrl_mbae_envs.membrane.calibration import TrackerCalibration
 from torchrl_mbae_envs.membrane.camera import SnapshotFrames
-from torchrl_mbae_envs.membrane.emulator import (
-    FAULTS,
-    FIRMWARE_CONTROL_PERIOD,
-    FIRMWARE_RESET_SPEED,
-    EmulatedFirmware,
-    MembraneEmulator,
-)
+from torchrl_mbae_envs.membrane.emulated_firmware import FIRMWARE_CONTROL_PERIOD, FIRMWARE_RESET_SPEED, EmulatedFirmware
+from torchrl_mbae_envs.membrane.emulator_device import FAULTS, MembraneEmulator
 from torchrl_mbae_envs.membrane.protocol import StatusFlag
 from torchrl_mbae_envs.membrane.tracker import BallTracker
 

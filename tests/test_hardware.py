@@ -17,8 +17,10 @@ import torch
 
 import torchrl_mbae_envs  # noqa: F401  (registers the gymnasium ids)
 from torchrl_mbae_envs.membrane import protocol
-from torchrl_mbae_envs.membrane.emulator import FIRMWARE_CONTROL_PERIOD, MembraneEmulator
-from torchrl_mbae_envs.membrane.hardware import FRAME_WORKSPACE, MembraneDeviceError, MembraneHardwareEnv, SerialLink
+from torchrl_mbae_envs.membrane.emulated_firmware import FIRMWARE_CONTROL_PERIOD
+from torchrl_mbae_envs.membrane.emulator_device import MembraneEmulator
+from torchrl_mbae_envs.membrane.hardware import FRAME_WORKSPACE, MembraneDeviceError, MembraneHardwareEnv
+from torchrl_mbae_envs.membrane.serial_link import SerialLink
 from torchrl_mbae_envs.membrane.safety import CommandLimiter, SafetyLimits
 from torchrl_mbae_envs.membrane.sim import MembraneSim
 from torchrl_mbae_envs.membrane.target import target_reward
@@ -323,7 +325,7 @@ def test_envs_on_one_port_share_the_robot_and_an_interrupted_episode_truncates(e
 
 def test_reconnection_is_bounded_and_logged(tmp_path, caplog):
     calibration = MembraneEmulator(camera_size=SMALL_CAMERA).calibration
-    with caplog.at_level(logging.WARNING, logger="torchrl_mbae_envs.membrane.hardware"):
+    with caplog.at_level(logging.WARNING, logger="torchrl_mbae_envs.membrane.serial_link"):
         with pytest.raises(MembraneDeviceError, match="cannot reach the robot on .*: 3 attempts over"):
             MembraneHardwareEnv(port=str(tmp_path / "nothing"), camera=iter(()), calibration=calibration,
                                 connect_attempts=3, retry_delay_s=0.01)

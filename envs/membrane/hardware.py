@@ -9,7 +9,7 @@ so a policy trained in simulation runs on the robot unchanged. It owns
   ``VideoCapture`` or a device index, a snapshot file, any iterator of BGR frames), whose frames
   a :class:`~torchrl_mbae_envs.membrane.tracker.BallTracker` turns into the ball's position and velocity.
 
-With ``port="emulator"`` it starts a :class:`~torchrl_mbae_envs.membrane.emulator.MembraneEmulator` for a dry
+With ``port="emulator"`` it starts a :class:`~torchrl_mbae_envs.membrane.emulator_device.MembraneEmulator` for a dry
 run, uses its camera and calibration, and stops it on :meth:`MembraneHardwareEnv.close`.
 
 Each step sends the action's pin-velocity command, waits for the end of the control period and
@@ -26,7 +26,7 @@ cannot be reset) raises :class:`MembraneDeviceError`, from ``reset``.
 Examples:
     >>> import gymnasium as gym
     >>> import numpy as np
-    >>> import envs
+    >>> import torchrl_mbae_envs
     >>> env = gym.make("MembraneHardware-v0", port="emulator",
     ...                emulator={"seed": 0, "camera_size": (320, 240), "reset_speed": 25.0})
     >>> observation, info = env.reset(seed=0)
@@ -39,441 +39,40 @@ Examples:
 """
 from __future__ import annotations
 
-import atexit
 import collections
-import functools
 import logging
 import math
-import os
-import select
-import threading
 import time
-import weakref
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import cv2
 import gymnasium as gym
 import numpy as np
-import serial
 
 from torchrl_mbae_envs.membrane import protocol
 from torchrl_mbae_envs.membrane.calibration import TrackerCalibration
-from torchrl_mbae_envs.membrane.camera import CameraSpec, open_camera
-from torchrl_mbae_envs.membrane.emulator import MembraneEmulator
-from torchrl_mbae_envs.membrane.protocol import StatusFlag
-from torchrl_mbae_envs.membrane.safety import FIRMWARE_TRAVEL, CommandLimiter, SafetyLimits
+from torchrl_mbae_envs.membrane.camera import CameraSpec
+from torchrl_mbae_envs.membrane.emulator_device import MembraneEmulator
+from torchrl_mbae_envs.membrane.robot_registry import EMULATOR, SharedRobot, open_robot, plain_options, release_robot
+from torchrl_mbae_envs.membrane.safety import CommandLimiter, SafetyLimits
+from torchrl_mbae_envs.membrane.serial_link import MembraneDeviceError, Reply, SerialLink, SerialLinkError
 from torchrl_mbae_envs.membrane.sim import NUM_PINS, OBJECT_X_RANGE, TARGET_Y_RANGE
 from torchrl_mbae_envs.membrane.target import GOAL_RADIUS, target_reward
 from torchrl_mbae_envs.membrane.tracker import BallEstimate, BallTracker
 
-__all__ = [
-    "EMULATOR",
-    "FRAME_WORKSPACE",
-    "MembraneDeviceError",
-    "SerialLinkError",
-    "Reply",
-    "SerialLink",
-    "MembraneHardwareEnv",
-]
+__all__ = ["FRAME_WORKSPACE", "MAX_BALL_SPEED", "MembraneDeviceError", "MembraneHardwareEnv"]
 
 logger = logging.getLogger(__name__)
 
-#: The ``port`` (and ``camera``) value that starts the device emulator.
-EMULATOR = "emulator"
 #: The frame's inner rectangle ``((x_min, y_min), (x_max, y_max))`` in u (docs/membrane.md:
 #: 26.7 u wide, floor at -5, ceiling at 30): a tracked ball outside it is implausible.
 FRAME_WORKSPACE = ((0.0, -5.0), (26.7, 30.0))
 #: The fastest plausible ball, u/s: a full-speed stroke throws it at about 25 u/s, so four
 #: times that is a jump of the detection, not a motion of the ball.
 MAX_BALL_SPEED = 100.0
-_HOLDING = StatusFlag.STOPPED | StatusFlag.WATCHDOG | StatusFlag.RESETTING
-_WATCHDOG_S = protocol.WATCHDOG_MS / 1000
-_SEQUENCE_MODULUS = 2**16
-_REMEMBERED_FRAMES = 256  # sent frames and replies the link remembers, for matching late replies
 _WIRE_TOLERANCE = 1.5 / protocol.POSITION_SCALE  # a reported setpoint equals a target to within this
-# A frame takes 2 ms at 115200 baud, so a write that blocks this long has a port that does not
-# drain. pyserial also fails a write that was merely descheduled this long, hence not shorter.
-_WRITE_TIMEOUT_S = 0.5
-
-
-class MembraneDeviceError(RuntimeError):
-    """The robot cannot be reached, or cannot be reset, after the bounded retries."""
-
-
-class SerialLinkError(MembraneDeviceError):
-    """The serial port failed (disconnected, unwritable, not open)."""
-
-
-@dataclass(frozen=True)
-class Reply:
-    """A STATUS frame the host received.
-
-    Attributes:
-        status: the decoded frame.
-        latency_s: seconds from sending the acknowledged command to receiving this reply (an
-            upper bound when the host was not waiting for it).
-        received_at: ``time.monotonic()`` at reception.
-
-    Examples:
-        >>> Reply(status=protocol.Status(sequence=0, ack_sequence=3), latency_s=0.004, received_at=0.0).status.ack_sequence
-        3
-    """
-
-    status: protocol.Status
-    latency_s: float
-    received_at: float
-
-
-_OPEN_LINKS: weakref.WeakSet[SerialLink] = weakref.WeakSet()
-
-
-@atexit.register
-def _close_links_at_exit() -> None:
-    # a process that ends without closing its env still leaves the robot stopped
-    for link in list(_OPEN_LINKS):
-        link.close()
-
-
-class SerialLink:
-    """The host end of the serial link: frames, sequence numbers, replies, STOP and bounded reconnection.
-
-    Args:
-        port: what pyserial's ``serial_for_url`` opens: a device path, a pseudo-terminal, a URL.
-
-    Keyword Args:
-        baudrate: the line speed.
-        connect_attempts: tries of :meth:`connect` before it gives up.
-        retry_delay_s: the wait after the first failed try; it doubles after each further one.
-        reply_timeout_s: how long :meth:`connect` waits for the device's reply.
-
-    Every (re)connection starts with a STOP, so a robot left moving by a lost link stops first.
-    Open links are sent a STOP and closed at interpreter exit.
-
-    Examples:
-        >>> from torchrl_mbae_envs.membrane.emulator import MembraneEmulator
-        >>> with MembraneEmulator(seed=0, camera_size=(64, 48)) as emulator:
-        ...     link = SerialLink(emulator.port)
-        ...     link.connect()
-        ...     reply = link.wait_for_reply(link.send_reset([1.0] * 5), timeout=0.5)
-        ...     link.close()
-        >>> reply.status.flags
-        <StatusFlag.RESETTING: 4>
-    """
-
-    def __init__(self, port: str, *, baudrate: int = protocol.BAUD_RATE, connect_attempts: int = 3,
-                 retry_delay_s: float = 0.5, reply_timeout_s: float = 0.2) -> None:
-        if not isinstance(connect_attempts, int) or connect_attempts < 1:
-            raise ValueError(f"connect_attempts={connect_attempts!r} must be an integer >= 1")
-        if not retry_delay_s >= 0:
-            raise ValueError(f"retry_delay_s={retry_delay_s} must be non-negative")
-        if not reply_timeout_s > 0:
-            raise ValueError(f"reply_timeout_s={reply_timeout_s} must be positive")
-        self.port = port
-        self.baudrate = int(baudrate)
-        self.connect_attempts = connect_attempts
-        self.retry_delay_s = float(retry_delay_s)
-        self.reply_timeout_s = float(reply_timeout_s)
-        #: successful connections, and failed connection attempts, since construction
-        self.connections = 0
-        self.failed_attempts = 0
-        self._serial: serial.SerialBase | None = None
-        self._decoder = protocol.FrameDecoder()
-        self._sequence = 0
-        self._sent: collections.OrderedDict[int, tuple[float, np.ndarray | None]] = collections.OrderedDict()
-        self._replies: collections.OrderedDict[int, Reply] = collections.OrderedDict()
-        self._status: protocol.Status | None = None
-        self._status_time = 0.0
-        self._motion = np.zeros(NUM_PINS)  # the velocity the device was last acknowledged to run
-
-    # ------------------------------------------------------------------ connection
-
-    @property
-    def connected(self) -> bool:
-        """Whether the port is open (it closes itself on a serial failure)."""
-        return self._serial is not None
-
-    @property
-    def decode_errors(self) -> dict[str, int]:
-        """Rejected incoming frames by error name, since construction."""
-        return dict(self._decoder.error_counts)
-
-    def connect(self) -> None:
-        """Open the port, send STOP and wait for its reply; retry with a doubling delay.
-
-        Raises:
-            MembraneDeviceError: after ``connect_attempts`` failed tries.
-        """
-        self.close()
-        start, reasons = time.monotonic(), []
-        for attempt in range(1, self.connect_attempts + 1):
-            try:
-                self._serial = serial.serial_for_url(self.port, self.baudrate, timeout=0, write_timeout=_WRITE_TIMEOUT_S)
-                self._serial.reset_input_buffer()  # replies to a previous session's frames
-                self._sent.clear()
-                self._replies.clear()
-                stop = self._send(protocol.StopCommand, motion=np.zeros(NUM_PINS))
-                if self.wait_for_reply(stop, timeout=self.reply_timeout_s) is None:
-                    raise SerialLinkError(f"no STATUS reply within {self.reply_timeout_s} s")
-            except (serial.SerialException, OSError, SerialLinkError) as error:
-                self._close_port()
-                self.failed_attempts += 1
-                reasons.append(f"{type(error).__name__}: {error}")
-                logger.warning("serial link %s: connection attempt %d of %d failed: %s",
-                               self.port, attempt, self.connect_attempts, reasons[-1])
-                if attempt < self.connect_attempts:
-                    time.sleep(self.retry_delay_s * 2 ** (attempt - 1))
-                continue
-            self.connections += 1
-            _OPEN_LINKS.add(self)
-            log = logger.warning if attempt > 1 else logger.info
-            log("serial link %s: connected on attempt %d of %d", self.port, attempt, self.connect_attempts)
-            return
-        raise MembraneDeviceError(
-            f"cannot reach the robot on {self.port}: {self.connect_attempts} attempts over "
-            f"{time.monotonic() - start:.1f} s failed; the last: {reasons[-1]}"
-        )
-
-    def close(self) -> None:
-        """Send STOP (best effort) and close the port. Idempotent."""
-        self.stop()
-        self._close_port()
-
-    def _close_port(self) -> None:
-        if self._serial is not None:
-            try:
-                self._serial.close()
-            except (serial.SerialException, OSError):
-                pass
-            self._serial = None
-        _OPEN_LINKS.discard(self)
-
-    # ------------------------------------------------------------------ sending
-
-    def send_velocity(self, velocities: np.ndarray) -> int:
-        """Send a VELOCITY frame (u/s); returns its sequence number."""
-        velocities = np.asarray(velocities, np.float64)
-        return self._send(functools.partial(protocol.VelocityCommand, velocities=velocities), motion=velocities)
-
-    def send_reset(self, positions: np.ndarray) -> int:
-        """Send a RESET frame (u); returns its sequence number."""
-        # a reset move is not predicted: the pins count as still until its replies show them moved
-        return self._send(functools.partial(protocol.ResetCommand, positions=positions), motion=np.zeros(NUM_PINS))
-
-    def send_heartbeat(self) -> int:
-        """Send a HEARTBEAT frame (which changes no motion); returns its sequence number."""
-        return self._send(protocol.Heartbeat, motion=None)
-
-    def stop(self) -> bool:
-        """Send a STOP frame if the port is open; never raises. Whether it was written."""
-        if self._serial is None:
-            return False
-        try:
-            self._send(protocol.StopCommand, motion=np.zeros(NUM_PINS))
-        except SerialLinkError:
-            return False
-        return True
-
-    def _send(self, make: Callable[..., protocol.Message], *, motion: np.ndarray | None) -> int:
-        """Write ``make(sequence=...)``; ``motion`` is the velocity it sets once acknowledged (None: unchanged)."""
-        if self._serial is None:
-            raise SerialLinkError(f"the port {self.port} is not open")
-        sequence = self._sequence
-        frame = protocol.encode(make(sequence=sequence))
-        try:
-            self._serial.write(frame)
-        except (serial.SerialException, OSError) as error:
-            self._close_port()
-            raise SerialLinkError(f"writing to {self.port} failed: {error}") from error
-        self._sequence = (sequence + 1) % _SEQUENCE_MODULUS
-        _remember(self._sent, sequence, (time.monotonic(), motion))
-        return sequence
-
-    # ------------------------------------------------------------------ receiving
-
-    def poll(self) -> list[Reply]:
-        """Read what has arrived; the STATUS replies in it, in order.
-
-        Raises:
-            SerialLinkError: the port failed (it is closed then).
-        """
-        if self._serial is None:
-            raise SerialLinkError(f"the port {self.port} is not open")
-        try:
-            data = self._serial.read(4096)
-        except (serial.SerialException, OSError) as error:
-            self._close_port()
-            raise SerialLinkError(f"reading from {self.port} failed: {error}") from error
-        now = time.monotonic()
-        replies = []
-        for message in self._decoder.feed(data):
-            if not isinstance(message, protocol.Status):
-                continue  # e.g. our own frames, on loop://
-            sent_at, motion = self._sent.pop(message.ack_sequence, (now, None))
-            reply = Reply(status=message, latency_s=now - sent_at, received_at=now)
-            _remember(self._replies, message.ack_sequence, reply)
-            replies.append(reply)
-            # the reported setpoints are those of when the device read the command: about half
-            # the round trip before now
-            self._status, self._status_time = message, now - reply.latency_s / 2
-            if motion is not None:
-                self._motion = motion
-        return replies
-
-    def reply(self, sequence: int) -> Reply | None:
-        """The reply received to the frame ``sequence`` (among the last 256), or None."""
-        return self._replies.get(sequence)
-
-    def wait_for_reply(self, sequence: int, *, timeout: float) -> Reply | None:
-        """Poll until the reply to ``sequence`` arrives, or ``timeout`` seconds pass (then None)."""
-        end = time.monotonic() + timeout
-        while True:
-            self.poll()
-            reply = self._replies.get(sequence)
-            remaining = end - time.monotonic()
-            if reply is not None or remaining <= 0:
-                return reply
-            self._wait_readable(min(remaining, 0.01))
-
-    def _wait_readable(self, timeout: float) -> None:
-        try:
-            fd = self._serial.fileno()
-        except (AttributeError, OSError, serial.SerialException):
-            fd = None  # a URL handler without a file descriptor: poll
-        if fd is None:
-            time.sleep(min(timeout, 0.001))
-        else:
-            select.select([fd], [], [], timeout)
-
-    def predicted_pins(self, at: float) -> tuple[np.ndarray, np.ndarray]:
-        """The firmware's setpoints and their velocities at time ``at`` (``time.monotonic()``).
-
-        From the latest STATUS, moved on by the velocity the device was acknowledged to run
-        (none while it holds or resets, and for at most the watchdog period), within the travel.
-
-        Raises:
-            SerialLinkError: before any STATUS arrived.
-        """
-        status = self._status
-        if status is None:
-            raise SerialLinkError(f"no STATUS received yet from {self.port}")
-        positions = np.asarray(status.pin_positions, np.float64)
-        velocity = np.zeros(NUM_PINS) if status.flags & _HOLDING else self._motion.copy()
-        elapsed = min(max(at - self._status_time, 0.0), _WATCHDOG_S)
-        moved = positions + velocity * elapsed
-        predicted = np.clip(moved, *FIRMWARE_TRAVEL)
-        velocity[predicted != moved] = 0.0
-        return predicted, velocity
-
-
-def _remember(store: collections.OrderedDict, key: int, value: Any) -> None:
-    store[key] = value
-    store.move_to_end(key)
-    while len(store) > _REMEMBERED_FRAMES:
-        store.popitem(last=False)
-
-
-# ---------------------------------------------------------------------- the robot
-
-class _Robot:
-    """What envs on one port share: the link, the camera, the calibration and maybe the emulator.
-
-    The training and evaluation envs of one run both open the robot; there is one robot, so they
-    share it, and an env whose episode another env interrupted truncates it.
-    """
-
-    def __init__(self, key: str, link: SerialLink, camera: Iterator[np.ndarray], camera_spec: Any,
-                 calibration: TrackerCalibration, emulator: MembraneEmulator | None) -> None:
-        self.key, self.link, self.camera, self.camera_spec = key, link, camera, camera_spec
-        self.calibration, self.emulator = calibration, emulator
-        self.users = 0
-        self.driver: object | None = None
-
-
-_ROBOTS: dict[str, _Robot] = {}
-_ROBOTS_LOCK = threading.Lock()
-
-
-def _load_calibration(calibration: str | Path | TrackerCalibration | None, port: str) -> TrackerCalibration:
-    if isinstance(calibration, TrackerCalibration):
-        return calibration
-    if calibration is None:
-        raise ValueError(
-            f"calibration is needed with port={port!r}: a tracker calibration file written by "
-            "`python -m torchrl_mbae_envs.membrane.calibrate` (only port='emulator' brings its own)"
-        )
-    return TrackerCalibration.load(calibration)
-
-
-def _open_robot(port: str, camera: CameraSpec, calibration: Any, *, link_options: dict[str, Any],
-                emulator_options: Mapping[str, Any]) -> _Robot:
-    if port == EMULATOR:
-        emulator = MembraneEmulator(**_plain(emulator_options)).start()
-        try:
-            link = SerialLink(emulator.port, **link_options)
-            calibration = emulator.calibration if calibration is None else _load_calibration(calibration, port)
-            frames = emulator.camera if camera == EMULATOR else open_camera(camera)
-        except BaseException:
-            emulator.stop()
-            raise
-        robot = _Robot(key=f"{EMULATOR}:{id(emulator)}", link=link, camera=frames, camera_spec=camera,
-                       calibration=calibration, emulator=emulator)
-    else:
-        if camera == EMULATOR:
-            raise ValueError(f"camera='emulator' needs port='emulator', got port={port!r}")
-        key = port if "://" in port else os.path.abspath(port)
-        with _ROBOTS_LOCK:
-            robot = _ROBOTS.get(key)
-            if robot is not None:
-                same_camera = robot.camera_spec is camera or (
-                    isinstance(camera, (str, int, Path)) and robot.camera_spec == camera)
-                if not same_camera:
-                    raise ValueError(f"port {port!r} is open already with camera {robot.camera_spec!r}; "
-                                     f"one robot has one camera, got camera={camera!r}")
-                robot.users += 1
-                return robot
-        link = SerialLink(port, **link_options)
-        calibration = _load_calibration(calibration, port)
-        robot = _Robot(key=key, link=link, camera=open_camera(camera), camera_spec=camera, calibration=calibration,
-                       emulator=None)
-    try:
-        robot.link.connect()
-    except BaseException:
-        _close_robot(robot)
-        raise
-    robot.users = 1
-    with _ROBOTS_LOCK:
-        _ROBOTS[robot.key] = robot
-    return robot
-
-
-def _release_robot(robot: _Robot) -> None:
-    with _ROBOTS_LOCK:
-        robot.users -= 1
-        if robot.users > 0:
-            return
-        _ROBOTS.pop(robot.key, None)
-    _close_robot(robot)
-
-
-def _close_robot(robot: _Robot) -> None:
-    robot.link.close()
-    close_camera = getattr(robot.camera, "close", None)
-    if callable(close_camera):
-        close_camera()
-    if robot.emulator is not None:
-        robot.emulator.stop()
-
-
-def _plain(value: Any) -> Any:
-    """Mappings and sequences from a Hydra config as plain dicts and tuples."""
-    if isinstance(value, Mapping):
-        return {str(key): _plain(item) for key, item in value.items()}
-    if isinstance(value, Sequence) and not isinstance(value, (str, bytes)):
-        return tuple(_plain(item) for item in value)
-    return value
 
 
 class _ResetFailed(Exception):
@@ -524,7 +123,7 @@ class MembraneHardwareEnv(gym.Env):
         reset_attempts: resets tried before :meth:`reset` raises :class:`MembraneDeviceError`.
         connect_attempts, retry_delay_s, reply_timeout_s: the reconnection bounds, see
             :class:`SerialLink`.
-        emulator: keyword arguments of :class:`~torchrl_mbae_envs.membrane.emulator.MembraneEmulator`, used
+        emulator: keyword arguments of :class:`~torchrl_mbae_envs.membrane.emulator_device.MembraneEmulator`, used
             only with ``port="emulator"``.
         render_mode: ``None`` or ``"rgb_array"`` (the latest camera frame, RGB).
 
@@ -567,7 +166,7 @@ class MembraneHardwareEnv(gym.Env):
             raise ValueError(f"reset_timeout_s={reset_timeout_s} must be positive")
         if not isinstance(reset_attempts, int) or reset_attempts < 1:
             raise ValueError(f"reset_attempts={reset_attempts!r} must be an integer >= 1")
-        self.safety = safety if isinstance(safety, SafetyLimits) else SafetyLimits(**_plain(safety or {}))
+        self.safety = safety if isinstance(safety, SafetyLimits) else SafetyLimits(**plain_options(safety or {}))
         self.period = 1.0 / float(control_rate_hz)
         self.metadata = {**self.metadata, "render_fps": float(control_rate_hz)}
         self.render_mode = render_mode
@@ -579,10 +178,10 @@ class MembraneHardwareEnv(gym.Env):
         self._limiter = CommandLimiter(self.safety)
         self.overruns = 0
         self.truncations: collections.Counter[str] = collections.Counter()
-        tracker_options = {"max_speed": MAX_BALL_SPEED, "workspace": FRAME_WORKSPACE, **_plain(tracker or {})}
+        tracker_options = {"max_speed": MAX_BALL_SPEED, "workspace": FRAME_WORKSPACE, **plain_options(tracker or {})}
         link_options = {"baudrate": baudrate, "connect_attempts": connect_attempts, "retry_delay_s": retry_delay_s,
                         "reply_timeout_s": reply_timeout_s}
-        self._robot: _Robot | None = _open_robot(str(port), camera, calibration, link_options=link_options,
+        self._robot: SharedRobot | None = open_robot(str(port), camera, calibration, link_options=link_options,
                                   emulator_options=emulator or {})
         try:
             self._tracker = BallTracker(self._robot.calibration, dt=self.period, **tracker_options)
@@ -667,7 +266,7 @@ class MembraneHardwareEnv(gym.Env):
         if robot is not None:
             if robot.driver is self:  # another env's running episode is not this one's to stop
                 robot.link.stop()
-            _release_robot(robot)
+            release_robot(robot)
         super().close()
 
     # ------------------------------------------------------------------ stepping

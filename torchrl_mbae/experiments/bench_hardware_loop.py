@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 
 from torchrl_mbae_envs.membrane import protocol
-from torchrl_mbae_envs.membrane.emulator import FAULTS
+from torchrl_mbae_envs.membrane.emulator_device import FAULTS
 from torchrl_mbae_envs.membrane.hardware import MembraneHardwareEnv
 
 #: Where each fault's truncation reason is expected to start.
