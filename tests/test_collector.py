@@ -1,0 +1,132 @@
+"""make_collector: each TorchRL collector kind, what its workers receive, and its determinism."""
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+
+import pytest
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase, TensorDictSequential
+
+from torchrl_mbae.modules import MBAEExploration
+from torchrl_mbae.pipeline import collector as collector_module
+from torchrl_mbae.pipeline.agent import make_agent
+from torchrl_mbae.pipeline.collector import make_collector, ray_available
+from torchrl_mbae.pipeline.compose import compose_config
+from torchrl_mbae.pipeline.env import make_env
+
+PARTICLE = ["env=particle", "env.obs_norm=false", "collector.num_envs=2"]
+
+
+class WorldModelProbe(TensorDictModuleBase):
+    """Writes, for every frame, the sum of the world model's parameters and MBAE's step size as the
+    policy that collected the frame saw them: what a worker process holds, made visible."""
+
+    in_keys = ["observation"]
+    out_keys = ["probe_world_model", "probe_action_lr"]
+
+    def __init__(self, mbae: MBAEExploration) -> None:
+        super().__init__()
+        self.mbae = mbae
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        tensordict.set("probe_world_model", _parameter_sum(self.mbae.world_model).expand(tensordict.batch_size).clone())
+        tensordict.set("probe_action_lr", self.mbae.action_lr.expand(tensordict.batch_size).clone())
+        return tensordict
+
+
+@pytest.fixture
+def local_ray():
+    """A local Ray instance for this test; its workers import this file's probe too."""
+    if not ray_available():
+        pytest.skip("Ray is not installed (pip install -e '.[ray]')")
+    import ray
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+             runtime_env={"env_vars": {"PYTHONPATH": str(Path(__file__).parent)}})
+    yield
+    ray.shutdown()
+
+
+def _parameter_sum(module: torch.nn.Module) -> torch.Tensor:
+    return torch.stack([parameter.detach().double().sum() for parameter in module.parameters()]).sum()
+
+
+def _particle_agent():
+    torch.manual_seed(0)
+    cfg = compose_config(PARTICLE)
+    env = make_env(cfg.env, num_envs=2, seed=0)
+    return cfg, env, make_agent(cfg, env)
+
+
+# two worker processes take half a minute to start on a small machine: one kind runs by default
+@pytest.mark.parametrize("kind", ["multi_sync", pytest.param("multi_async", marks=pytest.mark.slow),
+                                  pytest.param("ray", marks=pytest.mark.slow)])
+def test_workers_run_the_world_model_and_annealing_of_the_latest_update(kind, request):
+    if kind == "ray":
+        request.getfixturevalue("local_ray")
+    cfg, env, agent = _particle_agent()
+    mbae = agent.exploration
+    policy = TensorDictSequential(agent.policy, WorldModelProbe(mbae))
+    collector = make_collector(functools.partial(make_env, cfg.env, num_envs=2), policy, kind=kind, num_workers=2,
+                               frames_per_batch=40, total_frames=200, seed=1)
+    world_model_step = agent.loss_steps["world_model"]
+    sent = [(_parameter_sum(mbae.world_model).item(), mbae.action_lr.item())]
+    seen = []
+    try:
+        for batch in collector:
+            batch = batch.reshape(-1)
+            versions = set(zip(batch["probe_world_model"].tolist(), batch["probe_action_lr"].tolist()))
+            # every frame ran one complete version the trainer sent: none torn, none made up
+            assert versions <= set(sent), (versions, sent)
+            seen.extend(versions)
+            if kind == "multi_sync":  # collected in step: exactly the latest version
+                assert versions == {sent[-1]}
+            world_model_step(batch)  # a real update of the world model, in the trainer's process
+            mbae.step(batch.numel())
+            collector.update_policy_weights_()
+            sent.append((_parameter_sum(mbae.world_model).item(), mbae.action_lr.item()))
+    finally:
+        collector.shutdown()
+    assert len(set(sent)) == len(sent) == 6  # each update changed the world model and the step size
+    assert set(seen) - {sent[0]}, "no worker ever ran an updated world model"
+
+
+def test_single_collector_runs_are_bit_for_bit_reproducible():
+    def collect() -> TensorDictBase:
+        cfg, env, agent = _particle_agent()
+        collector = make_collector(env, agent.policy, frames_per_batch=40, total_frames=80)
+        batches = [batch.clone() for batch in collector]
+        collector.shutdown()
+        return torch.cat(batches)
+
+    first, second = collect(), collect()
+    assert first["mbae"].any()  # MBAE changed some actions, with its own random draws
+    for key in ("action", "observation", ("next", "observation"), ("next", "reward")):
+        assert torch.equal(first[key], second[key]), key
+
+
+@pytest.mark.parametrize(
+    "options, error, message",
+    [
+        ({"kind": "multi"}, ValueError, "collector kind 'multi' is not one of single, multi_sync, multi_async, ray"),
+        ({"num_workers": 0}, ValueError, "num_workers=0 must be an integer >= 1"),
+        ({"num_workers": 2}, ValueError, "num_workers=2 needs a multi-worker kind; kind='single' steps one env"),
+        ({"kind": "multi_sync", "num_workers": 3}, ValueError,
+         "frames_per_batch=40 must be a multiple of num_workers=3 with kind='multi_sync'"),
+    ],
+)
+def test_bad_collector_options_are_named(options, error, message):
+    _, env, agent = _particle_agent()
+    with pytest.raises(error, match=message.replace("(", r"\(").replace(")", r"\)")):
+        make_collector(lambda: env, agent.policy, frames_per_batch=40, **options)
+
+
+def test_a_multi_worker_kind_needs_an_env_maker_and_ray_needs_ray(monkeypatch):
+    _, env, agent = _particle_agent()
+    with pytest.raises(TypeError, match="kind='multi_async' makes an env in each worker: give a function"):
+        make_collector(env, agent.policy, kind="multi_async", num_workers=2, frames_per_batch=40)
+    monkeypatch.setattr(collector_module, "ray_available", lambda: False)
+    with pytest.raises(ImportError, match=r"kind='ray' needs Ray: pip install -e '\.\[ray\]'"):
+        make_collector(lambda: env, agent.policy, kind="ray", frames_per_batch=40)
