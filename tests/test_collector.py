@@ -2,12 +2,17 @@
 from __future__ import annotations
 
 import functools
+import time
 from pathlib import Path
 
 import pytest
 import torch
 from tensordict import TensorDictBase
-from tensordict.nn import TensorDictModuleBase, TensorDictSequential
+from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
+from torch import nn
+from torchrl.data import Unbounded
+from torchrl.envs import Compose, DoubleToFloat, GymEnv, StepCounter, TransformedEnv
+from torchrl.envs.gym_like import default_info_dict_reader
 
 from torchrl_mbae.modules import MBAEExploration
 from torchrl_mbae.pipeline import collector as collector_module
@@ -130,3 +135,51 @@ def test_a_multi_worker_kind_needs_an_env_maker_and_ray_needs_ray(monkeypatch):
     monkeypatch.setattr(collector_module, "ray_available", lambda: False)
     with pytest.raises(ImportError, match=r"kind='ray' needs Ray: pip install -e '\.\[ray\]'"):
         make_collector(lambda: env, agent.policy, kind="ray", frames_per_batch=40)
+
+
+# ---------------------------------------------------------------------- the robot, on the emulator
+
+# a pause this long ends the episode (the default, 0.1 s, is tighter than this shared machine's own
+# stalls); an update pause below is longer, a worker's batch boundary much shorter
+HARDWARE_SAFETY = {"max_step_gap_s": 0.25, "max_reply_latency_s": 0.2, "max_missed_replies": 5}
+UPDATE_PAUSE_S = 0.4  # the learner's time per batch: more than max_step_gap_s, less than a batch (0.5 s)
+
+
+def hardware_env() -> TransformedEnv:
+    """The emulated robot as a TorchRL env whose steps carry their control period."""
+    import torchrl_mbae_envs  # noqa: F401  (registers the gymnasium ids)
+
+    env = GymEnv("MembraneHardware-v0", port="emulator", toss=False, safety=HARDWARE_SAFETY,
+                 emulator={"seed": 0, "camera_size": (320, 240), "reset_speed": 25.0})
+    env.set_info_dict_reader(default_info_dict_reader(["period"], spec=[Unbounded(shape=(), dtype=torch.float64)]))
+    return TransformedEnv(env, Compose(DoubleToFloat(), StepCounter()))
+
+
+def _collect_while_learning(kind: str) -> TensorDictBase:
+    torch.manual_seed(0)
+    policy = TensorDictModule(nn.Sequential(nn.Linear(16, 5), nn.Tanh()), in_keys=["observation"], out_keys=["action"])
+    collector = make_collector(hardware_env if kind != "single" else hardware_env(), policy, kind=kind,
+                               frames_per_batch=25, total_frames=100)
+    batches = []
+    try:
+        for batch in collector:
+            batches.append(batch.clone())
+            time.sleep(UPDATE_PAUSE_S)  # the updates
+            with torch.no_grad():
+                policy.module[0].weight.add_(0.01)
+            collector.update_policy_weights_()
+    finally:
+        collector.shutdown()
+    return torch.cat(batches)
+
+
+def test_the_robot_collects_on_through_the_updates_with_multi_async():
+    # today's single process: each batch's updates pause the robot, and the next step ends the episode
+    single = _collect_while_learning("single")
+    assert single["next", "truncated"].squeeze(-1).nonzero().squeeze(-1).tolist() == [25, 50, 75]
+    # a worker process steps the robot while the trainer learns: one episode, every step in order
+    data = _collect_while_learning("multi_async")
+    assert data.numel() == 100
+    assert not data["next", "truncated"].any() and not data["next", "done"].any()
+    assert data["next", "step_count"].squeeze(-1).tolist() == list(range(1, 101))
+    assert data["next", "period"].max() < HARDWARE_SAFETY["max_step_gap_s"]

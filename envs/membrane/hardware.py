@@ -328,7 +328,7 @@ class MembraneHardwareEnv(gym.Env):
             "at_goal": distance <= GOAL_RADIUS,
             "command": command,
             "sent": sequence is not None,
-            "period": period,
+            "period": np.float64(period),  # a numpy scalar, which TorchRL's default_info_dict_reader takes
             "overruns": self.overruns,
             "ball_lost": bool(estimate is None or estimate.lost),
             "missed_replies": self._missed_replies,
