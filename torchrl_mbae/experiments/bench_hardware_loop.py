@@ -21,6 +21,14 @@ microcontroller would beside the host):
   against the steps taken, the reconnections, truncations that came before the fault (an
   episode with one gets no fault), and any exception (the soak's claim: none, and no step without its
   transition).
+- ``learning``: the control period at 50 Hz while the robot is stepped by a TorchRL collector
+  (:func:`~torchrl_mbae.pipeline.collector.make_collector`) running the ``membrane_hw_target``
+  agent's policy (MBAE on), with and without the agent's updates (every loss step,
+  ``optim.utd_ratio`` updates per collected frame, on a replay buffer of what was collected)
+  between batches: ``single`` steps the robot in this process, so the updates pause it;
+  ``multi_async`` steps it in a worker process, so they run while it moves. Per case it reports
+  the period statistics (the first step of each episode left out: it follows the reset), the
+  truncated episodes and the periods longer than ``max_step_gap_s``, and the update time per batch.
 
 Usage::
 
@@ -28,6 +36,7 @@ Usage::
     python -m torchrl_mbae.experiments.bench_hardware_loop timing --port /tmp/membrane/tty \
         --camera /tmp/membrane/frame.bmp --calibration /tmp/membrane/calibration.json   # any robot
     python -m torchrl_mbae.experiments.bench_hardware_loop soak --episodes 120
+    python -m torchrl_mbae.experiments.bench_hardware_loop learning --steps 1000 --frames-per-batch 64
 
 Both print a summary and write JSON (``--out``). The numbers are wall-clock on whatever machine
 runs this; on a shared machine the jitter is that machine's load as much as the loop's.
@@ -36,14 +45,24 @@ from __future__ import annotations
 
 import argparse
 import collections
+import functools
 import json
+import os
 import platform
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
+from omegaconf import OmegaConf
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer, Unbounded
+from torchrl.envs import Compose, DoubleToFloat, GymEnv, RewardSum, StepCounter, TransformedEnv
+from torchrl.envs.gym_like import default_info_dict_reader
 
+from torchrl_mbae.pipeline.agent import make_agent
+from torchrl_mbae.pipeline.collector import make_collector
+from torchrl_mbae.pipeline.compose import compose_config
 from torchrl_mbae_envs.membrane import protocol
 from torchrl_mbae_envs.membrane.emulator_device import FAULTS
 from torchrl_mbae_envs.membrane.hardware import MembraneHardwareEnv
@@ -246,6 +265,74 @@ def soak(*, episodes: int, seed: int, emulator: dict[str, Any]) -> dict[str, Any
     }
 
 
+def _hardware_env(env_kwargs: dict[str, Any], max_steps: int) -> TransformedEnv:
+    """The pipeline's transforms on the hardware env, whose steps also carry their ``period``."""
+    import torchrl_mbae_envs  # noqa: F401  (registers the gymnasium ids; in a worker process too)
+
+    env = GymEnv("MembraneHardware-v0", **env_kwargs)
+    env.set_info_dict_reader(default_info_dict_reader(["period"], spec=[Unbounded(shape=(), dtype=torch.float64)]))
+    return TransformedEnv(env, Compose(DoubleToFloat(), StepCounter(max_steps=max_steps), RewardSum()))
+
+
+def measure_learning(*, kind: str, updates: bool, steps: int, frames_per_batch: int, seed: int,
+                     emulator: dict[str, Any]) -> dict[str, Any]:
+    """The control period while ``kind`` collects ``steps`` frames, with or without the agent's updates.
+
+    Examples:
+        >>> row = measure_learning(kind="single", updates=True, steps=20, frames_per_batch=10, seed=0,
+        ...                        emulator={"camera_size": (320, 240), "reset_speed": 25.0})
+        >>> row["frames"], row["nominal_ms"]
+        (20, 20.0)
+    """
+    cfg = compose_config(["env=membrane_hw_target", "env.obs_norm=false", "replay_buffer.batch_size=64"])
+    env_kwargs = {**OmegaConf.to_container(cfg.env.kwargs, resolve=True), "emulator": {"seed": seed, **emulator}}
+    make_env = functools.partial(_hardware_env, env_kwargs, cfg.env.max_episode_steps)
+    torch.manual_seed(seed)
+    env = make_env()
+    agent = make_agent(cfg, env)
+    if kind != "single":
+        env.close()  # the worker opens its own robot
+    buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(steps), batch_size=cfg.replay_buffer.batch_size)
+    collector = make_collector(env if kind == "single" else make_env, agent.policy, kind=kind,
+                               frames_per_batch=frames_per_batch, total_frames=steps)
+    batches, update_seconds, credit = [], [], 0.0
+    try:
+        for batch in collector:
+            batch = batch.reshape(-1)
+            batches.append(batch.clone())
+            buffer.extend(batch)
+            agent.exploration.step(batch.numel())
+            if updates and len(buffer) >= cfg.replay_buffer.batch_size:
+                start = time.perf_counter()
+                credit += batch.numel() * cfg.optim.utd_ratio
+                for _ in range(int(credit)):
+                    sample = buffer.sample()
+                    for step in agent.loss_steps.values():
+                        step(sample)
+                credit -= int(credit)
+                update_seconds.append(time.perf_counter() - start)
+            collector.update_policy_weights_()
+    finally:
+        collector.shutdown()
+        if kind == "single":
+            env.close()
+    data = torch.cat(batches)
+    first_of_episode = data["next", "step_count"].squeeze(-1) == 1
+    periods = data["next", "period"][~first_of_episode].double().numpy()
+    gap = cfg.env.kwargs.safety.max_step_gap_s
+    return {
+        "kind": kind,
+        "updates": updates,
+        "frames": data.numel(),
+        "frames_per_batch": frames_per_batch,
+        **period_statistics(periods, nominal=1.0 / cfg.env.kwargs.control_rate_hz),
+        "periods_over_max_step_gap": int((periods > gap).sum()),
+        "max_step_gap_s": gap,
+        "truncated_episodes": int(data["next", "truncated"].sum()),
+        "update_s_per_batch": round(float(np.mean(update_seconds)), 4) if update_seconds else 0.0,
+    }
+
+
 def main(argv: list[str] | None = None) -> None:
     """The command line (see the module docstring).
 
@@ -258,10 +345,11 @@ def main(argv: list[str] | None = None) -> None:
         wrote .../timing.json
     """
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("mode", choices=("timing", "soak"))
+    parser.add_argument("mode", choices=("timing", "soak", "learning"))
     parser.add_argument("--rates", type=float, nargs="+", default=[30.0, 40.0, 50.0], help="timing: control rates, Hz")
     parser.add_argument("--steps", type=int, default=500, help="timing: steps per rate")
     parser.add_argument("--episodes", type=int, default=120, help="soak: episodes, one fault each")
+    parser.add_argument("--frames-per-batch", type=int, default=64, help="learning: frames per collected batch")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--camera-size", type=int, nargs=2, default=(640, 480), metavar=("WIDTH", "HEIGHT"))
     parser.add_argument("--reset-speed", type=float, default=25.0, help="the emulator's RESET speed, u/s")
@@ -293,6 +381,20 @@ def main(argv: list[str] | None = None) -> None:
                   f"truncations {row['truncations']}"
                   + (f"; commands on the wire: std {wire['std_ms']:.3f} ms, "
                      f"max |error| {wire['max_abs_error_ms']:.3f} ms" if wire else ""))
+    elif args.mode == "learning":
+        torch.set_num_threads(1)  # as the trainer runs (num_threads: 1)
+        load_before = os.getloadavg()
+        cases = [measure_learning(kind=kind, updates=updates, steps=args.steps, frames_per_batch=args.frames_per_batch,
+                                  seed=args.seed, emulator=emulator)
+                 for kind in ("single", "multi_async") for updates in (False, True)]
+        result = {"machine": machine, "emulator": emulator, "load_average_before": load_before,
+                  "load_average_after": os.getloadavg(), "cases": cases}
+        for row in cases:
+            print(f"{row['kind']:12s} updates={'on ' if row['updates'] else 'off'}: period {row['mean_ms']:.3f} ms, "
+                  f"std {row['std_ms']:.3f} ms, max |error| {row['max_abs_error_ms']:.3f} ms, "
+                  f"periods > {row['max_step_gap_s']} s: {row['periods_over_max_step_gap']}, "
+                  f"truncated episodes {row['truncated_episodes']}, updates {row['update_s_per_batch']:.3f} s/batch")
+        print(f"load average before {load_before}, after {result['load_average_after']}")
     else:
         result = {"machine": machine, "emulator": emulator,
                   **soak(episodes=args.episodes, seed=args.seed, emulator=emulator)}
