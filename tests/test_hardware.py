@@ -339,6 +339,18 @@ def test_reconnection_is_bounded_and_logged(tmp_path, caplog):
     assert link.failed_attempts == 1 and not link.connected
 
 
+def test_a_second_link_cannot_drive_a_robot_that_has_one(emulator):
+    first = SerialLink(emulator.port)
+    first.connect()
+    second = SerialLink(emulator.port, connect_attempts=1)
+    with pytest.raises(MembraneDeviceError, match="1 attempts over .* failed; the last: .*[Cc]ould not exclusively lock"):
+        second.connect()
+    first.close()
+    second.connect()  # the robot is free again
+    assert second.connected
+    second.close()
+
+
 def test_a_reset_that_keeps_failing_raises_after_the_bounded_attempts(emulator, make_env):
     env = make_env(reset_timeout_s=0.4, reset_attempts=2)
     emulator.inject("lost_ball", duration_s=5.0)

@@ -90,7 +90,9 @@ class SerialLink:
         reply_timeout_s: how long :meth:`connect` waits for the device's reply.
 
     Every (re)connection starts with a STOP, so a robot left moving by a lost link stops first.
-    Open links are sent a STOP and closed at interpreter exit.
+    The port is opened for exclusive use (where the OS supports locks): one robot has one driver,
+    and a link in another process, or a second link in this one, fails to connect. Open links are
+    sent a STOP and closed at interpreter exit.
 
     Examples:
         >>> from torchrl_mbae_envs.membrane.emulator_device import MembraneEmulator
@@ -150,7 +152,9 @@ class SerialLink:
         start, reasons = time.monotonic(), []
         for attempt in range(1, self.connect_attempts + 1):
             try:
-                self._serial = serial.serial_for_url(self.port, self.baudrate, timeout=0, write_timeout=_WRITE_TIMEOUT_S)
+                # exclusive: a second process (a collector's worker, say) cannot drive the same robot
+                self._serial = serial.serial_for_url(self.port, self.baudrate, timeout=0, write_timeout=_WRITE_TIMEOUT_S,
+                                                     exclusive=True)
                 self._serial.reset_input_buffer()  # replies to a previous session's frames
                 self._sent.clear()
                 self._replies.clear()

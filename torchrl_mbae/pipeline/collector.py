@@ -159,6 +159,8 @@ def _make_ray_collector(create_env_fn: Callable[[], EnvBase], policy: TensorDict
         raise ImportError("kind='ray' needs Ray: pip install -e '.[ray]'")
     from torchrl.collectors.distributed import RayCollector
 
+    if common["total_frames"] < 0:  # RayCollector stops at once on its own "never" (-1)
+        common = {**common, "total_frames": float("inf")}
     collector = RayCollector(
         [create_env_fn] * num_workers,
         policy,
