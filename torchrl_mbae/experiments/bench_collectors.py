@@ -4,7 +4,8 @@ For each env, MBAE setting and ``KIND:WORKERS`` pair it builds the pipeline's en
 (``make_env``, ``make_agent``; no observation normalisation, so no random warm-up rollout), a
 collector from :func:`~torchrl_mbae.pipeline.collector.make_collector` whose every worker steps
 ``--num-envs`` envs for ``--frames-per-worker`` frames per batch, collects one batch to warm up
-(the workers' start is not timed), then times ``--batches`` batches, syncing the weights after
+(the workers' start is not timed; a Ray instance is started for each
+``ray`` row and shut down after it), then times ``--batches`` batches, syncing the weights after
 each as training does (no updates run). Every row runs in this one process, one after another.
 
 Usage::
@@ -68,6 +69,10 @@ def collection_rate(*, env: str, mbae: bool, kind: str, num_workers: int, num_en
     finally:
         collector.shutdown()
         local_env.close()
+        if kind == "ray":  # an idle Ray instance keeps processes busy, which would slow the next rows
+            import ray
+
+            ray.shutdown()
     return {"env": env, "mbae": mbae, "kind": kind, "num_workers": num_workers, "num_envs": num_envs,
             "frames": frames, "seconds": round(elapsed, 3), "frames_per_s": round(frames / elapsed, 1),
             "setup_s": round(setup_s, 2)}
