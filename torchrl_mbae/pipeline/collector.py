@@ -47,6 +47,7 @@ not identical.
 from __future__ import annotations
 
 import importlib.util
+import os
 from collections.abc import Callable
 from typing import Any
 
@@ -100,8 +101,9 @@ def make_collector(
         device: where the policy runs and the batches are stored.
         seed: seeds the workers' envs (worker ``i`` gets the ``i``-th seed of the chain
             :meth:`~torchrl.envs.EnvBase.set_seed` returns); ``None`` leaves them as made.
-        ray_init_config: keyword arguments of ``ray.init`` (``ray`` only), such as
-            ``{"address": "auto"}`` to join a running cluster; default: a local instance.
+        ray_init_config: keyword arguments of ``ray.init`` (``ray`` only), used when Ray is not
+            initialised yet; default: join the cluster that ``RAY_ADDRESS`` names, else start a
+            local instance with ``num_workers`` CPUs.
 
     Examples:
         >>> from torchrl_mbae_envs.particle import ParticleEnv
@@ -168,7 +170,8 @@ def _make_ray_collector(create_env_fn: Callable[[], EnvBase], policy: TensorDict
         sync=False,
         # one CPU per actor: Ray's default configuration asks for more than a small machine has
         remote_configs={"num_cpus": 1},
-        ray_init_config=ray_init_config or {"num_cpus": num_workers},
+        # RAY_ADDRESS names a running cluster, which ray.init joins; CPUs are then the cluster's
+        ray_init_config=ray_init_config or ({} if os.environ.get("RAY_ADDRESS") else {"num_cpus": num_workers}),
         collector_kwargs={"auto_register_policy_transforms": False},
         **common,
     )
