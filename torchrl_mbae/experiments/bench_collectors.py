@@ -4,9 +4,9 @@ For each env, MBAE setting and ``KIND:WORKERS`` pair it builds the pipeline's en
 (``make_env``, ``make_agent``; no observation normalisation, so no random warm-up rollout), a
 collector from :func:`~torchrl_mbae.pipeline.collector.make_collector` whose every worker steps
 ``--num-envs`` envs for ``--frames-per-worker`` frames per batch, collects one batch to warm up
-(the workers' start is not timed; a Ray instance is started for each
-``ray`` row and shut down after it), then times ``--batches`` batches, syncing the weights after
-each as training does (no updates run). Every row runs in this one process, one after another.
+(the workers' start is not timed), then times ``--batches`` batches, syncing the weights after
+each as training does (no updates run). The rows run one after another, each in a fresh Python
+process that this command starts, so that no row inherits another's threads or Ray instance.
 
 Usage::
 
@@ -23,6 +23,8 @@ import functools
 import json
 import os
 import platform
+import subprocess
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -69,13 +71,19 @@ def collection_rate(*, env: str, mbae: bool, kind: str, num_workers: int, num_en
     finally:
         collector.shutdown()
         local_env.close()
-        if kind == "ray":  # an idle Ray instance keeps processes busy, which would slow the next rows
-            import ray
-
-            ray.shutdown()
     return {"env": env, "mbae": mbae, "kind": kind, "num_workers": num_workers, "num_envs": num_envs,
             "frames": frames, "seconds": round(elapsed, 3), "frames_per_s": round(frames / elapsed, 1),
             "setup_s": round(setup_s, 2)}
+
+
+def _in_own_process(**options: Any) -> dict[str, Any]:
+    """:func:`collection_rate` in a new Python process (the threads and Ray instance of a collector
+    outlive its ``shutdown``, and would slow the rows after it)."""
+    code = ("import json, sys, torch; from torchrl_mbae.experiments.bench_collectors import collection_rate; "
+            "torch.set_num_threads(1); print(json.dumps(collection_rate(**json.loads(sys.argv[1]))))")
+    result = subprocess.run([sys.executable, "-c", code, json.dumps(options)], capture_output=True, text=True,
+                            check=True, env={**os.environ, "RL_WARNINGS": "0"})
+    return json.loads(result.stdout.strip().splitlines()[-1])
 
 
 def _run_spec(text: str) -> tuple[str, int]:
@@ -105,7 +113,7 @@ def main(argv: list[str] | None = None) -> None:
     for env, num_envs, frames_per_worker in zip(args.envs, args.num_envs, args.frames_per_worker):
         for mbae in (True, False):
             for kind, workers in args.runs:
-                row = collection_rate(env=env, mbae=mbae, kind=kind, num_workers=workers, num_envs=num_envs,
+                row = _in_own_process(env=env, mbae=mbae, kind=kind, num_workers=workers, num_envs=num_envs,
                                       frames_per_worker=frames_per_worker, batches=args.batches)
                 rows.append(row)
                 print(f"{env:16s} mbae={'on ' if mbae else 'off'} {kind:12s} workers={workers} "
