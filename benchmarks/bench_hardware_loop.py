@@ -32,11 +32,11 @@ microcontroller would beside the host):
 
 Usage::
 
-    python -m torchrl_mbae.experiments.bench_hardware_loop timing --rates 30 40 50 --steps 500
-    python -m torchrl_mbae.experiments.bench_hardware_loop timing --port /tmp/membrane/tty \
+    python -m benchmarks.bench_hardware_loop timing --rates 30 40 50 --steps 500
+    python -m benchmarks.bench_hardware_loop timing --port /tmp/membrane/tty \
         --camera /tmp/membrane/frame.bmp --calibration /tmp/membrane/calibration.json   # any robot
-    python -m torchrl_mbae.experiments.bench_hardware_loop soak --episodes 120
-    python -m torchrl_mbae.experiments.bench_hardware_loop learning --steps 1000 --frames-per-batch 64
+    python -m benchmarks.bench_hardware_loop soak --episodes 120
+    python -m benchmarks.bench_hardware_loop learning --steps 1000 --frames-per-batch 64
 
 Both print a summary and write JSON (``--out``). The numbers are wall-clock on whatever machine
 runs this; on a shared machine the jitter is that machine's load as much as the loop's.
@@ -60,7 +60,7 @@ from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer, Unbounded
 from torchrl.envs import Compose, DoubleToFloat, GymEnv, RewardSum, StepCounter, TransformedEnv
 from torchrl.envs.gym_like import default_info_dict_reader
 
-from torchrl_mbae.pipeline.agent import make_agent
+from torchrl_mbae.pipeline.builders import make_agent
 from torchrl_mbae.pipeline.collector import make_collector
 from torchrl_mbae.pipeline.compose import compose_config
 from torchrl_mbae_envs.membrane import protocol

@@ -10,7 +10,7 @@ process that this command starts, so that no row inherits another's threads or R
 
 Usage::
 
-    python -m torchrl_mbae.experiments.bench_collectors --envs particle membrane_target \
+    python -m benchmarks.bench_collectors --envs particle membrane_target \
         --runs single:1 multi_sync:1 multi_sync:2 multi_async:2
 
 It prints a table and writes JSON (``--out``, default ``outputs/bench_collectors.json``) with the
@@ -31,7 +31,7 @@ from typing import Any
 
 import torch
 
-from torchrl_mbae.pipeline.agent import make_agent
+from torchrl_mbae.pipeline.builders import make_agent
 from torchrl_mbae.pipeline.collector import COLLECTOR_KINDS, make_collector
 from torchrl_mbae.pipeline.compose import compose_config
 from torchrl_mbae.pipeline.env import make_env
@@ -79,7 +79,7 @@ def collection_rate(*, env: str, mbae: bool, kind: str, num_workers: int, num_en
 def _in_own_process(**options: Any) -> dict[str, Any]:
     """:func:`collection_rate` in a new Python process (the threads and Ray instance of a collector
     outlive its ``shutdown``, and would slow the rows after it)."""
-    code = ("import json, sys, torch; from torchrl_mbae.experiments.bench_collectors import collection_rate; "
+    code = ("import json, sys, torch; from benchmarks.bench_collectors import collection_rate; "
             "torch.set_num_threads(1); print(json.dumps(collection_rate(**json.loads(sys.argv[1]))))")
     result = subprocess.run([sys.executable, "-c", code, json.dumps(options)], capture_output=True, text=True,
                             check=True, env={**os.environ, "RL_WARNINGS": "0"})
