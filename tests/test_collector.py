@@ -1,7 +1,10 @@
 """make_collector: each TorchRL collector kind, what its workers receive, and its determinism."""
 from __future__ import annotations
 
+import csv
 import functools
+import math
+import re
 import time
 from pathlib import Path
 
@@ -19,7 +22,9 @@ from torchrl_mbae.pipeline import collector as collector_module
 from torchrl_mbae.pipeline.builders import make_agent
 from torchrl_mbae.pipeline.collector import make_collector, ray_available
 from torchrl_mbae.pipeline.compose import compose_config
+from torchrl_mbae.pipeline.config import ConfigError, validate_config
 from torchrl_mbae.pipeline.env import make_env
+from torchrl_mbae.pipeline.trainer import Trainer
 
 PARTICLE = ["env=particle", "env.obs_norm=false", "collector.num_envs=2"]
 
@@ -183,3 +188,61 @@ def test_the_robot_collects_on_through_the_updates_with_multi_async():
     assert not data["next", "truncated"].any() and not data["next", "done"].any()
     assert data["next", "step_count"].squeeze(-1).tolist() == list(range(1, 101))
     assert data["next", "period"].max() < HARDWARE_SAFETY["max_step_gap_s"]
+
+
+# ---------------------------------------------------------------------- in the training pipeline
+
+def _read_scalar(run_dir: Path, name: str) -> list[tuple[int, float]]:
+    with open(run_dir / "logs" / "scalars" / f"{name}.csv") as file:
+        return [(int(step), float(value)) for step, value in csv.reader(file)]
+
+
+# 400 particle frames in batches of 100, with MBAE, updates from the second batch on
+TRAIN_SHORT = [
+    "collector.total_frames=400",
+    "collector.frames_per_batch=100",
+    "collector.num_envs=5",
+    "collector.init_random_frames=100",
+    "replay_buffer.size=1000",
+    "replay_buffer.batch_size=32",
+    "optim.utd_ratio=0.05",
+    "eval.every_frames=200",
+    "eval.episodes=4",
+    "checkpoint.every_frames=0",
+    "env.obs_norm_init_steps=100",
+    "progress_bar=false",
+]
+
+
+@pytest.mark.parametrize(
+    "kind, num_workers",
+    [("single", 1), ("multi_sync", 2),
+     pytest.param("multi_async", 2, marks=pytest.mark.slow), pytest.param("ray", 2, marks=pytest.mark.slow)],
+)
+def test_each_collector_kind_trains_and_writes_its_eval_curve(kind, num_workers, tmp_path, request):
+    if kind == "ray":
+        request.getfixturevalue("local_ray")
+    cfg = compose_config([*TRAIN_SHORT, f"collector.kind={kind}", f"collector.num_workers={num_workers}"])
+    trainer = Trainer(cfg, tmp_path)
+    summary = trainer.train()
+    assert summary["frames"] == 400 and summary["updates"] > 0
+    rewards = _read_scalar(tmp_path, "eval/reward")
+    assert [step for step, _ in rewards] == [0, 200, 400]
+    assert all(math.isfinite(value) for _, value in rewards)
+    # the annealing counted every frame, from whichever worker it came
+    assert trainer.agent.exploration.frames.item() == 400
+
+
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        (["collector.num_workers=2"], "collector.num_workers=2 is invalid: must be 1 with collector.kind=single"),
+        (["collector.kind=multi_sync", "collector.num_workers=3"],
+         "collector.frames_per_batch=100 is invalid: must be a multiple of collector.num_workers × collector.num_envs = 15"),
+        (["collector.kind=threads"],
+         "collector.kind='threads' is invalid: must be one of single, multi_sync, multi_async, ray"),
+    ],
+)
+def test_bad_collector_config_is_named(overrides, message):
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        validate_config(compose_config([*TRAIN_SHORT, *overrides]))

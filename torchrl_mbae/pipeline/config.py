@@ -64,6 +64,17 @@ def validate_config(cfg: DictConfig) -> None:
             collector.frames_per_batch,
             f"must be a multiple of collector.num_envs={collector.num_envs}",
         )
+    if collector.kind == "single" and collector.num_workers != 1:
+        raise _fail("collector.num_workers", collector.num_workers, "must be 1 with collector.kind=single")
+    if collector.kind == "multi_sync" and collector.frames_per_batch % (collector.num_workers * collector.num_envs):
+        raise _fail(
+            "collector.frames_per_batch",
+            collector.frames_per_batch,
+            f"must be a multiple of collector.num_workers × collector.num_envs = "
+            f"{collector.num_workers * collector.num_envs} with collector.kind=multi_sync (an equal share per worker)",
+        )
+    if collector.kind == "ray" and importlib.util.find_spec("ray") is None:
+        raise ConfigError("collector.kind=ray needs Ray: pip install 'torchrl-mbae[ray]'")
     if cfg.replay_buffer.batch_size > cfg.replay_buffer.size:
         raise _fail(
             "replay_buffer.batch_size",

@@ -22,6 +22,7 @@ from torchrl_mbae.objectives.cacla import CACLALoss
 from torchrl_mbae.pipeline.builders import LEARNERS
 from torchrl_mbae.pipeline.builders.common import ACTIVATIONS, TARGET_UPDATES
 from torchrl_mbae.pipeline.builders.mbae import STEP_SCALES, WORLD_MODELS
+from torchrl_mbae.pipeline.collector import COLLECTOR_KINDS
 from torchrl_mbae.pipeline.env import ENV_BACKENDS
 from torchrl_mbae.pipeline.logger import LOGGER_BACKENDS, WANDB_MODES
 
@@ -245,6 +246,11 @@ class CollectorConfig:
     num_envs: int = key(10, POSITIVE_INT)
     # uniformly random actions before the policy takes over
     init_random_frames: int = key(5_000, NON_NEGATIVE_INT)
+    # TorchRL's collector: one process, worker processes in step or asynchronous, or Ray actors
+    # (torchrl_mbae/pipeline/collector.py); a robot that must not pause for updates: multi_async
+    kind: str = key("single", OneOf(COLLECTOR_KINDS))
+    # processes (or Ray actors) stepping collector.num_envs envs each; 1 with kind=single
+    num_workers: int = key(1, POSITIVE_INT)
 
 
 @dataclass

@@ -1,6 +1,7 @@
 """The training loop: collect, store, update, evaluate, log, checkpoint."""
 from __future__ import annotations
 
+import functools
 import signal
 import time
 from collections import defaultdict, deque
@@ -10,7 +11,7 @@ from typing import Any
 import torch
 from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
-from torchrl.collectors import Collector
+from torchrl.collectors import BaseCollector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs.utils import ExplorationType
 from tqdm import tqdm
@@ -24,6 +25,7 @@ from torchrl_mbae.pipeline.checkpoint import (
     save_checkpoint,
     set_rng_state,
 )
+from torchrl_mbae.pipeline.collector import make_collector
 from torchrl_mbae.pipeline.config import CHECKPOINT_NAME, checkpoint_path, validate_config
 from torchrl_mbae.pipeline.env import make_env, observation_norm_stats
 from torchrl_mbae.pipeline.evaluate import evaluate
@@ -159,18 +161,22 @@ class Trainer:
         return save_checkpoint(self.run_dir / "checkpoints" / CHECKPOINT_NAME, self.state_dict())
 
     # ---------------------------------------------------------------- loop
-    def _make_collector(self) -> Collector:
-        collector_cfg = self.cfg.collector
-        return Collector(
-            self.env,
+    def _make_collector(self) -> BaseCollector:
+        cfg, collector_cfg = self.cfg, self.cfg.collector
+        single = collector_cfg.kind == "single"
+        return make_collector(
+            # each worker makes its own env, normalised with this run's statistics
+            self.env if single else functools.partial(make_env, cfg.env, num_envs=collector_cfg.num_envs,
+                                                      device=cfg.device, obs_stats=observation_norm_stats(self.env)),
             self.agent.policy,
+            kind=collector_cfg.kind,
+            num_workers=collector_cfg.num_workers,
             frames_per_batch=collector_cfg.frames_per_batch,
             total_frames=collector_cfg.total_frames - self.frames,
             init_random_frames=max(collector_cfg.init_random_frames - self.frames, 0),
             exploration_type=ExplorationType.RANDOM,
-            device=self.cfg.device,
-            # the pipeline builds every transform the policy needs itself
-            auto_register_policy_transforms=False,
+            device=cfg.device,
+            seed=None if single else cfg.seed,
         )
 
     def _request_stop(self, signum, frame) -> None:
@@ -285,6 +291,8 @@ class Trainer:
             for data in collector:
                 collect_time = time.perf_counter() - collect_start
                 self._process_batch(data.reshape(-1), collect_time)
+                # the workers' copies of the policy (world model, value, MBAE's annealing) catch up
+                collector.update_policy_weights_()
                 if next_eval and self.frames >= next_eval:
                     self.evaluate()
                     next_eval = self._next_multiple(cfg.eval.every_frames)
