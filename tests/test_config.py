@@ -28,7 +28,7 @@ def group_options(group: str) -> list[str]:
     [
         (["collector.total_frame=10"],
          "collector.total_frame is not a config key: the collector section has total_frames, frames_per_batch, "
-         "num_envs, init_random_frames"),
+         "num_envs, init_random_frames, kind, num_workers"),
         (["+foo=1"],
          "foo is not a config key: the config has seed, device, resume, init_from, progress_bar, num_threads, env, "
          "algo, mbae, world_model, dyna, collector, replay_buffer, optim, network, eval, checkpoint, logger"),

@@ -94,7 +94,7 @@ def compose_config(overrides: Sequence[str] = ()) -> DictConfig:
         >>> compose_config(["collector.total_frame=1000"])
         Traceback (most recent call last):
         ...
-        torchrl_mbae.pipeline.config.ConfigError: collector.total_frame is not a config key: the collector section has total_frames, frames_per_batch, num_envs, init_random_frames
+        torchrl_mbae.pipeline.config.ConfigError: collector.total_frame is not a config key: the collector section has total_frames, frames_per_batch, num_envs, init_random_frames, kind, num_workers
     """
     try:
         if GlobalHydra.instance().is_initialized():
