@@ -1,6 +1,7 @@
 """The training loop: collect, store, update, evaluate, log, checkpoint."""
 from __future__ import annotations
 
+import functools
 import time
 from collections import defaultdict, deque
 from pathlib import Path
@@ -9,7 +10,7 @@ from typing import Any
 import torch
 from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
-from torchrl.collectors import Collector
+from torchrl.collectors import BaseCollector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs.utils import ExplorationType
 from tqdm import tqdm
@@ -28,6 +29,7 @@ from torchrl_mbae.pipeline.checkpoint import (
     tensordict_from_state,
     tensordict_state,
 )
+from torchrl_mbae.pipeline.collector import make_collector
 from torchrl_mbae.pipeline.config import CHECKPOINT_NAME, ConfigError, checkpoint_path, validate_config
 from torchrl_mbae.pipeline.env import make_env, observation_norm_stats
 from torchrl_mbae.pipeline.evaluate import evaluate
@@ -139,7 +141,7 @@ class Trainer:
         self.last_eval_frames: int | None = None
         # what the collector needs restored once it exists: RNG states, env generators, the env's carrier
         self._pending_runtime: dict[str, Any] | None = None
-        self._collector: Collector | None = None
+        self._collector: BaseCollector | None = None
         self._stop = StopSignals()
         self._last_checkpoint: tuple[Path, int] | None = None
         if resume is not None:
@@ -176,7 +178,7 @@ class Trainer:
         the very episodes in progress.
         """
         carrier = None
-        if at_batch_boundary and self._collector is not None and self._env_generator is not None:
+        if at_batch_boundary and self._collector_holds_envs and self._env_generator is not None:
             # the collector keeps the envs' current step and its trajectory counter privately
             carrier = {
                 "tensordict": tensordict_state(self._collector._carrier),
@@ -205,6 +207,12 @@ class Trainer:
             "carrier": carrier,
             "config": OmegaConf.to_container(self.cfg, resolve=True),
         }
+
+    @property
+    def _collector_holds_envs(self) -> bool:
+        # a single-process collector steps the trainer's own envs; the multi-worker kinds step theirs in
+        # the workers, so a run resumed with them starts new episodes
+        return self._collector is not None and self.cfg.collector.kind == "single"
 
     def _load_state(self, state: dict[str, Any]) -> None:
         load_modules(self.agent.modules, state, self.agent.modules)
@@ -237,7 +245,7 @@ class Trainer:
             if generator is not None and saved is not None:
                 generator.set_state(saved)
         carrier = runtime["carrier"]
-        if self._collector is not None and carrier is not None:
+        if self._collector_holds_envs and carrier is not None:
             self._collector._carrier.update(tensordict_from_state(carrier["tensordict"]))
             if carrier["traj_pool"] is not None and self._collector.track_traj_ids:
                 self._collector._traj_pool.load_state_dict(carrier["traj_pool"])
@@ -260,21 +268,25 @@ class Trainer:
         return path
 
     # ---------------------------------------------------------------- loop
-    def _make_collector(self) -> Collector | None:
+    def _make_collector(self) -> BaseCollector | None:
         """The collector for the frames still to collect (``None`` if there are none)."""
-        collector_cfg = self.cfg.collector
+        cfg, collector_cfg = self.cfg, self.cfg.collector
         if self.frames >= collector_cfg.total_frames:
             return None
-        return Collector(
-            self.env,
+        single = collector_cfg.kind == "single"
+        return make_collector(
+            # each worker makes its own env, normalised with this run's statistics
+            self.env if single else functools.partial(make_env, cfg.env, num_envs=collector_cfg.num_envs,
+                                                      device=cfg.device, obs_stats=observation_norm_stats(self.env)),
             self.agent.policy,
+            kind=collector_cfg.kind,
+            num_workers=collector_cfg.num_workers,
             frames_per_batch=collector_cfg.frames_per_batch,
             total_frames=collector_cfg.total_frames - self.frames,
             init_random_frames=max(collector_cfg.init_random_frames - self.frames, 0),
             exploration_type=ExplorationType.RANDOM,
-            device=self.cfg.device,
-            # the pipeline builds every transform the policy needs itself
-            auto_register_policy_transforms=False,
+            device=cfg.device,
+            seed=None if single else cfg.seed,
         )
 
     def _update(self) -> dict[str, float]:
@@ -417,7 +429,7 @@ class Trainer:
                     self._collector.shutdown()
                 self._collector = None
 
-    def _train(self, collector: Collector | None) -> dict[str, Any]:
+    def _train(self, collector: BaseCollector | None) -> dict[str, Any]:
         cfg = self.cfg
         progress = tqdm(
             total=cfg.collector.total_frames,
@@ -461,6 +473,8 @@ class Trainer:
                 consistent = False
                 with self._stop.critical():
                     self._process_batch(data, time.perf_counter() - collect_start)
+                    # the workers' copies of the policy (world model, value, MBAE's annealing) catch up
+                    collector.update_policy_weights_()
                 consistent = True
                 progress.update(data.numel())
                 progress.set_postfix(self._postfix(), refresh=False)

@@ -1,0 +1,248 @@
+"""make_collector: each TorchRL collector kind, what its workers receive, and its determinism."""
+from __future__ import annotations
+
+import csv
+import functools
+import math
+import re
+import time
+from pathlib import Path
+
+import pytest
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
+from torch import nn
+from torchrl.data import Unbounded
+from torchrl.envs import Compose, DoubleToFloat, GymEnv, StepCounter, TransformedEnv
+from torchrl.envs.gym_like import default_info_dict_reader
+
+from torchrl_mbae.modules import MBAEExploration
+from torchrl_mbae.pipeline import collector as collector_module
+from torchrl_mbae.pipeline.builders import make_agent
+from torchrl_mbae.pipeline.collector import make_collector, ray_available
+from torchrl_mbae.pipeline.compose import compose_config
+from torchrl_mbae.pipeline.config import ConfigError, validate_config
+from torchrl_mbae.pipeline.env import make_env
+from torchrl_mbae.pipeline.trainer import Trainer
+
+PARTICLE = ["env=particle", "env.obs_norm=false", "collector.num_envs=2"]
+
+
+class WorldModelProbe(TensorDictModuleBase):
+    """Writes, for every frame, the sum of the world model's parameters and MBAE's step size as the
+    policy that collected the frame saw them: what a worker process holds, made visible."""
+
+    in_keys = ["observation"]
+    out_keys = ["probe_world_model", "probe_action_lr"]
+
+    def __init__(self, mbae: MBAEExploration) -> None:
+        super().__init__()
+        self.mbae = mbae
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        tensordict.set("probe_world_model", _parameter_sum(self.mbae.world_model).expand(tensordict.batch_size).clone())
+        tensordict.set("probe_action_lr", self.mbae.action_lr.expand(tensordict.batch_size).clone())
+        return tensordict
+
+
+@pytest.fixture
+def local_ray():
+    """A local Ray instance for this test; its workers import this file's probe too."""
+    if not ray_available():
+        pytest.skip("Ray is not installed (pip install -e '.[ray]')")
+    import ray
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+             runtime_env={"env_vars": {"PYTHONPATH": str(Path(__file__).parent)}})
+    yield
+    ray.shutdown()
+
+
+def _parameter_sum(module: torch.nn.Module) -> torch.Tensor:
+    return torch.stack([parameter.detach().double().sum() for parameter in module.parameters()]).sum()
+
+
+def _particle_agent():
+    torch.manual_seed(0)
+    cfg = compose_config(PARTICLE)
+    env = make_env(cfg.env, num_envs=2, seed=0)
+    return cfg, env, make_agent(cfg, env)
+
+
+# two worker processes take half a minute to start on a small machine: one kind runs by default
+@pytest.mark.parametrize("kind", ["multi_sync", pytest.param("multi_async", marks=pytest.mark.slow),
+                                  pytest.param("ray", marks=pytest.mark.slow)])
+def test_workers_run_the_world_model_and_annealing_of_the_latest_update(kind, request):
+    if kind == "ray":
+        request.getfixturevalue("local_ray")
+    cfg, env, agent = _particle_agent()
+    mbae = agent.exploration
+    policy = TensorDictSequential(agent.policy, WorldModelProbe(mbae))
+    collector = make_collector(functools.partial(make_env, cfg.env, num_envs=2), policy, kind=kind, num_workers=2,
+                               frames_per_batch=40, total_frames=200, seed=1)
+    world_model_step = agent.loss_steps["world_model"]
+    sent = [(_parameter_sum(mbae.world_model).item(), mbae.action_lr.item())]
+    seen = []
+    try:
+        for batch in collector:
+            batch = batch.reshape(-1)
+            versions = set(zip(batch["probe_world_model"].tolist(), batch["probe_action_lr"].tolist()))
+            # every frame ran one complete version the trainer sent: none torn, none made up
+            assert versions <= set(sent), (versions, sent)
+            seen.extend(versions)
+            if kind == "multi_sync":  # collected in step: exactly the latest version
+                assert versions == {sent[-1]}
+            world_model_step(batch)  # a real update of the world model, in the trainer's process
+            mbae.step(batch.numel())
+            collector.update_policy_weights_()
+            sent.append((_parameter_sum(mbae.world_model).item(), mbae.action_lr.item()))
+    finally:
+        collector.shutdown()
+    assert len(set(sent)) == len(sent) == 6  # each update changed the world model and the step size
+    assert set(seen) - {sent[0]}, "no worker ever ran an updated world model"
+
+
+def test_single_collector_runs_are_bit_for_bit_reproducible():
+    def collect() -> TensorDictBase:
+        cfg, env, agent = _particle_agent()
+        collector = make_collector(env, agent.policy, frames_per_batch=40, total_frames=80)
+        batches = [batch.clone() for batch in collector]
+        collector.shutdown()
+        return torch.cat(batches)
+
+    first, second = collect(), collect()
+    assert first["mbae"].any()  # MBAE changed some actions, with its own random draws
+    for key in ("action", "observation", ("next", "observation"), ("next", "reward")):
+        assert torch.equal(first[key], second[key]), key
+
+
+@pytest.mark.parametrize(
+    "options, error, message",
+    [
+        ({"kind": "multi"}, ValueError, "collector kind 'multi' is not one of single, multi_sync, multi_async, ray"),
+        ({"num_workers": 0}, ValueError, "num_workers=0 must be an integer >= 1"),
+        ({"num_workers": 2}, ValueError, "num_workers=2 needs a multi-worker kind; kind='single' steps one env"),
+        ({"kind": "multi_sync", "num_workers": 3}, ValueError,
+         "frames_per_batch=40 must be a multiple of num_workers=3 with kind='multi_sync'"),
+    ],
+)
+def test_bad_collector_options_are_named(options, error, message):
+    _, env, agent = _particle_agent()
+    with pytest.raises(error, match=message.replace("(", r"\(").replace(")", r"\)")):
+        make_collector(lambda: env, agent.policy, frames_per_batch=40, **options)
+
+
+def test_a_multi_worker_kind_needs_an_env_maker_and_ray_needs_ray(monkeypatch):
+    _, env, agent = _particle_agent()
+    with pytest.raises(TypeError, match="kind='multi_async' makes an env in each worker: give a function"):
+        make_collector(env, agent.policy, kind="multi_async", num_workers=2, frames_per_batch=40)
+    monkeypatch.setattr(collector_module, "ray_available", lambda: False)
+    with pytest.raises(ImportError, match=r"kind='ray' needs Ray: pip install -e '\.\[ray\]'"):
+        make_collector(lambda: env, agent.policy, kind="ray", frames_per_batch=40)
+
+
+# ---------------------------------------------------------------------- the robot, on the emulator
+
+# a pause this long ends the episode (the default, 0.1 s, is tighter than this shared machine's own
+# stalls); an update pause below is longer, a worker's batch boundary much shorter
+HARDWARE_SAFETY = {"max_step_gap_s": 0.25, "max_reply_latency_s": 0.2, "max_missed_replies": 5}
+UPDATE_PAUSE_S = 0.4  # the learner's time per batch: more than max_step_gap_s, less than a batch (0.5 s)
+
+
+def hardware_env() -> TransformedEnv:
+    """The emulated robot as a TorchRL env whose steps carry their control period."""
+    import torchrl_mbae_envs  # noqa: F401  (registers the gymnasium ids)
+
+    env = GymEnv("MembraneHardware-v0", port="emulator", toss=False, safety=HARDWARE_SAFETY,
+                 emulator={"seed": 0, "camera_size": (320, 240), "reset_speed": 25.0})
+    env.set_info_dict_reader(default_info_dict_reader(["period"], spec=[Unbounded(shape=(), dtype=torch.float64)]))
+    return TransformedEnv(env, Compose(DoubleToFloat(), StepCounter()))
+
+
+def _collect_while_learning(kind: str) -> TensorDictBase:
+    torch.manual_seed(0)
+    policy = TensorDictModule(nn.Sequential(nn.Linear(16, 5), nn.Tanh()), in_keys=["observation"], out_keys=["action"])
+    collector = make_collector(hardware_env if kind != "single" else hardware_env(), policy, kind=kind,
+                               frames_per_batch=25, total_frames=100)
+    batches = []
+    try:
+        for batch in collector:
+            batches.append(batch.clone())
+            time.sleep(UPDATE_PAUSE_S)  # the updates
+            with torch.no_grad():
+                policy.module[0].weight.add_(0.01)
+            collector.update_policy_weights_()
+    finally:
+        collector.shutdown()
+    return torch.cat(batches)
+
+
+def test_the_robot_collects_on_through_the_updates_with_multi_async():
+    # today's single process: each batch's updates pause the robot, and the next step ends the episode
+    single = _collect_while_learning("single")
+    assert single["next", "truncated"].squeeze(-1).nonzero().squeeze(-1).tolist() == [25, 50, 75]
+    # a worker process steps the robot while the trainer learns: one episode, every step in order
+    data = _collect_while_learning("multi_async")
+    assert data.numel() == 100
+    assert not data["next", "truncated"].any() and not data["next", "done"].any()
+    assert data["next", "step_count"].squeeze(-1).tolist() == list(range(1, 101))
+    assert data["next", "period"].max() < HARDWARE_SAFETY["max_step_gap_s"]
+
+
+# ---------------------------------------------------------------------- in the training pipeline
+
+def _read_scalar(run_dir: Path, name: str) -> list[tuple[int, float]]:
+    with open(run_dir / "logs" / "scalars" / f"{name}.csv") as file:
+        return [(int(step), float(value)) for step, value in csv.reader(file)]
+
+
+# 400 particle frames in batches of 100, with MBAE, updates from the second batch on
+TRAIN_SHORT = [
+    "collector.total_frames=400",
+    "collector.frames_per_batch=100",
+    "collector.num_envs=5",
+    "collector.init_random_frames=100",
+    "replay_buffer.size=1000",
+    "replay_buffer.batch_size=32",
+    "optim.utd_ratio=0.05",
+    "eval.every_frames=200",
+    "eval.episodes=4",
+    "checkpoint.every_frames=0",
+    "env.obs_norm_init_steps=100",
+    "progress_bar=false",
+]
+
+
+@pytest.mark.parametrize(
+    "kind, num_workers",
+    [("single", 1), ("multi_sync", 2),
+     pytest.param("multi_async", 2, marks=pytest.mark.slow), pytest.param("ray", 2, marks=pytest.mark.slow)],
+)
+def test_each_collector_kind_trains_and_writes_its_eval_curve(kind, num_workers, tmp_path, request):
+    if kind == "ray":
+        request.getfixturevalue("local_ray")
+    cfg = compose_config([*TRAIN_SHORT, f"collector.kind={kind}", f"collector.num_workers={num_workers}"])
+    trainer = Trainer(cfg, tmp_path)
+    summary = trainer.train()
+    assert summary["frames"] == 400 and summary["updates"] > 0
+    rewards = _read_scalar(tmp_path, "eval/reward")
+    assert [step for step, _ in rewards] == [0, 200, 400]
+    assert all(math.isfinite(value) for _, value in rewards)
+    # the annealing counted every frame, from whichever worker it came
+    assert trainer.agent.exploration.frames.item() == 400
+
+
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        (["collector.num_workers=2"], "collector.num_workers=2 is invalid: must be 1 with collector.kind=single"),
+        (["collector.kind=multi_sync", "collector.num_workers=3"],
+         "collector.frames_per_batch=100 is invalid: must be a multiple of collector.num_workers × collector.num_envs = 15"),
+        (["collector.kind=threads"],
+         "collector.kind='threads' is invalid: must be one of single, multi_sync, multi_async, ray"),
+    ],
+)
+def test_bad_collector_config_is_named(overrides, message):
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        validate_config(compose_config([*TRAIN_SHORT, *overrides]))
