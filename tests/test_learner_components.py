@@ -6,7 +6,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 from tensordict.nn import NormalParamExtractor, TensorDictModule, TensorDictSequential
-from torchrl.data import Bounded
+from torchrl.data import Bounded, Unbounded
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import MLP, ProbabilisticActor, TanhModule, TanhNormal, ValueOperator
 from torchrl.objectives import ClipPPOLoss, SACLoss, TD3Loss
@@ -84,8 +84,8 @@ def test_mbae_climbs_q_of_the_policy_through_the_world_model():
     actor = linear_module(lambda s: s @ weight.T, ["observation"], "action")
     qvalue = linear_module(lambda s, a: (s @ c + a @ d).unsqueeze(-1), ["observation", "action"], "state_action_value")
     world_model = linear_module(lambda s, a: s + a, ["observation", "action"], "predicted_next_observation")
-    mbae = MBAEExploration(world_model, PolicyStateValue(actor, qvalue), p=1.0, normalize="none",
-                           random_length=False, action_lr_init=0.5)
+    mbae = MBAEExploration(world_model, PolicyStateValue(actor, qvalue), spec=Unbounded(shape=(3,)), p=1.0,
+                           normalize="none", random_length=False, action_lr_init=0.5)
     td = TensorDict({"observation": torch.randn(4, 3), "action": torch.zeros(4, 3)}, [4])
     with torch.no_grad():
         td = mbae(td)
@@ -146,7 +146,8 @@ def test_behaviour_log_prob_needs_a_probabilistic_actor():
 
 
 def quadratic_problem(matrix: torch.Tensor, target: torch.Tensor, **mbae_kwargs) -> MBAEExploration:
-    """V(s) = -||s - target||², s' = s + matrix · a."""
+    """V(s) = -||s - target||², s' = s + matrix · a; the action unbounded unless a ``spec`` is given."""
+    mbae_kwargs.setdefault("spec", Unbounded(shape=(matrix.shape[1],)))
     world_model = linear_module(lambda s, a: s + a @ matrix.T, ["observation", "action"], "next_pred")
     value = linear_module(lambda s: -(s - target).pow(2).sum(-1, keepdim=True), ["observation"], "state_value")
     return MBAEExploration(world_model, value, random_length=False, **mbae_kwargs)

@@ -44,13 +44,14 @@ class ActionOptimization(TensorDictModuleBase):
         >>> import torch
         >>> from tensordict import TensorDict
         >>> from tensordict.nn import TensorDictModule
+        >>> from torchrl.data import Unbounded
         >>> from torchrl_mbae.modules import MBAEExploration
         >>> world_model = TensorDictModule(
         ...     lambda s, a: s + a, in_keys=["observation", "action"], out_keys=["next_observation"])
         >>> value = TensorDictModule(
         ...     lambda s: -s.pow(2).sum(-1, keepdim=True), in_keys=["observation"], out_keys=["state_value"])
-        >>> mbae = MBAEExploration(world_model, value, normalize="none", random_length=False,
-        ...                        action_lr_init=0.25)
+        >>> mbae = MBAEExploration(world_model, value, spec=Unbounded(shape=(2,)), normalize="none",
+        ...                        random_length=False, action_lr_init=0.25)
         >>> optimize = ActionOptimization(mbae, num_iterations=20)
         >>> td = TensorDict({"observation": torch.tensor([[3.0, -1.0]]), "action": torch.zeros(1, 2)}, [1])
         >>> optimize(td)["action"]  # the maximum of -(s + a)^2 is a = -s
