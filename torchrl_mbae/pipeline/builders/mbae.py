@@ -10,18 +10,24 @@ from tensordict.nn import TensorDictModuleBase
 from torch import nn
 from torchrl.data import TensorSpec
 
+from torchrl.objectives import LossModule
+
 from torchrl_mbae.modules import (
     ConditionalGANDiscriminator,
     ConditionalGANGenerator,
     DeterministicDynamicsModel,
     MBAEExploration,
+    PolicyStateValue,
     RewardModel,
 )
 from torchrl_mbae.objectives import ConditionalGANLoss, DynaValueLoss, RewardModelLoss, WorldModelLoss
+from torchrl_mbae.pipeline.agent import Agent
 from torchrl_mbae.pipeline.builders.common import make_adam, make_densenet
 from torchrl_mbae.pipeline.loss_step import LossStep
 
-__all__ = ["WORLD_MODELS", "STEP_SCALES", "ModelBasedParts", "make_world_model", "make_model_based_parts"]
+__all__ = [
+    "WORLD_MODELS", "STEP_SCALES", "ModelBasedParts", "make_world_model", "make_model_based_parts", "with_q_value_mbae",
+]
 
 # gan: SMBAE's conditional GAN with a discriminator; mse: a deterministic model trained by MSE
 WORLD_MODELS = ("gan", "mse")
@@ -187,3 +193,22 @@ def make_model_based_parts(
         modules=modules,
         transferable=tuple(transferable),
     )
+
+
+def with_q_value_mbae(
+    cfg: DictConfig, agent: Agent, loss: LossModule, *, observation_dim: int, action_spec: TensorSpec
+) -> Agent:
+    """``agent`` with MBAE after its policy when ``mbae.enabled``, for a learner with Q-networks (TD3, SAC).
+
+    MBAE climbs ``V(s') = min_i Q_i(s', π(s'))``: ``agent.value`` (the loss's online Q-networks), or with
+    ``mbae.value_use_target`` the same over the loss's target Q-networks.
+    """
+    if not cfg.mbae.enabled:
+        return agent
+    value = agent.value
+    if cfg.mbae.value_use_target:
+        value = PolicyStateValue(agent.actor, loss.qvalue_network, qvalue_params=loss.target_qvalue_network_params)
+    parts = make_model_based_parts(
+        cfg, value=None, exploration_value=value, observation_dim=observation_dim, action_spec=action_spec
+    )
+    return agent.with_model_based_parts(parts)

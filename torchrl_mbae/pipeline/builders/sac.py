@@ -12,7 +12,7 @@ from torchrl.objectives import SACLoss, SoftUpdate
 from torchrl_mbae.modules import PolicyStateValue, make_qvalue_network
 from torchrl_mbae.pipeline.agent import Agent
 from torchrl_mbae.pipeline.builders.common import ACTIVATIONS, make_adam
-from torchrl_mbae.pipeline.builders.mbae import make_model_based_parts
+from torchrl_mbae.pipeline.builders.mbae import with_q_value_mbae
 from torchrl_mbae.pipeline.loss_step import LossStep
 
 __all__ = ["make_sac_agent"]
@@ -87,15 +87,4 @@ def make_sac_agent(cfg: DictConfig, env: EnvBase) -> Agent:
         modules={"actor": actor, "sac": loss},
         transferable=("actor", "sac"),
     )
-    if not cfg.mbae.enabled:
-        return agent
-
-    target_value = PolicyStateValue(actor, loss.qvalue_network, qvalue_params=loss.target_qvalue_network_params)
-    parts = make_model_based_parts(
-        cfg,
-        value=None,
-        exploration_value=target_value if cfg.mbae.value_use_target else value,
-        observation_dim=observation_dim,
-        action_spec=action_spec,
-    )
-    return agent.with_model_based_parts(parts)
+    return with_q_value_mbae(cfg, agent, loss, observation_dim=observation_dim, action_spec=action_spec)

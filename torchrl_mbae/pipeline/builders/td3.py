@@ -12,7 +12,7 @@ from torchrl.objectives import SoftUpdate, TD3Loss
 from torchrl_mbae.modules import PolicyStateValue, make_qvalue_network
 from torchrl_mbae.pipeline.agent import Agent
 from torchrl_mbae.pipeline.builders.common import ACTIVATIONS, make_adam
-from torchrl_mbae.pipeline.builders.mbae import make_model_based_parts
+from torchrl_mbae.pipeline.builders.mbae import with_q_value_mbae
 from torchrl_mbae.pipeline.loss_step import LossStep
 
 __all__ = ["make_td3_agent"]
@@ -103,16 +103,5 @@ def make_td3_agent(cfg: DictConfig, env: EnvBase) -> Agent:
         modules={"actor": actor, "td3": loss},
         transferable=("actor", "td3"),
     )
-    if not cfg.mbae.enabled:
-        return agent
-
-    # MBAE after the noise, on min_i Q_i(s', π(s')) (or the target Q-networks', mbae.value_use_target)
-    target_value = PolicyStateValue(actor, loss.qvalue_network, qvalue_params=loss.target_qvalue_network_params)
-    parts = make_model_based_parts(
-        cfg,
-        value=None,
-        exploration_value=target_value if cfg.mbae.value_use_target else value,
-        observation_dim=observation_dim,
-        action_spec=action_spec,
-    )
-    return agent.with_model_based_parts(parts)
+    # MBAE, when on, runs after the noise
+    return with_q_value_mbae(cfg, agent, loss, observation_dim=observation_dim, action_spec=action_spec)
