@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
 from torch import nn
 from torchrl.data import Unbounded
@@ -27,22 +27,24 @@ from torchrl_mbae.pipeline.env import make_env
 from torchrl_mbae.pipeline.trainer import Trainer
 
 PARTICLE = ["env=particle", "env.obs_norm=false", "collector.num_envs=2"]
+PROBE_KEYS = ["probe_world_model", "probe_value", "probe_action_lr"]
 
 
 class WorldModelProbe(TensorDictModuleBase):
-    """Writes, for every frame, the sum of the world model's parameters and MBAE's step size as the
-    policy that collected the frame saw them: what a worker process holds, made visible."""
+    """Writes, for every frame, the sum of the world model's parameters, of the values of the network
+    MBAE climbs, and MBAE's step size as the policy that collected the frame saw them: what a worker
+    process holds, made visible."""
 
     in_keys = ["observation"]
-    out_keys = ["probe_world_model", "probe_action_lr"]
+    out_keys = PROBE_KEYS
 
     def __init__(self, mbae: MBAEExploration) -> None:
         super().__init__()
         self.mbae = mbae
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        tensordict.set("probe_world_model", _parameter_sum(self.mbae.world_model).expand(tensordict.batch_size).clone())
-        tensordict.set("probe_action_lr", self.mbae.action_lr.expand(tensordict.batch_size).clone())
+        for key, value in zip(PROBE_KEYS, _probed_state(self.mbae)):
+            tensordict.set(key, value.expand(tensordict.batch_size).clone())
         return tensordict
 
 
@@ -63,9 +65,16 @@ def _parameter_sum(module: torch.nn.Module) -> torch.Tensor:
     return torch.stack([parameter.detach().double().sum() for parameter in module.parameters()]).sum()
 
 
-def _particle_agent():
+def _probed_state(mbae: MBAEExploration) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    # the value network's registered state: its parameters, or the target parameters it runs with
+    value_state = TensorDict.from_module(mbae.value_network)
+    value_sum = torch.stack([tensor.detach().double().sum() for tensor in value_state.values(True, True)]).sum()
+    return _parameter_sum(mbae.world_model), value_sum, mbae.action_lr.double()
+
+
+def _particle_agent(*overrides: str):
     torch.manual_seed(0)
-    cfg = compose_config(PARTICLE)
+    cfg = compose_config([*PARTICLE, *overrides])
     env = make_env(cfg.env, num_envs=2, seed=0)
     return cfg, env, make_agent(cfg, env)
 
@@ -73,34 +82,41 @@ def _particle_agent():
 # two worker processes take half a minute to start on a small machine: one kind runs by default
 @pytest.mark.parametrize("kind", ["multi_sync", pytest.param("multi_async", marks=pytest.mark.slow),
                                   pytest.param("ray", marks=pytest.mark.slow)])
-def test_workers_run_the_world_model_and_annealing_of_the_latest_update(kind, request):
+def test_workers_run_the_world_model_target_value_and_annealing_of_the_latest_update(kind, request):
     if kind == "ray":
         request.getfixturevalue("local_ray")
-    cfg, env, agent = _particle_agent()
+    # MBAE climbing the critic's target network: parameters the loss owns, which must be synced too
+    cfg, env, agent = _particle_agent("mbae.value_use_target=true")
     mbae = agent.exploration
     policy = TensorDictSequential(agent.policy, WorldModelProbe(mbae))
     collector = make_collector(functools.partial(make_env, cfg.env, num_envs=2), policy, kind=kind, num_workers=2,
                                frames_per_batch=40, total_frames=200, seed=1)
     world_model_step = agent.loss_steps["world_model"]
-    sent = [(_parameter_sum(mbae.world_model).item(), mbae.action_lr.item())]
+    target_value_params = mbae.value_network.params
+    sent = [tuple(state.item() for state in _probed_state(mbae))]
     seen = []
     try:
         for batch in collector:
             batch = batch.reshape(-1)
-            versions = set(zip(batch["probe_world_model"].tolist(), batch["probe_action_lr"].tolist()))
+            versions = set(zip(*(batch[key].tolist() for key in PROBE_KEYS)))
             # every frame ran one complete version the trainer sent: none torn, none made up
             assert versions <= set(sent), (versions, sent)
             seen.extend(versions)
             if kind == "multi_sync":  # collected in step: exactly the latest version
                 assert versions == {sent[-1]}
             world_model_step(batch)  # a real update of the world model, in the trainer's process
+            with torch.no_grad():  # a target update writes into the target tensors in place, as this does
+                for tensor in target_value_params.values(True, True):
+                    tensor.add_(1e-3)
             mbae.step(batch.numel())
             collector.update_policy_weights_()
-            sent.append((_parameter_sum(mbae.world_model).item(), mbae.action_lr.item()))
+            sent.append(tuple(state.item() for state in _probed_state(mbae)))
     finally:
         collector.shutdown()
-    assert len(set(sent)) == len(sent) == 6  # each update changed the world model and the step size
-    assert set(seen) - {sent[0]}, "no worker ever ran an updated world model"
+    # each update changed the world model, the target value network and the step size
+    assert all(len(set(part)) == 6 for part in zip(*sent)), sent
+    assert {version[0] for version in seen} - {sent[0][0]}, "no worker ever ran an updated world model"
+    assert {version[1] for version in seen} - {sent[0][1]}, "no worker ever ran an updated target value network"
 
 
 def test_single_collector_runs_are_bit_for_bit_reproducible():

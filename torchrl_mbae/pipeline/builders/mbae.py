@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 from omegaconf import DictConfig
 from tensordict import TensorDictBase
-from tensordict.nn import TensorDictModuleBase
+from tensordict.nn import TensorDictModuleBase, TensorDictParams
 from torch import nn
 from torchrl.data import TensorSpec
 
@@ -56,15 +56,19 @@ class ModelBasedParts:
 
 
 class _WithParams(TensorDictModuleBase):
-    """A module run with other parameters, such as a loss module's target parameters."""
+    """A module run with other parameters, such as a loss module's target parameters.
+
+    ``params`` is registered, so a collector's weight sync (``TensorDict.from_module(policy)``) carries
+    them to its workers; the module is held only as a structure: every value it uses is swapped in.
+    """
 
     def __init__(self, module: TensorDictModuleBase, params: TensorDictBase) -> None:
         super().__init__()
         self.in_keys = module.in_keys
         self.out_keys = module.out_keys
-        # held, not registered: the module and its parameters belong to the loss
+        # held, not registered: the module (and its own parameters) belongs to the loss
         self.__dict__["module"] = module
-        self.__dict__["params"] = params
+        self.params = params if isinstance(params, TensorDictParams) else TensorDictParams(params, no_convert=True)
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         with self.params.to_module(self.module):
