@@ -59,6 +59,9 @@ def test_train_cli_trains_and_writes_eval_reward(tmp_path):
     rewards = read_scalar(tmp_path, "eval/reward")
     assert [step for step, _ in rewards] == [0, 500, 1000, 1500]
     assert all(value < 0 for _, value in rewards)
+    # beside the return: its spread, the episodes' length and the share that ended by termination
+    assert [step for step, _ in read_scalar(tmp_path, "eval/episode_length")] == [0, 500, 1000, 1500]
+    assert all(0.0 <= value <= 1.0 for _, value in read_scalar(tmp_path, "eval/terminated"))
     # training returns, losses and throughput are logged too
     for name in ("train/reward", "cacla/loss_actor", "cacla/loss_value", "cacla/positive_td_fraction", "train/fps"):
         assert read_scalar(tmp_path, name), name

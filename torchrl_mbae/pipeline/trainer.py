@@ -402,7 +402,7 @@ class Trainer:
             episodes=self.cfg.eval.episodes,
             max_steps=self.cfg.env.max_episode_steps,
         )
-        for key in ("reward", "reward_std", "episode_length"):
+        for key in ("reward", "reward_std", "episode_length", "terminated"):
             self.logger.log_scalar(f"eval/{key}", result[key], step=self.frames)
         self.last_eval = result["reward"]
         self.last_eval_frames = self.frames
