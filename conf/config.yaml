@@ -10,6 +10,8 @@ defaults:
   - world_model: gan
   - logger: csv
   - env: particle
+  # an env's settings for one learner, where conf/env_algo/<env>_<algo>.yaml exists
+  - optional env_algo: ${env}_${algo}
 
 hydra:
   sweep:

@@ -58,7 +58,7 @@ def group_options(group: str) -> list[str]:
         (["logger.backend=mlflow"], "logger.backend='mlflow' is invalid: must be one of csv, tensorboard, wandb"),
         (["eval.episodes=4", "eval.num_envs=8"], "eval.num_envs=8 is invalid: must not exceed eval.episodes=4"),
         (["env.backend=gym"], "env.id is missing: env.backend=gym needs a gymnasium id (env 'particle')"),
-        (["algo.normalize_advantage=true"],
+        (["algo.weighting=none", "algo.normalize_advantage=true"],
          "algo.normalize_advantage=True is invalid: needs algo.weighting='td', not 'none'"),
         (["optim.value_lr=-1"], "optim.value_lr=-1.0 is invalid: must be a finite positive number"),
     ],

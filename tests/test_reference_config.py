@@ -1,4 +1,6 @@
 """The config keys of the reference scheme (issue 9) and the particle10d_reference preset."""
+import functools
+
 import pytest
 import torch
 from omegaconf import OmegaConf
@@ -27,7 +29,8 @@ TINY = [
 
 
 def agent_for(*overrides: str):
-    cfg = compose_config(["env.obs_norm=false", *overrides])
+    # from the schema's defaults, without the particle world's preset (env_algo)
+    cfg = compose_config(["~env_algo", "env.obs_norm=false", *overrides])
     validate_config(cfg)
     return make_agent(cfg, make_env(cfg.env))
 
@@ -42,7 +45,7 @@ def test_exploration_gate_and_mbae_on_the_exploring_rows():
     assert modules.index(agent.actor) < modules.index(agent.gate) < modules.index(agent.exploration)
 
 
-def test_by_default_every_action_explores_and_mbae_chooses_among_all():
+def test_by_the_schemas_defaults_every_action_explores_and_mbae_chooses_among_all():
     agent = agent_for()
     assert agent.gate is None and "gate" not in agent.modules
     assert agent.exploration.mask_key is None
@@ -51,7 +54,7 @@ def test_by_default_every_action_explores_and_mbae_chooses_among_all():
 @pytest.mark.parametrize("key", ["algo.exploratory_only", "mbae.exploring_only"])
 def test_the_exploratory_options_need_the_gate(key):
     with pytest.raises(ConfigError) as error:
-        validate_config(compose_config([f"{key}=true"]))
+        validate_config(compose_config(["~env_algo", f"{key}=true"]))
     assert str(error.value) == f"{key}=True is invalid: needs exploration.gate='temperature', not 'always'"
 
 
@@ -120,6 +123,21 @@ def test_preset_values_and_arms():
     cacla_arm = OmegaConf.to_container(compose_config([PRESET, "mbae.enabled=false"]), resolve=True)
     mbae_arm["mbae"].pop("enabled"), cacla_arm["mbae"].pop("enabled")
     assert mbae_arm == cacla_arm
+
+
+def test_the_particle_worlds_cacla_default_is_the_preset_and_its_arms_are_one_override_apart():
+    resolved = functools.partial(OmegaConf.to_container, resolve=True)
+    assert resolved(compose_config([])) == resolved(compose_config([PRESET]))
+    # a group choice on the command line still wins over the preset: the preset leaves mbae.enabled alone
+    assert compose_config(["mbae=off"]).mbae.enabled is False
+    assert compose_config([PRESET, "mbae=off"]).mbae.enabled is False
+    cacla_arm = resolved(compose_config(["mbae=off"]))
+    cacla_arm["mbae"]["enabled"] = True
+    assert cacla_arm == resolved(compose_config([]))
+    # another learner, another env, or ~env_algo: the schema's and the env's own defaults
+    for overrides in (["algo=td3"], ["env=membrane_target"], ["~env_algo"]):
+        cfg = compose_config(overrides)
+        assert (cfg.algo.gamma, cfg.exploration.gate, cfg.replay_buffer.batch_size) == (0.99, "always", 256), overrides
 
 
 def test_preset_run_stores_the_masks_and_logs_the_filter_per_row_type(tmp_path):

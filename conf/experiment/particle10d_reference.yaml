@@ -23,7 +23,6 @@ exploration:
   # K: rounds · epochs · max_epoch_length = 500 · 10 · 100 steps (τ is annealed over rounds)
   annealing_num_steps: 500_000
 mbae:
-  enabled: true                # use_model_based_action_optimization, train_forward_dynamics
   p: 0.25                      # model_based_action_omega (of the exploring actions)
   exploring_only: true         # MBAE is a branch of the exploring actions only
   start_from: mean             # use_random_actions_for_MBAE: false (getOptimalAction2 starts at the mean)

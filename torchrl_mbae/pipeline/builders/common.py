@@ -82,10 +82,10 @@ def make_exploration_gate(cfg: DictConfig, action_spec: TensorSpec) -> Temperatu
     Examples:
         >>> from torchrl.data import Bounded
         >>> from torchrl_mbae.pipeline.compose import compose_config
-        >>> cfg = compose_config(["exploration.gate=temperature", "collector.total_frames=1000"])
+        >>> cfg = compose_config([])  # the particle world's CACLA settings (the reference's) have the gate
         >>> gate = make_exploration_gate(cfg, Bounded(-1.0, 1.0, shape=(2,)))
         >>> gate.annealing_num_steps, gate.temperature_min
-        (1000, 0.35)
+        (500000, 0.35)
     """
     explore = cfg.exploration
     if explore.gate == "always":
