@@ -12,6 +12,7 @@ from torchrl_mbae.experiments.statistics import (
     final_scores,
     iqm_with_ci,
     mean_curve_ci,
+    probability_of_improvement_with_ci,
     read_curves_dir,
     read_multirun,
     stack_runs,
@@ -52,6 +53,21 @@ def test_iqm_ci_is_reproducible_and_narrows_with_agreement():
         assert low <= iqm <= high
     width = {arm: high - low for arm, (_, low, high) in first.items()}
     assert width["tight"] < width["spread"] / 10
+
+
+def test_probability_of_improvement_counts_pairs_and_its_ci_excludes_a_half_only_when_one_arm_wins():
+    # of the 4 pairs (x, y), 3 > 1, 3 > 2, 1 = 1 (half), 1 < 2: 2.5 / 4
+    assert probability_of_improvement_with_ci(np.array([3.0, 1.0]), np.array([1.0, 2.0]), reps=200)[0] == 0.625
+    rng = np.random.default_rng(0)
+    better, worse = rng.normal(10.0, 1.0, size=5), rng.normal(0.0, 1.0, size=5)
+    p, low, high = probability_of_improvement_with_ci(better, worse, reps=2_000)
+    assert p == 1.0 and low > 0.5
+    p_reverse = probability_of_improvement_with_ci(worse, better, reps=2_000)[0]
+    assert p_reverse == 0.0
+    overlapping = rng.normal(0.5, 1.0, size=5)
+    p, low, high = probability_of_improvement_with_ci(overlapping, worse, reps=2_000)
+    assert low < 0.5 < high
+    assert p + probability_of_improvement_with_ci(worse, overlapping, reps=2_000)[0] == pytest.approx(1.0)
 
 
 def test_t_interval_band_matches_hand_computation():

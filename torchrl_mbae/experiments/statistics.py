@@ -20,6 +20,10 @@ The statistics follow Agarwal et al. (2021), "Deep RL at the edge of the statist
 * **learning-curve band**: at each eval frame, the mean over seeds with a Student-t 95 % interval
   (mean ± t₀.₉₇₅,ₙ₋₁ · s / √n). A percentile bootstrap over 3-5 seeds covers too little (it never
   leaves the range of the observed seeds), so the band uses the t-interval.
+* **probability of improvement** of an arm over the baseline: ``P(X > Y)`` for a run ``X`` of the
+  arm and a run ``Y`` of the baseline, from their final scores (ties count half), with a 95 %
+  stratified-bootstrap CI (``metrics.probability_of_improvement``): an interval that excludes 0.5 says
+  which arm ends better more robustly than two overlapping IQM intervals can;
 * **frames to a return**: the first eval frame at which the arm's mean curve is at least the return;
   the speed-up of an arm is the frames the baseline arm needs to reach its own final return divided
   by the frames the arm needs to reach it.
@@ -162,6 +166,25 @@ def final_scores(returns: np.ndarray, *, last_k: int) -> np.ndarray:
     return returns[:, -last_k:].mean(1)
 
 
+def _stratified_bootstrap(score_dict: Mapping[str, object], metric, *, reps: int, confidence: float, seed: int):
+    """rliable's ``get_interval_estimates``, repeatable for a seed."""
+    from rliable import library
+
+    # rliable's StratifiedBootstrap draws its resamples from NumPy's global generator (whatever
+    # random_state says), so that generator is seeded for the call and restored afterwards
+    global_state = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        with warnings.catch_warnings():
+            # arch (under rliable) asks for a Generator instead of the RandomState rliable passes it
+            warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)
+            return library.get_interval_estimates(
+                score_dict, metric, reps=reps, confidence_interval_size=confidence, random_state=np.random.RandomState(seed)
+            )
+    finally:
+        np.random.set_state(global_state)
+
+
 def iqm_with_ci(
     scores: Mapping[str, np.ndarray], *, reps: int = 10_000, confidence: float = 0.95, seed: int = 0
 ) -> dict[str, tuple[float, float, float]]:
@@ -174,27 +197,34 @@ def iqm_with_ci(
         >>> bool(low <= iqm <= high)
         True
     """
-    from rliable import library, metrics
+    from rliable import metrics
 
     score_matrices = {arm: np.asarray(values, dtype=float).reshape(-1, 1) for arm, values in scores.items()}
-    # rliable's StratifiedBootstrap draws its resamples from NumPy's global generator (whatever
-    # random_state says), so that generator is seeded for the call and restored afterwards
-    global_state = np.random.get_state()
-    np.random.seed(seed)
-    try:
-        with warnings.catch_warnings():
-            # arch (under rliable) asks for a Generator instead of the RandomState rliable passes it
-            warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)
-            points, intervals = library.get_interval_estimates(
-                score_matrices,
-                lambda matrix: np.array([metrics.aggregate_iqm(matrix)]),
-                reps=reps,
-                confidence_interval_size=confidence,
-                random_state=np.random.RandomState(seed),
-            )
-    finally:
-        np.random.set_state(global_state)
+    points, intervals = _stratified_bootstrap(
+        score_matrices, lambda matrix: np.array([metrics.aggregate_iqm(matrix)]), reps=reps, confidence=confidence, seed=seed
+    )
     return {arm: (float(points[arm][0]), float(intervals[arm][0, 0]), float(intervals[arm][1, 0])) for arm in scores}
+
+
+def probability_of_improvement_with_ci(
+    scores: np.ndarray, baseline_scores: np.ndarray, *, reps: int = 10_000, confidence: float = 0.95, seed: int = 0
+) -> tuple[float, float, float]:
+    """``P(X > Y)`` (ties count half) of a run ``X`` of one arm over a run ``Y`` of the baseline, with its
+    stratified-bootstrap CI: rliable's ``probability_of_improvement`` (Agarwal et al., 2021, §4.3).
+
+    Examples:
+        >>> p, low, high = probability_of_improvement_with_ci(np.array([3.0, 4.0]), np.array([1.0, 2.0]), reps=200)
+        >>> p, bool(low <= p <= high)
+        (1.0, True)
+    """
+    from rliable import metrics
+
+    pair = (np.asarray(scores, dtype=float).reshape(-1, 1), np.asarray(baseline_scores, dtype=float).reshape(-1, 1))
+    points, intervals = _stratified_bootstrap(
+        {"pair": pair}, metrics.probability_of_improvement, reps=reps, confidence=confidence, seed=seed
+    )
+    low, high = np.asarray(intervals["pair"]).reshape(2)
+    return float(points["pair"]), float(low), float(high)
 
 
 def frames_to_reach(frames: np.ndarray, returns: np.ndarray, threshold: float) -> int | None:
@@ -217,7 +247,8 @@ def summarize(
     reps: int = 10_000,
     seed: int = 0,
 ) -> dict:
-    """Per arm: runs, final-score IQM with its 95 % CI, frames to each threshold and to the baseline
+    """Per arm: runs, final-score IQM with its 95 % CI, the probability that a run of the arm ends
+    better than a run of the baseline (with its 95 % CI), frames to each threshold and to the baseline
     arm's final return (the mean over its runs of their final scores), and the speed-up over the baseline.
     """
     if baseline not in curves:
@@ -239,6 +270,9 @@ def summarize(
             "final_iqm": iqms[arm][0],
             "final_iqm_ci": list(iqms[arm][1:]),
             "final_mean": float(scores[arm].mean()),
+            "probability_of_improvement": list(
+                probability_of_improvement_with_ci(scores[arm], scores[baseline], reps=reps, seed=seed)
+            ),
             "frames_to_threshold": {f"{t:g}": frames_to_reach(frames, mean, t) for t in thresholds},
             "frames_to_baseline_final": to_baseline,
             "speedup": baseline_frames / to_baseline if baseline_frames is not None and to_baseline else None,
@@ -260,9 +294,9 @@ def markdown_table(summary: dict) -> str:
     Examples:
         >>> runs = {0: (np.array([0, 10]), np.array([-2.0, 0.0])), 1: (np.array([0, 10]), np.array([-4.0, 2.0]))}
         >>> print(markdown_table(summarize({"a": runs}, baseline="a", last_k=1, thresholds=[-1], reps=100)))
-        | arm | seeds | final IQM [95 % CI] (last 1 evals) | frames to -1 | frames to a's final (1.0) | speed-up |
-        |---|---|---|---|---|---|
-        | a | 2 | 1.0 [0.0, 2.0] | 10 | 10 | 1.00 |
+        | arm | seeds | final IQM [95 % CI] (last 1 evals) | frames to -1 | frames to a's final (1.0) | speed-up | P(final > a's) [95 % CI] |
+        |---|---|---|---|---|---|---|
+        | a | 2 | 1.0 [0.0, 2.0] | 10 | 10 | 1.00 | 0.50 [0.00, 1.00] |
     """
 
     def frames(value: int | None) -> str:
@@ -276,6 +310,7 @@ def markdown_table(summary: dict) -> str:
         *(f"frames to {t}" for t in thresholds),
         f"frames to {summary['baseline']}'s final ({summary['baseline_final_return']:.1f})",
         "speed-up",
+        f"P(final > {summary['baseline']}'s) [95 % CI]",
     ]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for arm, row in sorted(summary["arms"].items()):
@@ -287,6 +322,7 @@ def markdown_table(summary: dict) -> str:
             *(frames(value) for value in row["frames_to_threshold"].values()),
             frames(row["frames_to_baseline_final"]),
             "—" if row["speedup"] is None else f"{row['speedup']:.2f}",
+            "{:.2f} [{:.2f}, {:.2f}]".format(*row["probability_of_improvement"]),
         ]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
