@@ -169,7 +169,12 @@ def test_the_observation_is_the_robot_s_state(emulator, make_env):
     np.testing.assert_array_equal(observation[:2], target)
     np.testing.assert_allclose(observation[6:11], pins, atol=2e-3)
     np.testing.assert_allclose(state.setpoints, pins, atol=1e-9)
-    np.testing.assert_allclose(observation[2:4], state.ball_position, atol=0.4)
+    # the snapshot may be a control period later than the camera's frame, and after the reset the ball
+    # falls at up to 30 u/s (0.6 u a period): the observed ball, or where its observed velocity takes
+    # it a period on, is within the camera's error of the simulated one
+    ball, ball_velocity = observation[2:4], observation[4:6]
+    error = min(np.abs(ball + ball_velocity * env.period * periods - state.ball_position).max() for periods in (0, 1))
+    assert error <= 0.4, (observation[2:6], state.ball_position, state.ball_velocity)
     np.testing.assert_array_equal(observation[11:], np.zeros(5))
     observation, *_ = env.step(np.full(5, 0.2, np.float32))
     # 5 u/s up for one period; the setpoints are extrapolated to the observation
