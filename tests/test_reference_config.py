@@ -155,3 +155,17 @@ def test_preset_run_stores_the_masks_and_logs_the_filter_per_row_type(tmp_path):
         assert (scalars / f"{name}.csv").is_file(), name
     saved = torch.load(tmp_path / "checkpoints" / "last.pt", weights_only=False)
     assert saved["modules"]["gate"]["frames"].item() == 2000
+
+
+def test_mbae_on_the_target_critic_leaves_its_parameters_to_the_loss_in_checkpoints():
+    agent = agent_for("mbae.value_use_target=true")
+    mbae = agent.exploration
+    state = mbae.state_dict()
+    # the target parameters are registered in MBAE (so workers receive them) but saved by the loss only
+    assert not any(key.startswith("value_network.params.") for key in state)
+    mbae.load_state_dict(state)  # strict: a checkpoint without them (all written before 2026-12-18) loads
+    target = mbae.value_network.params
+    moved = {f"value_network.params.{key}": value + 1.0 for key, value in target.state_dict().items()}
+    before = {key: value.clone() for key, value in target.state_dict().items()}
+    mbae.load_state_dict({**state, **moved})  # one that has them loads them
+    assert all(torch.equal(value, before[key] + 1.0) for key, value in target.state_dict().items())

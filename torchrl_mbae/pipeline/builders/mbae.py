@@ -69,10 +69,24 @@ class _WithParams(TensorDictModuleBase):
         # held, not registered: the module (and its own parameters) belongs to the loss
         self.__dict__["module"] = module
         self.params = params if isinstance(params, TensorDictParams) else TensorDictParams(params, no_convert=True)
+        # the loss saves and loads the parameters: a checkpoint holds them once, and one written
+        # before they were registered here still loads
+        self._register_state_dict_hook(_drop_params)
+        self._register_load_state_dict_pre_hook(_keep_params, with_module=True)
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         with self.params.to_module(self.module):
             return self.module(tensordict)
+
+
+def _drop_params(module: _WithParams, state_dict: dict, prefix: str, local_metadata: dict) -> None:
+    for key in [key for key in state_dict if key.startswith(prefix + "params.")]:
+        del state_dict[key]
+
+
+def _keep_params(module: _WithParams, state_dict: dict, prefix: str, *args) -> None:
+    for key, value in module.params.state_dict(prefix=prefix + "params.", keep_vars=True).items():
+        state_dict.setdefault(key, value)
 
 
 def make_world_model(cfg: DictConfig, observation_dim: int, action_dim: int) -> tuple[TensorDictModuleBase, LossStep, dict[str, nn.Module]]:
