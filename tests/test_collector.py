@@ -61,15 +61,15 @@ def local_ray():
     ray.shutdown()
 
 
-def _parameter_sum(module: torch.nn.Module) -> torch.Tensor:
-    return torch.stack([parameter.detach().double().sum() for parameter in module.parameters()]).sum()
+def _state_sum(module: torch.nn.Module) -> torch.Tensor:
+    # what a weight sync carries: the registered parameters and buffers (for MBAE's value network
+    # with mbae.value_use_target, the target parameters it runs with)
+    state = TensorDict.from_module(module)
+    return torch.stack([tensor.detach().double().sum() for tensor in state.values(True, True)]).sum()
 
 
 def _probed_state(mbae: MBAEExploration) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    # the value network's registered state: its parameters, or the target parameters it runs with
-    value_state = TensorDict.from_module(mbae.value_network)
-    value_sum = torch.stack([tensor.detach().double().sum() for tensor in value_state.values(True, True)]).sum()
-    return _parameter_sum(mbae.world_model), value_sum, mbae.action_lr.double()
+    return _state_sum(mbae.world_model), _state_sum(mbae.value_network), mbae.action_lr.double()
 
 
 def _particle_agent(*overrides: str):

@@ -62,13 +62,13 @@ class _WithParams(TensorDictModuleBase):
     them to its workers; the module is held only as a structure: every value it uses is swapped in.
     """
 
-    def __init__(self, module: TensorDictModuleBase, params: TensorDictBase) -> None:
+    def __init__(self, module: TensorDictModuleBase, params: TensorDictParams) -> None:
         super().__init__()
         self.in_keys = module.in_keys
         self.out_keys = module.out_keys
         # held, not registered: the module (and its own parameters) belongs to the loss
         self.__dict__["module"] = module
-        self.params = params if isinstance(params, TensorDictParams) else TensorDictParams(params, no_convert=True)
+        self.params = params
         # the loss saves and loads the parameters: a checkpoint holds them once, and one written
         # before they were registered here still loads
         self._register_state_dict_hook(_drop_params)
