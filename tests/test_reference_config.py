@@ -140,6 +140,22 @@ def test_the_particle_worlds_cacla_default_is_the_preset_and_its_arms_are_one_ov
         assert (cfg.algo.gamma, cfg.exploration.gate, cfg.replay_buffer.batch_size) == (0.99, "always", 256), overrides
 
 
+@pytest.mark.parametrize("env", ["biped2d", "halfcheetah", "reacher", "membrane_target", "membrane_stack"])
+def test_every_env_preset_runs_the_shared_scheme_and_its_cacla_arm_differs_in_mbae_alone(env):
+    resolved = functools.partial(OmegaConf.to_container, resolve=True)
+    mbae_arm = resolved(compose_config([f"+experiment={env}_reference"]))
+    assert mbae_arm["env"]["name"] == env
+    assert (mbae_arm["exploration"]["gate"], mbae_arm["mbae"]["exploring_only"], mbae_arm["algo"]["exploratory_only"],
+            mbae_arm["mbae"]["start_from"], mbae_arm["replay_buffer"]["batch_size"]) == ("temperature", True, True, "mean", 32)
+    # MBAE's step anneals with the exploration temperature it shares
+    assert mbae_arm["mbae"]["temperature_min"] == mbae_arm["exploration"]["temperature_min"]
+    # the group choice, not only a value override, turns MBAE off: no preset may set mbae.enabled
+    cacla_arm = resolved(compose_config([f"+experiment={env}_reference", "mbae=off"]))
+    assert cacla_arm["mbae"]["enabled"] is False
+    cacla_arm["mbae"]["enabled"] = True
+    assert cacla_arm == mbae_arm
+
+
 def test_preset_run_stores_the_masks_and_logs_the_filter_per_row_type(tmp_path):
     trainer = Trainer(compose_config([PRESET, *TINY]), tmp_path)
     trainer.train()

@@ -1,28 +1,38 @@
 # @package _global_
-# The authors' base-learner settings for membrane_stack:
-#   python train.py +experiment=membrane_stack_reference   (mbae.enabled=false for CACLA alone)
-# Facts from FracturedPlane/SMBAE settings/openAIGym/Membrane/Stack/CACLA/Stack2.json
-# (docs/reference/membrane_stack_settings.md); each comment names the original key. MBAE's own
-# keys wait for the exploration scheme of issue 9.
-# the MBAE file (SMBAE_GAN_Worked.json) differs in the networks ([64, 32] / [64, 32, 16], tanh).
+# The reference code's CACLA + MBAE settings on the Membrane stack task:
+#   python train.py +experiment=membrane_stack_reference   (mbae.enabled=false: its CACLA arm, which differs in MBAE alone)
+# Facts from FracturedPlane/SMBAE settings/openAIGym/Membrane/Stack/CACLA/SMBAE_GAN_Worked.json (docs/reference/membrane_stack_settings.md); each comment names
+# the original key. reference_mbae_scheme.yaml holds the values every MBAE file shares (issue 9's
+# scheme). The original ran robotic-drl's Box2D task, which envs/membrane/ models.
 defaults:
+  - reference_mbae_scheme
   - override /env: membrane_stack
+  - _self_
 algo:
-  gamma: 0.975  # discount_factor
-  std: 0.2  # exploration_rate, read as the Gaussian std per action half-range
-  # A_CACLA's actor step is TD-weighted (hobj's reading of A_CACLA.py); it also learns from
-  # exploratory actions only, which exploratory_only=true gives once the collector records them
-  weighting: td
+  gamma: 0.975                 # discount_factor
+  std: 0.2                     # exploration_rate, the Gaussian std per action half-range
   target_update_interval: 200  # steps_until_target_network_update
-network:
-  actor_hidden: [128, 64, 32]  # policy_network_layer_sizes
-  value_hidden: [128, 64, 32]  # critic_network_layer_sizes
-  activation: leaky_relu  # activation_type
-optim:
-  actor_lr: 1.0e-4  # learning_rate
-  value_lr: 1.0e-4  # critic_learning_rate
+exploration:
+  temperature_exponent: 3.25   # initial_temperature
+  temperature_min: 0.2         # min_epsilon
+  annealing_num_steps: 1_280_000  # rounds · epochs · max_epoch_length = 1000 · 5 · 256
+mbae:
+  p: 0.25                      # model_based_action_omega
+  # anneal_mbae and use_std_avg_as_mbae_learning_rate: the step is τ · σ · |N(0,1)| · g/std(g)
+  schedule: temperature
+  action_lr_init: 1.0
+  step_scale: policy_std
+  use_reward_model: false      # train_reward_predictor
+dyna:
+  every: 5                     # dyna_update_lag_steps
 replay_buffer:
-  batch_size: 32  # batch_size
-  size: 10_000  # expereince_length
+  reward_bounds: [-10.5, 10.5] # reward_bounds
+optim:
+  value_lr: 1.0e-4             # critic_learning_rate
+network:
+  actor_hidden: [64, 32]       # policy_network_layer_sizes
+  value_hidden: [64, 32, 16]   # critic_network_layer_sizes
+  activation: tanh             # activation_type
+  actor_mean_output: tanh      # last_policy_layer_activation_type
 collector:
-  total_frames: 1_280_000  # at most rounds x epochs x max_epoch_length
+  total_frames: 1_280_000      # at most rounds · epochs · max_epoch_length

@@ -1,28 +1,39 @@
 # @package _global_
-# The authors' base-learner settings for membrane_target:
-#   python train.py +experiment=membrane_target_reference   (mbae.enabled=false for CACLA alone)
-# Facts from FracturedPlane/SMBAE settings/openAIGym/Membrane/MoveToTarget/CACLA/MoveToTarget.json
-# (docs/reference/membrane_target_settings.md); each comment names the original key. MBAE's own
-# keys wait for the exploration scheme of issue 9.
-# the MBAE file differs in std (0.25) and value_lr (1e-4).
+# The reference code's CACLA + MBAE settings on the Membrane move-to-target task:
+#   python train.py +experiment=membrane_target_reference   (mbae.enabled=false: its CACLA arm, which differs in MBAE alone)
+# Facts from FracturedPlane/SMBAE settings/openAIGym/Membrane/MoveToTarget/CACLA/SMBAE_GAN.json (docs/reference/membrane_target_settings.md); each comment names
+# the original key. reference_mbae_scheme.yaml holds the values every MBAE file shares (issue 9's
+# scheme). The original ran robotic-drl's Box2D task, which envs/membrane/ models.
 defaults:
+  - reference_mbae_scheme
   - override /env: membrane_target
+  - _self_
 algo:
-  gamma: 0.95  # discount_factor
-  std: 0.5  # exploration_rate, read as the Gaussian std per action half-range
-  # A_CACLA's actor step is TD-weighted (hobj's reading of A_CACLA.py); it also learns from
-  # exploratory actions only, which exploratory_only=true gives once the collector records them
-  weighting: td
+  gamma: 0.95                  # discount_factor
+  std: 0.25                    # exploration_rate, the Gaussian std per action half-range
   target_update_interval: 200  # steps_until_target_network_update
-network:
-  actor_hidden: [256, 128, 32]  # policy_network_layer_sizes
-  value_hidden: [256, 128, 32]  # critic_network_layer_sizes
-  activation: leaky_relu  # activation_type
-optim:
-  actor_lr: 1.0e-4  # learning_rate
-  value_lr: 2.0e-4  # critic_learning_rate
+exploration:
+  temperature_exponent: 5.0    # initial_temperature
+  temperature_min: 0.25        # min_epsilon
+  annealing_num_steps: 640_000 # rounds · epochs · max_epoch_length = 500 · 5 · 256
+mbae:
+  p: 0.25                      # model_based_action_omega
+  # anneal_mbae and use_std_avg_as_mbae_learning_rate: the step is τ · σ · |N(0,1)| · g/std(g)
+  schedule: temperature
+  action_lr_init: 1.0
+  step_scale: policy_std
+  value_use_target: true       # mbae_value_use_target_net
+  use_reward_model: true       # train_reward_predictor
+dyna:
+  every: 5                     # dyna_update_lag_steps
 replay_buffer:
-  batch_size: 32  # batch_size
-  size: 10_000  # expereince_length
+  reward_bounds: [-35.5, 5.5]  # reward_bounds
+optim:
+  value_lr: 1.0e-4             # critic_learning_rate
+network:
+  actor_hidden: [256, 128, 32] # policy_network_layer_sizes
+  value_hidden: [256, 128, 32] # critic_network_layer_sizes
+  activation: leaky_relu       # activation_type: leaky_rectify
+  actor_mean_output: linear    # last_policy_layer_activation_type
 collector:
-  total_frames: 640_000  # at most rounds x epochs x max_epoch_length
+  total_frames: 640_000        # at most rounds · epochs · max_epoch_length

@@ -4,54 +4,36 @@
 # `mbae.enabled=false`, so the two arms differ in MBAE alone (the paper's own CACLA file differed in
 # more; docs/results.md). Each value names the key of FracturedPlane/SMBAE's
 # settings/particleSim/CACLA/10D/SMBAE_GAN_10D.json it comes from (all of them:
-# shared/reference/particle10d_settings.md). Keys not set here keep the defaults (env: particle,
-# 10-D, hidden position; world_model: gan; one update per 8 frames, the reference's
-# sim_action_per_training_update: 8).
+# shared/reference/particle10d_settings.md); reference_mbae_scheme.yaml holds the values every
+# MBAE file shares. Keys not set here keep the defaults (env: particle, 10-D, hidden position;
+# world_model: gan; one update per 8 frames, the reference's sim_action_per_training_update: 8).
+defaults:
+  - reference_mbae_scheme
+  - _self_
 algo:
   gamma: 0.8                   # discount_factor
   std: 0.1                     # exploration_rate (of the action half-range; action_bounds ±1)
-  # A_CACLA.trainActor weights the δ > 0 rows by δ / (1 − γ) (dont_use_advantage: false); its
-  # normalize_advantage: true is never read, so it stays off here
-  weighting: td
-  exploratory_only: true       # only_use_exp_actions_for_poli_updates
-  target_update: hard
   target_update_interval: 500  # steps_until_target_network_update
 exploration:
-  gate: temperature            # exploration: with probability τ (epsilon · p), else the policy mean
   temperature_exponent: 3.0    # initial_temperature, the exponent of annealing_schedule: log
   temperature_min: 0.35        # min_epsilon
   # K: rounds · epochs · max_epoch_length = 500 · 10 · 100 steps (τ is annealed over rounds)
   annealing_num_steps: 500_000
 mbae:
   p: 0.25                      # model_based_action_omega (of the exploring actions)
-  exploring_only: true         # MBAE is a branch of the exploring actions only
-  start_from: mean             # use_random_actions_for_MBAE: false (getOptimalAction2 starts at the mean)
   # anneal_mbae: true and use_std_avg_as_mbae_learning_rate: true: the step is τ · σ · |N(0,1)| · g/std(g)
   schedule: temperature
   action_lr_init: 1.0
-  temperature_exponent: ${exploration.temperature_exponent}
-  temperature_min: ${exploration.temperature_min}
-  annealing_num_steps: ${exploration.annealing_num_steps}
   step_scale: policy_std       # use_std_avg_as_mbae_learning_rate
-  normalize: std               # action_grads / np.std(action_grads)
-  random_length: true          # randomize_MBAE_action_length
-  num_samples: 1               # num_mbae_steps
   value_use_target: true       # mbae_value_use_target_net
   use_reward_model: true       # train_reward_predictor
-world_model:
-  lr: 1.0e-3                   # fd_learning_rate
 dyna:
   every: 5                     # dyna_update_lag_steps
-  lr: 1.0e-4                   # learning_rate (the reference's DYNA Adam ran at the actor's rate)
 replay_buffer:
-  size: 10_000                 # expereince_length
-  batch_size: 32               # batch_size, value_function_batch_size
   reward_bounds: [-5.0, 5.0]   # reward_bounds
-  reward_discount_scale: true  # the replay memory's reward · (1 − discount_factor)
 env:
   state_bounds: [-8.0, 8.0]    # state_normalization: given, state_bounds
 optim:
-  actor_lr: 1.0e-4             # learning_rate
   value_lr: 1.0e-3             # critic_learning_rate
 network:
   actor_hidden: [128, 64, 32]        # policy_network_layer_sizes
