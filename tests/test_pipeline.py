@@ -189,6 +189,18 @@ def test_updates_follow_the_update_to_data_ratio(tmp_path):
     assert trainer.updates == 50
 
 
+def test_the_last_evaluation_keeps_the_configured_thread_count(tmp_path, monkeypatch):
+    # TorchRL's batched env (reacher: a SerialEnv), closed by the collector as it yields the last batch,
+    # raises the thread count
+    monkeypatch.setattr("torchrl._THREAD_POOL_INIT", 8)
+    threads_at_eval = []
+    trainer = Trainer(compose_config([*SHORT, "env=reacher", "mbae=off", "num_threads=1"]), tmp_path)
+    evaluate = trainer.evaluate
+    monkeypatch.setattr(trainer, "evaluate", lambda: threads_at_eval.append(torch.get_num_threads()) or evaluate())
+    trainer.train()
+    assert threads_at_eval == [1, 1, 1, 1] and torch.get_num_threads() == 1
+
+
 def test_transition_log_makes_every_batch_durable_and_feeds_resume(tmp_path):
     first_dir = tmp_path / "first"
     first = Trainer(compose_config([*SHORT, "mbae=off", "replay_buffer.transition_log=true"]), first_dir)

@@ -468,6 +468,10 @@ class Trainer:
                     break
                 collect_start = time.perf_counter()
                 data = next(batches, None)
+                # the collector closes its env as it yields the last batch, and TorchRL's batched env then
+                # raises the process's thread count by its number of workers: the last updates and the last
+                # evaluation keep num_threads (two threads on a busy 2-core machine make small ops ~10x slower)
+                torch.set_num_threads(cfg.num_threads)
                 if data is None:
                     break
                 consistent = False
