@@ -1,0 +1,95 @@
+"""A run's trained policy against uniformly random and zero actions over the same episodes, and a picture of one.
+
+The shared part of :mod:`~torchrl_mbae.experiments.membrane_episode` and
+:mod:`~torchrl_mbae.experiments.mujoco_episode`: each brings its own way of picturing an episode (a
+``PictureWriter``) and this module does the rest. It loads a ``train.py`` run with
+:func:`torchrl_mbae.pipeline.load.load_run`, evaluates the deterministic trained policy, uniformly
+random actions and zero actions over the same episodes (the pipeline's
+:func:`~torchrl_mbae.pipeline.evaluate.evaluate`, the env reseeded before each), prints them, has one
+episode of the trained policy pictured, and writes the numbers to a JSON file beside the picture.
+``terminated`` in them is the share of episodes that ended by termination (in the Membrane stack
+task: stacked; for the biped: fallen).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Callable
+from pathlib import Path
+
+import torch
+from omegaconf import DictConfig
+from tensordict.nn import TensorDictModuleBase
+from torchrl.envs import TransformedEnv
+from torchrl.envs.utils import RandomPolicy
+
+from torchrl_mbae.pipeline.evaluate import evaluate
+from torchrl_mbae.pipeline.load import load_run
+
+__all__ = ["PictureWriter", "add_comparison_arguments", "compare_with_baselines"]
+
+#: Pictures one episode of the policy in an unbatched env of the run, into the file ``path``; returns
+#: extra entries for the JSON file (``{}`` for none). Called as ``write(env, policy, cfg, path)``.
+PictureWriter = Callable[[TransformedEnv, TensorDictModuleBase, DictConfig, Path], dict]
+
+
+def add_comparison_arguments(parser: argparse.ArgumentParser, *, episodes: int) -> None:
+    """The command-line options every comparison script has: the run, ``--out``, ``--episodes`` and the seeds."""
+    parser.add_argument("run", type=Path, help="a train.py run directory (or its checkpoint)")
+    parser.add_argument("--out", type=Path, required=True, help="the PNG strip")
+    parser.add_argument("--episodes", type=int, default=episodes)
+    parser.add_argument("--seed", type=int, default=3, help="the pictured episode's seed")
+    parser.add_argument("--eval-seed", type=int, default=10_000, help="the evaluation episodes' seed")
+
+
+def compare_with_baselines(
+    run: Path,
+    *,
+    picture: Path,
+    write_picture: PictureWriter,
+    episodes: int,
+    seed: int,
+    eval_seed: int,
+    num_envs: int = 10,
+) -> dict:
+    """Evaluate a run's trained policy, random actions and zero actions; picture one episode; write and print.
+
+    Args:
+        run: a ``train.py`` run directory, or a checkpoint inside one.
+
+    Keyword Args:
+        picture: the picture's path; the JSON file goes beside it (``.json`` for its suffix).
+        write_picture: draws the episode (see :data:`PictureWriter`).
+        episodes: evaluation episodes per policy.
+        seed: the pictured episode's seed.
+        eval_seed: the evaluation env's seed, set again before each policy so all three see the same
+            episodes (and the random actions' torch seed).
+        num_envs: the evaluation env's batch size.
+
+    Returns:
+        What the JSON file holds: ``run``, ``episodes``, the three evaluations ``trained``,
+        ``random`` and ``zero`` (each :func:`~torchrl_mbae.pipeline.evaluate.evaluate`'s numbers),
+        ``picture``, ``picture_seed``, and the picture writer's extra entries.
+    """
+    env, agent, cfg = load_run(run, num_envs=num_envs, seed=eval_seed)
+    steps = cfg.env.max_episode_steps
+    trained = evaluate(env, agent.actor, episodes=episodes, max_steps=steps)
+    # the same episodes again, with random actions
+    env.set_seed(eval_seed)
+    torch.manual_seed(eval_seed)
+    random = evaluate(env, RandomPolicy(env.action_spec), episodes=episodes, max_steps=steps)
+    env.set_seed(eval_seed)
+    zero = evaluate(env, lambda td: td.set("action", env.action_spec.zero()), episodes=episodes, max_steps=steps)
+    env.close()
+
+    single, _, _ = load_run(run, num_envs=1, seed=seed)
+    single.set_seed(seed)
+    picture.parent.mkdir(parents=True, exist_ok=True)
+    picture_entries = write_picture(single, agent.actor, cfg, picture)
+    result = {"run": str(run), "episodes": episodes, "trained": trained, "random": random, "zero": zero,
+              "picture": str(picture), "picture_seed": seed, **picture_entries}
+    picture.with_suffix(".json").write_text(json.dumps(result, indent=2))
+    for name, numbers in (("trained", trained), ("random", random), ("zero", zero)):
+        print(f"{name}: {numbers['reward']:.1f} ± {numbers['reward_std']:.1f}, terminated in "
+              f"{numbers['terminated']:.0%} of {episodes} episodes")
+    return result
