@@ -33,6 +33,7 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from torchrl_mbae_envs.biped2d import MODEL_PATH, REFERENCE_PATH, Biped2DImitationEnv, BipedReference
+from torchrl_mbae.experiments.mujoco_episode import segment_ends
 
 GAIT_PERIOD_S = 1.0  # a cadence of 120 steps per minute, normal for adults
 STRIDE_M = 1.0  # two steps; 1 m/s, a slow adult walk
@@ -85,14 +86,6 @@ def low_pass(samples: np.ndarray, *, harmonics: int, period: float) -> tuple[np.
     return np.fft.irfft(spectrum, n=n, axis=0), np.fft.irfft(spectrum * omega, n=n, axis=0)
 
 
-def capsule_endpoints(model: mujoco.MjModel, data: mujoco.MjData, geom: str) -> np.ndarray:
-    """World positions ``(2, 3)`` of the two sphere centres of a capsule geom, after kinematics."""
-    geom_id = model.geom(geom).id
-    axis = data.geom_xmat[geom_id].reshape(3, 3)[:, 2] * model.geom_size[geom_id, 1]
-    centre = data.geom_xpos[geom_id]
-    return np.stack([centre - axis, centre + axis])
-
-
 def lowest_foot_points(model: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
     """Height of the lowest surface point of each foot ``(frames, 2)`` for poses ``(frames, nq)``.
 
@@ -109,7 +102,7 @@ def lowest_foot_points(model: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
         mujoco.mj_kinematics(model, data)
         for j, foot in enumerate(feet):
             radius = model.geom_size[model.geom(foot).id, 0]
-            heights[i, j] = capsule_endpoints(model, data, foot)[:, 2].min() - radius
+            heights[i, j] = segment_ends(model, data, model.geom(foot).id)[:, 2].min() - radius
     return heights
 
 
@@ -271,7 +264,7 @@ def draw_strip(reference: BipedReference, path: Path, *, num_poses: int = 9, spa
         data.qpos[0] += k * spacing
         mujoco.mj_kinematics(model, data)
         for name in limbs:
-            ends = capsule_endpoints(model, data, name)
+            ends = segment_ends(model, data, model.geom(name).id)
             radius = model.geom_size[model.geom(name).id, 0]
             # Line widths are in points; 1 m is about 115 points at this figure size.
             ax.plot(ends[:, 0], ends[:, 2], color=_limb_colour(name), lw=2 * radius * 115,
