@@ -206,6 +206,54 @@ def test_the_robot_collects_on_through_the_updates_with_multi_async():
     assert data["next", "period"].max() < HARDWARE_SAFETY["max_step_gap_s"]
 
 
+def test_the_trainer_lets_a_worker_have_the_robot_on_a_real_port(tmp_path, monkeypatch):
+    from torchrl_mbae_envs.membrane.emulator_device import MembraneEmulator
+    from torchrl_mbae_envs.membrane.robot_registry import is_open
+    from torchrl_mbae_envs.membrane.serial_link import MembraneDeviceError, SerialLink
+
+    def second_link_is_refused(port: str) -> bool:
+        try:
+            SerialLink(port, connect_attempts=1).connect()
+        except MembraneDeviceError as error:
+            return "exclusively lock" in str(error)
+        return False
+
+    # the emulator behind a pty, as the robot's port would be: opened for exclusive use, by one process
+    with MembraneEmulator(seed=0, camera_size=(320, 240), reset_speed=25.0, directory=tmp_path / "robot",
+                          write_frames=True) as emulator:
+        emulator.calibration.save(tmp_path / "calibration.json")
+        safety = [f"env.kwargs.safety.{key}={value}" for key, value in HARDWARE_SAFETY.items()]
+        cfg = compose_config([
+            "env=membrane_hw_target", f"env.port={emulator.port}", f"env.camera={emulator.frames_path}",
+            f"env.calibration={tmp_path / 'calibration.json'}", *safety, "env.kwargs.toss=false",
+            # a port another process holds fails at once: the worker would not get the robot
+            "env.kwargs.connect_attempts=2", "env.kwargs.retry_delay_s=0.2",
+            "collector.kind=multi_async", "collector.num_workers=1", "collector.total_frames=200",
+            "collector.frames_per_batch=50", "env.max_episode_steps=100", "env.obs_norm_init_steps=20",
+            "eval.every_frames=0", "eval.episodes=1", "replay_buffer.batch_size=32", "checkpoint.every_frames=0",
+            "progress_bar=false",
+        ])
+        trainer = Trainer(cfg, tmp_path / "run")
+        assert is_open(emulator.port)  # the trainer's envs measured the observation statistics on the robot
+        held_during_batches = []
+        process_batch = trainer._process_batch
+        monkeypatch.setattr(trainer, "_process_batch", lambda batch, seconds: held_during_batches.append(
+            (is_open(emulator.port), second_link_is_refused(emulator.port))) or process_batch(batch, seconds))
+        threads_at_eval, evaluate = [], trainer.evaluate
+        monkeypatch.setattr(trainer, "evaluate", lambda: threads_at_eval.append(torch.get_num_threads()) or evaluate())
+        summary = trainer.train()
+        # the eval env took the robot back once the worker had stopped
+        assert is_open(emulator.port)
+        trainer.eval_env.close()
+    assert summary["frames"] == 200 and summary["updates"] > 0
+    # during every batch the trainer's process held no robot, and the worker did: a second link was refused
+    assert held_during_batches == [(False, True)] * 4
+    # evaluated before the worker started and after it stopped
+    assert [step for step, _ in _read_scalar(tmp_path / "run", "eval/reward")] == [0, 200]
+    # with the configured thread count: TorchRL's shutdown of the worker raises it
+    assert threads_at_eval == [cfg.num_threads] * 2
+
+
 # ---------------------------------------------------------------------- in the training pipeline
 
 def _read_scalar(run_dir: Path, name: str) -> list[tuple[int, float]]:

@@ -156,6 +156,41 @@ def test_bad_config_is_rejected_with_one_clear_line(overrides, message):
     assert message in str(error.value) and "\n" not in str(error.value)
 
 
+@pytest.fixture
+def pty_port():
+    """A serial port that exists and that nothing answers (the checks below open nothing)."""
+    leader, follower = os.openpty()
+    yield os.ttyname(follower)
+    os.close(leader)
+    os.close(follower)
+
+
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        (["eval.every_frames=512"], "eval.every_frames=512 is invalid with collector.kind=multi_async and "
+         "env.port={port!r}: the worker holds the robot's port for the whole run, so the trainer can evaluate "
+         "only before and after it; use eval.every_frames=0 (evaluate at the start and the end), env.port=emulator "
+         "or collector.kind=single"),
+        (["collector.kind=multi_sync", "collector.num_workers=2"], "collector.num_workers=2 is invalid with "
+         "collector.kind=multi_sync and env.port={port!r}: one robot on one serial port takes one worker; use "
+         "collector.num_workers=1 or env.port=emulator"),
+        (["eval.every_frames=512", "env.port=emulator"], None),
+        (["eval.every_frames=512", "collector.kind=single"], None),
+        ([], None),
+    ],
+)
+def test_a_robot_in_a_worker_process_is_checked_before_its_port_is_opened(overrides, message, pty_port):
+    cfg = compose_config(["env=membrane_hw_target", f"env.port={pty_port}", "collector.kind=multi_async",
+                          "eval.every_frames=0", *overrides])
+    if message is None:
+        validate_config(cfg)
+        return
+    with pytest.raises(ConfigError) as error:
+        validate_config(cfg)
+    assert str(error.value) == message.format(port=pty_port)
+
+
 def test_resume_dir_without_a_checkpoint_is_rejected(tmp_path):
     with pytest.raises(ConfigError, match="no checkpoint at"):
         validate_config(compose_config([f"resume={tmp_path}"]))
@@ -174,11 +209,21 @@ def test_unknown_env_name_lists_the_options():
     ],
 )
 def test_cli_fails_before_any_work_with_one_line(tmp_path, overrides, message):
-    result = run_train_cli(*overrides, f"hydra.run.dir={tmp_path}")
+    assert_fails_before_any_work_with_one_line(tmp_path, overrides, message)
+
+
+def assert_fails_before_any_work_with_one_line(run_dir: Path, overrides: list[str], message: str) -> None:
+    result = run_train_cli(*overrides, f"hydra.run.dir={run_dir}")
     assert result.returncode != 0
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert lines == [lines[0]] and message in lines[0]
-    assert not (tmp_path / "checkpoints").exists() and not (tmp_path / "logs").exists()
+    assert not (run_dir / "checkpoints").exists() and not (run_dir / "logs").exists()
+
+
+def test_cli_rejects_evaluation_while_a_worker_holds_the_robot_s_port(tmp_path, pty_port):
+    assert_fails_before_any_work_with_one_line(
+        tmp_path, ["env=membrane_hw_target", f"env.port={pty_port}", "collector.kind=multi_async"],
+        f"config error: eval.every_frames=2560 is invalid with collector.kind=multi_async and env.port={pty_port!r}")
 
 
 def test_updates_follow_the_update_to_data_ratio(tmp_path):

@@ -21,7 +21,7 @@ from torchrl_mbae_envs.membrane.camera import CameraSpec, open_camera
 from torchrl_mbae_envs.membrane.emulator_device import MembraneEmulator
 from torchrl_mbae_envs.membrane.serial_link import SerialLink
 
-__all__ = ["EMULATOR", "SharedRobot", "load_calibration", "open_robot", "plain_options", "release_robot"]
+__all__ = ["EMULATOR", "SharedRobot", "is_open", "load_calibration", "open_robot", "plain_options", "release_robot"]
 
 #: The ``port`` (and ``camera``) value that starts the device emulator.
 EMULATOR = "emulator"
@@ -44,6 +44,20 @@ class SharedRobot:
 
 _ROBOTS: dict[str, SharedRobot] = {}
 _ROBOTS_LOCK = threading.Lock()
+
+
+def _port_key(port: str) -> str:
+    return port if "://" in port else os.path.abspath(port)
+
+
+def is_open(port: str) -> bool:
+    """Whether an env of this process holds the robot on ``port`` (a device, a pty, a URL).
+
+    A process that hands the robot to another one (a collector's worker) checks that it let go:
+    the port is opened for exclusive use, so the other process could not open it otherwise.
+    """
+    with _ROBOTS_LOCK:
+        return _port_key(str(port)) in _ROBOTS
 
 
 def load_calibration(calibration: str | Path | TrackerCalibration | None, port: str) -> TrackerCalibration:
@@ -73,7 +87,7 @@ def open_robot(port: str, camera: CameraSpec, calibration: Any, *, link_options:
     else:
         if camera == EMULATOR:
             raise ValueError(f"camera='emulator' needs port='emulator', got port={port!r}")
-        key = port if "://" in port else os.path.abspath(port)
+        key = _port_key(port)
         with _ROBOTS_LOCK:
             robot = _ROBOTS.get(key)
             if robot is not None:

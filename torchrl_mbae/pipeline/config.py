@@ -10,9 +10,13 @@ from pathlib import Path
 
 from omegaconf import DictConfig
 
+from torchrl_mbae.pipeline.preflight import EMULATOR_PORT
 from torchrl_mbae.pipeline.schema import check_schema
 
-__all__ = ["ConfigError", "validate_config", "checkpoint_path", "CHECKPOINT_NAME"]
+__all__ = ["ConfigError", "validate_config", "checkpoint_path", "robot_port", "CHECKPOINT_NAME"]
+
+# the gymnasium id of the Membrane robot (torchrl_mbae_envs.membrane.hardware)
+_HARDWARE_ENV_ID = "MembraneHardware-v0"
 
 CHECKPOINT_NAME = "last.pt"
 
@@ -91,6 +95,7 @@ def validate_config(cfg: DictConfig) -> None:
     if cfg.eval.num_envs > cfg.eval.episodes:
         raise _fail("eval.num_envs", cfg.eval.num_envs, f"must not exceed eval.episodes={cfg.eval.episodes}")
     _check_learner(cfg)
+    _check_robot_in_a_worker(cfg)
     for key in ("resume", "init_from"):
         value = cfg[key]
         if value is None:
@@ -124,3 +129,45 @@ def _check_learner(cfg: DictConfig) -> None:
     if mbae.step_scale == "policy_std" and algo.name in ("td3", "sac"):
         raise _fail("mbae.step_scale", "policy_std",
                     f"algo={algo.name}'s policy has no action-space std: use mbae.step_scale=range")
+
+
+def robot_port(cfg: DictConfig) -> str | None:
+    """The serial port a multi-worker collector's worker drives the robot through, if it is one a process
+    holds for exclusive use: a device or a pty, not ``emulator`` (then each process starts its own)."""
+    env = cfg.env
+    if cfg.collector.kind == "single" or env.backend != "gym" or env.id != _HARDWARE_ENV_ID:
+        return None
+    port = str(env.kwargs.get("port", EMULATOR_PORT))
+    return None if port == EMULATOR_PORT else port
+
+
+def _check_robot_in_a_worker(cfg: DictConfig) -> None:
+    """A robot on a real port stepped by a worker process: the worker holds the port from its start to its
+    end, so the trainer evaluates only before the worker starts and after it stops, and a second worker
+    could not open it.
+
+    Examples:
+        >>> import os
+        >>> from torchrl_mbae.pipeline.compose import compose_config
+        >>> _, pty = os.openpty()
+        >>> validate_config(compose_config(["env=membrane_hw_target", f"env.port={os.ttyname(pty)}",
+        ...                                 "collector.kind=multi_async"]))
+        Traceback (most recent call last):
+        ...
+        torchrl_mbae.pipeline.config.ConfigError: eval.every_frames=2560 is invalid with collector.kind=multi_async and env.port='/dev/pts/...': the worker holds the robot's port for the whole run, so the trainer can evaluate only before and after it; use eval.every_frames=0 (evaluate at the start and the end), env.port=emulator or collector.kind=single
+    """
+    port = robot_port(cfg)
+    if port is None:
+        return
+    kind, workers = cfg.collector.kind, cfg.collector.num_workers
+    if workers != 1:
+        raise ConfigError(
+            f"collector.num_workers={workers} is invalid with collector.kind={kind} and env.port={port!r}: one robot "
+            f"on one serial port takes one worker; use collector.num_workers=1 or env.port=emulator"
+        )
+    if cfg.eval.every_frames:
+        raise ConfigError(
+            f"eval.every_frames={cfg.eval.every_frames} is invalid with collector.kind={kind} and env.port={port!r}: "
+            f"the worker holds the robot's port for the whole run, so the trainer can evaluate only before and after "
+            f"it; use eval.every_frames=0 (evaluate at the start and the end), env.port=emulator or collector.kind=single"
+        )

@@ -10,11 +10,11 @@ import re
 import stat
 from pathlib import Path
 
-__all__ = ["device_problem", "serial_port_problem"]
+__all__ = ["EMULATOR_PORT", "device_problem", "serial_port_problem"]
 
 _DEVICE = re.compile(r"(cpu|cuda|mps)(:(\d+))?")
 # the serial-port value that starts the device emulator instead (torchrl_mbae_envs.membrane.hardware)
-_EMULATOR = "emulator"
+EMULATOR_PORT = "emulator"
 
 
 def device_problem(device: object) -> str | None:
@@ -67,7 +67,7 @@ def serial_port_problem(port: object) -> str | None:
     """
     if not isinstance(port, str) or not port:
         return "must be a serial device path, a pyserial URL or emulator"
-    if port == _EMULATOR:
+    if port == EMULATOR_PORT:
         return None
     if "://" in port:
         import serial
@@ -79,7 +79,7 @@ def serial_port_problem(port: object) -> str | None:
         return None
     path = Path(port)
     if not path.exists():
-        return f"no such device (serial ports here: {_available_ports()}; or {_EMULATOR})"
+        return f"no such device (serial ports here: {_available_ports()}; or {EMULATOR_PORT})"
     if not stat.S_ISCHR(path.stat().st_mode):
         return "is not a character device (a serial port or a pseudo-terminal)"
     if not os.access(path, os.R_OK | os.W_OK):

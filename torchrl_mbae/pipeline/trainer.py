@@ -30,7 +30,7 @@ from torchrl_mbae.pipeline.checkpoint import (
     tensordict_state,
 )
 from torchrl_mbae.pipeline.collector import make_collector
-from torchrl_mbae.pipeline.config import CHECKPOINT_NAME, ConfigError, checkpoint_path, validate_config
+from torchrl_mbae.pipeline.config import CHECKPOINT_NAME, ConfigError, checkpoint_path, robot_port, validate_config
 from torchrl_mbae.pipeline.env import make_env, observation_norm_stats
 from torchrl_mbae.pipeline.evaluate import evaluate
 from torchrl_mbae.pipeline.guard import DivergenceError, DivergenceGuard
@@ -94,6 +94,9 @@ class Trainer:
     def __init__(self, cfg: DictConfig, run_dir: str | Path) -> None:
         validate_config(cfg)
         self.cfg = cfg
+        # a robot on a real port that a worker drives: the trainer's envs let go of it before the worker
+        # starts, and the eval env takes it back once the worker has stopped (config.robot_port's rules)
+        self._robot_port = robot_port(cfg)
         self.run_dir = Path(run_dir)
         torch.set_num_threads(cfg.num_threads)
         torch.manual_seed(cfg.seed)
@@ -109,13 +112,7 @@ class Trainer:
             device=cfg.device,
             obs_stats=saved["obs_stats"] if saved else None,
         )
-        self.eval_env = make_env(
-            cfg.env,
-            num_envs=cfg.eval.num_envs,
-            seed=cfg.seed + _EVAL_SEED_OFFSET,
-            device=cfg.device,
-            obs_stats=observation_norm_stats(self.env),
-        )
+        self.eval_env = self._make_eval_env()
         self.agent: Agent = make_agent(cfg, self.env)
         self._env_generator = _generator(self.env)
         self._eval_env_generator = _generator(self.eval_env)
@@ -157,6 +154,11 @@ class Trainer:
         # a resumed run logs into its own run directory, its steps continuing from the checkpoint's
         self.logger = make_logger(cfg.logger, self.run_dir, config=OmegaConf.to_container(cfg, resolve=True))
         self.recent_returns: deque[float] = deque(maxlen=20)
+
+    def _make_eval_env(self):
+        cfg = self.cfg
+        return make_env(cfg.env, num_envs=cfg.eval.num_envs, seed=cfg.seed + _EVAL_SEED_OFFSET, device=cfg.device,
+                        obs_stats=observation_norm_stats(self.env))
 
     def _check_resumable(self, saved_config: dict[str, Any]) -> None:
         current = OmegaConf.to_container(self.cfg, resolve=True)
@@ -396,6 +398,9 @@ class Trainer:
 
     def evaluate(self) -> dict[str, float]:
         """Evaluates the actor's mean action and logs ``eval/*``."""
+        if self._robot_port is not None and self._collector is not None:
+            raise RuntimeError(f"the collector's worker holds the robot on {self._robot_port}: the trainer "
+                               "evaluates only before the worker starts and after it stops")
         result = evaluate(
             self.eval_env,
             self.agent.actor,
@@ -418,6 +423,10 @@ class Trainer:
         raises :class:`DivergenceError` and writes nothing: the last checkpoint stays the last good one.
         """
         with self._stop:
+            if self._robot_port is not None:
+                if self.frames == 0:
+                    self.evaluate()
+                self._release_robot()
             self._collector = self._make_collector()
             if self._pending_runtime is not None:
                 self._restore_runtime()
@@ -428,6 +437,25 @@ class Trainer:
                 if self._collector is not None:
                     self._collector.shutdown()
                 self._collector = None
+
+    def _release_robot(self) -> None:
+        """Closes the trainer's envs, and with them its hold on the robot's port, for the worker to open."""
+        from torchrl_mbae_envs.membrane.robot_registry import is_open
+
+        self.env.close()
+        self.eval_env.close()
+        if is_open(self._robot_port):
+            raise RuntimeError(f"another env of this process still holds the robot on {self._robot_port}, which "
+                               f"the collector's worker is to open: close it first")
+
+    def _take_back_robot(self) -> None:
+        """Stops the collector's worker, which lets go of the robot, and opens the eval env on it again."""
+        if self._collector is not None:
+            self._collector.shutdown()
+            self._collector = None
+        # TorchRL's shutdown raises the thread count by the number of workers: the evaluation keeps num_threads
+        torch.set_num_threads(self.cfg.num_threads)
+        self.eval_env = self._make_eval_env()
 
     def _train(self, collector: BaseCollector | None) -> dict[str, Any]:
         cfg = self.cfg
@@ -440,7 +468,7 @@ class Trainer:
         )
         start = self._run_start = time.perf_counter()
         start_frames = self._run_start_frames = self.frames
-        if self.frames == 0:
+        if self.frames == 0 and self.last_eval_frames is None:  # (a robot's worker: train() evaluated)
             self.evaluate()
         # a resumed run evaluates where the run it continues would have, even if that one stopped first
         next_eval = self._next_multiple(cfg.eval.every_frames, self.last_eval_frames or 0)
@@ -483,6 +511,8 @@ class Trainer:
                 progress.update(data.numel())
                 progress.set_postfix(self._postfix(), refresh=False)
             if not self._stop.requested and self.last_eval_frames != self.frames:
+                if self._robot_port is not None:
+                    self._take_back_robot()
                 self.evaluate()
             path = self.save()
         except DivergenceError as error:
