@@ -15,9 +15,6 @@ from torchrl_mbae.pipeline.schema import check_schema
 
 __all__ = ["ConfigError", "validate_config", "checkpoint_path", "robot_port", "CHECKPOINT_NAME"]
 
-# the gymnasium id of the Membrane robot (torchrl_mbae_envs.membrane.hardware)
-_HARDWARE_ENV_ID = "MembraneHardware-v0"
-
 CHECKPOINT_NAME = "last.pt"
 
 
@@ -133,12 +130,12 @@ def _check_learner(cfg: DictConfig) -> None:
 
 def robot_port(cfg: DictConfig) -> str | None:
     """The serial port a multi-worker collector's worker drives the robot through, if it is one a process
-    holds for exclusive use: a device or a pty, not ``emulator`` (then each process starts its own)."""
-    env = cfg.env
-    if cfg.collector.kind == "single" or env.backend != "gym" or env.id != _HARDWARE_ENV_ID:
+    holds for exclusive use: a device or a pty, not ``emulator`` (then each process starts its own).
+    ``env.port`` is set by the robot's env only (conf/env/membrane_hw_target.yaml)."""
+    port = cfg.env.port
+    if cfg.collector.kind == "single" or port is None or port == EMULATOR_PORT:
         return None
-    port = str(env.kwargs.get("port", EMULATOR_PORT))
-    return None if port == EMULATOR_PORT else port
+    return port
 
 
 def _check_robot_in_a_worker(cfg: DictConfig) -> None:

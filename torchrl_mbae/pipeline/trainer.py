@@ -12,6 +12,7 @@ from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
 from torchrl.collectors import BaseCollector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.envs import TransformedEnv
 from torchrl.envs.utils import ExplorationType
 from tqdm import tqdm
 
@@ -155,7 +156,7 @@ class Trainer:
         self.logger = make_logger(cfg.logger, self.run_dir, config=OmegaConf.to_container(cfg, resolve=True))
         self.recent_returns: deque[float] = deque(maxlen=20)
 
-    def _make_eval_env(self):
+    def _make_eval_env(self) -> TransformedEnv:
         cfg = self.cfg
         return make_env(cfg.env, num_envs=cfg.eval.num_envs, seed=cfg.seed + _EVAL_SEED_OFFSET, device=cfg.device,
                         obs_stats=observation_norm_stats(self.env))
