@@ -284,6 +284,8 @@ def measure_learning(*, kind: str, updates: bool, steps: int, frames_per_batch: 
         >>> row["frames"], row["nominal_ms"]
         (20, 20.0)
     """
+    # as the trainer runs (num_threads: 1); TorchRL's shutdown of the previous case's workers raised it
+    torch.set_num_threads(1)
     cfg = compose_config(["env=membrane_hw_target", "env.obs_norm=false", "replay_buffer.batch_size=64"])
     env_kwargs = {**OmegaConf.to_container(cfg.env.kwargs, resolve=True), "emulator": {"seed": seed, **emulator}}
     make_env = functools.partial(_hardware_env, env_kwargs, cfg.env.max_episode_steps)
@@ -295,7 +297,7 @@ def measure_learning(*, kind: str, updates: bool, steps: int, frames_per_batch: 
     buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(steps), batch_size=cfg.replay_buffer.batch_size)
     collector = make_collector(env if kind == "single" else make_env, agent.policy, kind=kind,
                                frames_per_batch=frames_per_batch, total_frames=steps)
-    batches, update_seconds, credit = [], [], 0.0
+    batches, update_seconds, credit, update_threads = [], [], 0.0, set()
     try:
         for batch in collector:
             batch = batch.reshape(-1)
@@ -303,6 +305,7 @@ def measure_learning(*, kind: str, updates: bool, steps: int, frames_per_batch: 
             buffer.extend(batch)
             agent.exploration.step(batch.numel())
             if updates and len(buffer) >= cfg.replay_buffer.batch_size:
+                update_threads.add(torch.get_num_threads())
                 start = time.perf_counter()
                 credit += batch.numel() * cfg.optim.utd_ratio
                 for _ in range(int(credit)):
@@ -330,6 +333,7 @@ def measure_learning(*, kind: str, updates: bool, steps: int, frames_per_batch: 
         "max_step_gap_s": gap,
         "truncated_episodes": int(data["next", "truncated"].sum()),
         "update_s_per_batch": round(float(np.mean(update_seconds)), 4) if update_seconds else 0.0,
+        "update_torch_threads": sorted(update_threads),
     }
 
 
@@ -382,7 +386,6 @@ def main(argv: list[str] | None = None) -> None:
                   + (f"; commands on the wire: std {wire['std_ms']:.3f} ms, "
                      f"max |error| {wire['max_abs_error_ms']:.3f} ms" if wire else ""))
     elif args.mode == "learning":
-        torch.set_num_threads(1)  # as the trainer runs (num_threads: 1)
         load_before = os.getloadavg()
         cases = [measure_learning(kind=kind, updates=updates, steps=args.steps, frames_per_batch=args.frames_per_batch,
                                   seed=args.seed, emulator=emulator)
