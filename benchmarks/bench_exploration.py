@@ -28,8 +28,8 @@ from torchrl_mbae.pipeline.compose import compose_config
 from torchrl_mbae.pipeline.env import make_env
 
 
-def collector_fps(env, policy, *, frames: int, frames_per_batch: int) -> float:
-    """Frames per second of a Collector running ``policy`` in ``env`` for ``frames`` frames.
+def collector_fps(env, policy, *, frames: int, frames_per_batch: int, num_threads: int = 1) -> float:
+    """Frames per second of a Collector running ``policy`` in ``env`` for ``frames`` frames, on ``num_threads``.
 
     Examples:
         >>> from torchrl_mbae_envs.particle import ParticleEnv
@@ -38,6 +38,8 @@ def collector_fps(env, policy, *, frames: int, frames_per_batch: int) -> float:
         >>> collector_fps(env, RandomPolicy(env.action_spec), frames=80, frames_per_batch=40) > 0
         True
     """
+    # a previous collector closed the env, and TorchRL's SerialEnv.close raised the thread count
+    torch.set_num_threads(num_threads)
     collector = Collector(
         env,
         policy,
@@ -57,7 +59,6 @@ def collector_fps(env, policy, *, frames: int, frames_per_batch: int) -> float:
 def run(*, overrides: list[str], frames: int, rounds: int) -> dict:
     """Median frames/s with MBAE off and on over ``rounds`` alternating rounds, and their ratio."""
     cfg = compose_config(["mbae=on", *overrides])
-    torch.set_num_threads(cfg.num_threads)
     torch.manual_seed(cfg.seed)
     env = make_env(cfg.env, num_envs=cfg.collector.num_envs, seed=cfg.seed)
     agent = make_agent(cfg, env)
@@ -65,11 +66,13 @@ def run(*, overrides: list[str], frames: int, rounds: int) -> dict:
     policies = {"mbae_off": agent.actor, "mbae_on": agent.policy}
     # one warm-up round each, not timed
     for policy in policies.values():
-        collector_fps(env, policy, frames=frames_per_batch, frames_per_batch=frames_per_batch)
+        collector_fps(env, policy, frames=frames_per_batch, frames_per_batch=frames_per_batch,
+                      num_threads=cfg.num_threads)
     fps: dict[str, list[float]] = {name: [] for name in policies}
     for _ in range(rounds):
         for name, policy in policies.items():
-            fps[name].append(collector_fps(env, policy, frames=frames, frames_per_batch=frames_per_batch))
+            fps[name].append(collector_fps(env, policy, frames=frames, frames_per_batch=frames_per_batch,
+                                           num_threads=cfg.num_threads))
     median = {name: statistics.median(values) for name, values in fps.items()}
     return {
         "overrides": overrides,
@@ -81,7 +84,7 @@ def run(*, overrides: list[str], frames: int, rounds: int) -> dict:
         "ratio_on_over_off": median["mbae_on"] / median["mbae_off"],
         "fps_all_rounds": fps,
         "mbae_changed_fraction_last_call": agent.exploration.last_changed_fraction.item(),
-        "torch_threads": torch.get_num_threads(),
+        "torch_threads": cfg.num_threads,  # each timed run's (collector_fps sets it)
         "machine": platform.platform(),
         "processor": platform.processor(),
     }

@@ -46,9 +46,10 @@ from torchrl_mbae.modules import ConditionalGANGenerator, DenseNetMLP, MBAEExplo
 from torchrl_mbae.modules.actor import make_gaussian_actor
 from torchrl_mbae.modules.value import make_value_network
 from torchrl_mbae.pipeline.builders import make_agent
+from torchrl_mbae.pipeline.builders.common import make_adam
 from torchrl_mbae.pipeline.compose import compose_config
 from torchrl_mbae.pipeline.env import make_env
-from torchrl_mbae.pipeline.loss_step import LossStep, trainable_parameters
+from torchrl_mbae.pipeline.loss_step import LossStep
 from torchrl_mbae.pipeline.trainer import Trainer
 
 PARTS = ("policy", "pipeline", "collector", "update")
@@ -170,6 +171,8 @@ def collector_fps(*, frames: int, rounds: int, num_envs: int, mbae_overrides: li
     frames_per_batch = 10 * num_envs
 
     def run(policy) -> dict[str, float]:
+        # the previous run's collector closed the env, and TorchRL's SerialEnv.close raised the thread count
+        torch.set_num_threads(1)
         collector = Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=frames,
                               exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False)
         seconds = timed(lambda: [None for _ in collector])
@@ -202,10 +205,9 @@ def _ddpg_step(observation_dim: int, action_spec, cfg) -> LossStep:
     )
     loss = DDPGLoss(actor, qvalue, delay_actor=True, delay_value=True)
     loss.make_value_estimator(gamma=cfg.algo.gamma)
-    optimizer = torch.optim.Adam(
-        [{"params": trainable_parameters(loss.actor_network_params), "lr": cfg.optim.actor_lr},
-         {"params": trainable_parameters(loss.value_network_params), "lr": cfg.optim.value_lr}]
-    )
+    # the pipeline's own optimiser builder, so that both sides step the same Adam
+    optimizer = make_adam([(loss.actor_network_params, cfg.optim.actor_lr),
+                           (loss.value_network_params, cfg.optim.value_lr)])
     return LossStep(loss, optimizer, target_updater=SoftUpdate(loss, tau=cfg.algo.tau))
 
 

@@ -205,3 +205,24 @@ def test_td_lambda_advantage_is_gae_on_collected_trajectories():
     gae = GAE(gamma=0.9, lmbda=0.95, value_network=value)(batch.clone())
     td_lambda = TDLambdaEstimator(gamma=0.9, lmbda=0.95, value_network=value)(batch.clone())
     torch.testing.assert_close(td_lambda["advantage"], gae["advantage"])
+
+
+def test_the_pipeline_s_adam_steps_the_same_numbers_as_torch_s_default_adam():
+    from torchrl_mbae.pipeline.builders.common import make_adam
+
+    def trained(make_optimizer):
+        torch.manual_seed(0)
+        actor, value = torch.nn.Linear(4, 3), torch.nn.Linear(4, 1)
+        optimizer = make_optimizer(actor, value)
+        inputs = torch.randn(32, 4)
+        for _ in range(20):
+            optimizer.zero_grad(set_to_none=True)
+            (actor(inputs).pow(2).mean() + value(inputs).pow(2).mean()).backward()
+            optimizer.step()
+        return [*actor.parameters(), *value.parameters()]
+
+    ours = trained(lambda actor, value: make_adam([(actor, 1e-2), (value, 1e-3)]))
+    default = trained(lambda actor, value: torch.optim.Adam(
+        [{"params": actor.parameters(), "lr": 1e-2}, {"params": value.parameters(), "lr": 1e-3}]))
+    assert all(torch.equal(a, b) for a, b in zip(ours, default))
+    assert not torch.equal(ours[0], trained(lambda actor, value: torch.optim.SGD(actor.parameters(), lr=1e-2))[0])

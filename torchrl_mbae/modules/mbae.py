@@ -410,16 +410,16 @@ class MBAEExploration(TensorDictModuleBase):
         delta = self._delta(observation, start, step_scale=step_scale)
         new_action = start + delta
 
-        finite = delta.isfinite().all(-1) & new_action.isfinite().all(-1)
-        self.num_nonfinite.add_((~finite).sum())
-        self.num_zero_delta.add_((finite & (delta == 0).all(-1)).sum())
+        # a non-finite delta makes the sum non-finite too: one test covers both
+        finite = new_action.isfinite().all(-1)
         kept = chosen[finite]
+        kept_delta = delta[finite]
+        self.num_nonfinite.add_(chosen.numel() - kept.numel())
+        self.num_zero_delta.add_((kept_delta == 0).all(-1).sum())
         changed[kept] = True
         self.last_changed_fraction.fill_(kept.numel() / num_total)
         # The mean over no rows is NaN; report 0 then.
-        self.last_mean_delta_norm.copy_(
-            delta[finite].norm(dim=-1).mean().nan_to_num(0.0)
-        )
+        self.last_mean_delta_norm.copy_(kept_delta.norm(dim=-1).mean().nan_to_num(0.0))
         # the spec projects the whole action (its bounds may be batched like the env); only the
         # rows MBAE set are taken from it, so the others keep the actor's graph
         proposal = flat_action.detach().index_put((kept,), new_action[finite].to(action.dtype))
@@ -480,8 +480,11 @@ class MBAEExploration(TensorDictModuleBase):
         padding = -num_rows % _ROW_BUCKET
 
         def padded(tensor: torch.Tensor | None, value: float = 0.0) -> torch.Tensor | None:
-            if tensor is None or not padding:
+            if tensor is None:
                 return tensor
+            if not padding:
+                # a graph is specialised to its inputs' strides: an expanded (stride-0) std would compile again
+                return tensor.contiguous()
             return torch.cat([tensor, tensor.new_full((padding, *tensor.shape[1:]), value)])
 
         # no_grad outside the compiled function: its results carry no graph to the parameters

@@ -50,8 +50,10 @@ def make_adam(
         >>> [group["lr"] for group in optimizer.param_groups]
         [0.0001, 0.001]
     """
+    # foreach: the same numbers as PyTorch's CPU default (a loop over the tensors), in fewer kernel calls
     return torch.optim.Adam(
-        [{"params": trainable_parameters(params), "lr": lr} for params, lr in groups], weight_decay=weight_decay
+        [{"params": trainable_parameters(params), "lr": lr} for params, lr in groups], weight_decay=weight_decay,
+        foreach=True,
     )
 
 
