@@ -8,21 +8,28 @@ set -e
 mkdir -p "$DIR/logs"
 queue="$DIR/queue"
 : > "$queue"
-add() {  # env frames extra-overrides seeds...
-  local env=$1 frames=$2 extra=$3; shift 3
+add() {  # name arm-overrides frames extra-overrides seeds...: the MBAE arm and its CACLA arm (mbae=off)
+  local name=$1 arm=$2 frames=$3 extra=$4; shift 4
   for seed in "$@"; do
-    echo "$env cacla_mbae_gan=+experiment=${env}_reference $seed collector.total_frames=$frames$extra" >> "$queue"
-    echo "$env cacla=+experiment=${env}_reference,mbae=off $seed collector.total_frames=$frames$extra" >> "$queue"
+    echo "$name cacla_mbae_gan=$arm $seed collector.total_frames=$frames$extra" >> "$queue"
+    echo "$name cacla=$arm,mbae=off $seed collector.total_frames=$frames$extra" >> "$queue"
   done
 }
+reference() {  # env frames extra-overrides seeds...: the env's reference preset
+  local env=$1; shift
+  add "$env" "+experiment=${env}_reference" "$@"
+}
 # the cheap envs' five seeds, then three seeds of each costly env, then their last two
-add reacher 200000 "" 0 1 2 3 4
-add membrane_target 300000 "" 0 1 2 3 4
+reference reacher 200000 "" 0 1 2 3 4
+reference membrane_target 300000 "" 0 1 2 3 4
 for seeds in "0 1 2" "3 4"; do
-  add membrane_stack 500000 ",eval.every_frames=25000" $seeds
-  add halfcheetah 300000 ",eval.every_frames=25000" $seeds
-  add biped2d 300000 ",eval.every_frames=25000" $seeds
+  reference membrane_stack 500000 ",eval.every_frames=25000" $seeds
+  reference halfcheetah 300000 ",eval.every_frames=25000" $seeds
+  reference biped2d 300000 ",eval.every_frames=25000" $seeds
 done
+# the Membrane target at the pipeline's own defaults, where CACLA learned (+721 at 350k, membrane.md);
+# the reference preset did not learn it in 300k frames
+add membrane_target_defaults env=membrane_target 400000 "" 0 1 2 3 4
 worker() {
   cd "$CHECKOUT"
   while true; do
