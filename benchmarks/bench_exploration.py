@@ -16,44 +16,14 @@ import argparse
 import json
 import platform
 import statistics
-import time
 from pathlib import Path
 
 import torch
-from torchrl.collectors import Collector
-from torchrl.envs.utils import ExplorationType
 
+from benchmarks.bench_speed import collector_rates
 from torchrl_mbae.pipeline.builders import make_agent
 from torchrl_mbae.pipeline.compose import compose_config
 from torchrl_mbae.pipeline.env import make_env
-
-
-def collector_fps(env, policy, *, frames: int, frames_per_batch: int, num_threads: int = 1) -> float:
-    """Frames per second of a Collector running ``policy`` in ``env`` for ``frames`` frames, on ``num_threads``.
-
-    Examples:
-        >>> from torchrl_mbae_envs.particle import ParticleEnv
-        >>> from torchrl.envs.utils import RandomPolicy
-        >>> env = ParticleEnv(n_dims=2, batch_size=[4], seed=0)
-        >>> collector_fps(env, RandomPolicy(env.action_spec), frames=80, frames_per_batch=40) > 0
-        True
-    """
-    # a previous collector closed the env, and TorchRL's SerialEnv.close raised the thread count
-    torch.set_num_threads(num_threads)
-    collector = Collector(
-        env,
-        policy,
-        frames_per_batch=frames_per_batch,
-        total_frames=frames,
-        exploration_type=ExplorationType.RANDOM,
-        auto_register_policy_transforms=False,
-    )
-    start = time.perf_counter()
-    for _ in collector:
-        pass
-    elapsed = time.perf_counter() - start
-    collector.shutdown()
-    return frames / elapsed
 
 
 def run(*, overrides: list[str], frames: int, rounds: int) -> dict:
@@ -66,13 +36,13 @@ def run(*, overrides: list[str], frames: int, rounds: int) -> dict:
     policies = {"mbae_off": agent.actor, "mbae_on": agent.policy}
     # one warm-up round each, not timed
     for policy in policies.values():
-        collector_fps(env, policy, frames=frames_per_batch, frames_per_batch=frames_per_batch,
-                      num_threads=cfg.num_threads)
+        collector_rates(env, policy, frames=frames_per_batch, frames_per_batch=frames_per_batch,
+                        num_threads=cfg.num_threads)
     fps: dict[str, list[float]] = {name: [] for name in policies}
     for _ in range(rounds):
         for name, policy in policies.items():
-            fps[name].append(collector_fps(env, policy, frames=frames, frames_per_batch=frames_per_batch,
-                                           num_threads=cfg.num_threads))
+            fps[name].append(collector_rates(env, policy, frames=frames, frames_per_batch=frames_per_batch,
+                                             num_threads=cfg.num_threads)["wall"])
     median = {name: statistics.median(values) for name, values in fps.items()}
     return {
         "overrides": overrides,
@@ -84,7 +54,7 @@ def run(*, overrides: list[str], frames: int, rounds: int) -> dict:
         "ratio_on_over_off": median["mbae_on"] / median["mbae_off"],
         "fps_all_rounds": fps,
         "mbae_changed_fraction_last_call": agent.exploration.last_changed_fraction.item(),
-        "torch_threads": cfg.num_threads,  # each timed run's (collector_fps sets it)
+        "torch_threads": cfg.num_threads,  # each timed run's (collector_rates sets it)
         "machine": platform.platform(),
         "processor": platform.processor(),
     }

@@ -38,7 +38,9 @@ import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torch import nn
+from torchrl.collectors import Collector
 from torchrl.data import Bounded
+from torchrl.envs.utils import ExplorationType
 from torchrl.modules import MLP, ValueOperator
 from torchrl.objectives import DDPGLoss, SoftUpdate
 
@@ -68,6 +70,26 @@ def timed(call: Callable[[], object]) -> dict[str, float]:
     starts = {name: clock() for name, clock in CLOCKS.items()}
     call()
     return {name: clock() - starts[name] for name, clock in CLOCKS.items()}
+
+
+def collector_rates(env, policy, *, frames: int, frames_per_batch: int, num_threads: int = 1) -> dict[str, float]:
+    """Frames per second, by clock, of a TorchRL Collector running ``policy`` in ``env`` for ``frames`` frames.
+
+    Examples:
+        >>> from torchrl_mbae_envs.particle import ParticleEnv
+        >>> from torchrl.envs.utils import RandomPolicy
+        >>> env = ParticleEnv(n_dims=2, batch_size=[4], seed=0)
+        >>> rates = collector_rates(env, RandomPolicy(env.action_spec), frames=80, frames_per_batch=40)
+        >>> sorted(rates), rates["wall"] > 0
+        (['cpu', 'wall'], True)
+    """
+    # a previous collector closed the env, and TorchRL's SerialEnv.close raised the thread count
+    torch.set_num_threads(num_threads)
+    collector = Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=frames,
+                          exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False)
+    seconds = timed(lambda: [None for _ in collector])
+    collector.shutdown()
+    return {clock: frames / value for clock, value in seconds.items()}
 
 
 def interleaved_seconds(
@@ -160,32 +182,19 @@ def pipeline_fps(*, frames: int, rounds: int, mbae_overrides: list[str]) -> dict
 
 def collector_fps(*, frames: int, rounds: int, num_envs: int, mbae_overrides: list[str]) -> dict:
     """(c): Collector frames/s on the Membrane target task, actor + MBAE against the actor alone."""
-    # imported here: the Membrane env needs MuJoCo, which only this part uses
-    from torchrl.collectors import Collector
-    from torchrl.envs.utils import ExplorationType
-
     cfg = compose_config(["env=membrane_target", f"collector.num_envs={num_envs}", *mbae_overrides])
     torch.manual_seed(cfg.seed)
     env = make_env(cfg.env, num_envs=num_envs, seed=cfg.seed)
     agent = make_agent(cfg, env)
     frames_per_batch = 10 * num_envs
 
-    def run(policy) -> dict[str, float]:
-        # the previous run's collector closed the env, and TorchRL's SerialEnv.close raised the thread count
-        torch.set_num_threads(1)
-        collector = Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=frames,
-                              exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False)
-        seconds = timed(lambda: [None for _ in collector])
-        collector.shutdown()
-        return {clock: frames / value for clock, value in seconds.items()}
-
     policies = {"mbae": agent.policy, "gaussian": agent.actor}
-    for policy in policies.values():
-        run(policy)  # warm-up
+    for policy in policies.values():  # warm-up
+        collector_rates(env, policy, frames=frames, frames_per_batch=frames_per_batch)
     fps: dict[str, list[dict[str, float]]] = {name: [] for name in policies}
     for _ in range(rounds):
         for name, policy in policies.items():
-            fps[name].append(run(policy))
+            fps[name].append(collector_rates(env, policy, frames=frames, frames_per_batch=frames_per_batch))
     median = {name: _median_by_clock(values) for name, values in fps.items()}
     return {"num_envs": num_envs, "frames_per_round": frames, "rounds": rounds, "fps": median,
             "fps_all_rounds": fps, "ratio": _ratios(median, "mbae", "gaussian")}
