@@ -1,6 +1,6 @@
 """Throughput of the simulated Membrane robot on one CPU core.
 
-Measures, for ``MembraneTarget-v0`` and ``MembraneStack-v0``:
+Measures, for ``MembraneTarget-v0`` and ``MembraneStack-v1``:
 
 - ``sim``: bare :class:`~torchrl_mbae_envs.membrane.sim.MembraneSim` control steps (what the device emulator
   drives);
@@ -31,7 +31,7 @@ from benchmarks.bench_envs import bare_torchrl_run, raw_run
 from benchmarks.timing import best_rate
 
 # task -> (gymnasium id, Hydra env config)
-ENVS = {"target": ("MembraneTarget-v0", "membrane_target"), "stack": ("MembraneStack-v0", "membrane_stack")}
+ENVS = {"target": ("MembraneTarget-v0", "membrane_target"), "stack": ("MembraneStack-v1", "membrane_stack")}
 DEFAULT_OUTPUT = Path("outputs") / "membrane_benchmark.json"
 
 

@@ -8,7 +8,7 @@ from gymnasium.envs.registration import register, registry
 # id: (entry point, episode length, whether seeded resets can differ: a real robot's do)
 _GYM_ENVS = {
     "MembraneTarget-v0": ("torchrl_mbae_envs.membrane.target:MembraneTargetEnv", 256, False),
-    "MembraneStack-v0": ("torchrl_mbae_envs.membrane.stack:MembraneStackEnv", 256, False),
+    "MembraneStack-v1": ("torchrl_mbae_envs.membrane.stack:MembraneStackEnv", 256, False),
     "MembraneHardware-v0": ("torchrl_mbae_envs.membrane.hardware:MembraneHardwareEnv", 256, True),
     "Biped2DImitation-v0": ("torchrl_mbae_envs.biped2d:Biped2DImitationEnv", 1000, False),
 }

@@ -13,7 +13,7 @@ from torchrl_mbae_envs.membrane import drawing
 from torchrl_mbae_envs.membrane.sim import MembraneSim
 from torchrl_mbae_envs.membrane.target import GOAL_RADIUS, MembraneTargetEnv, target_reward
 
-ENV_IDS = {"target": "MembraneTarget-v0", "stack": "MembraneStack-v0"}
+ENV_IDS = {"target": "MembraneTarget-v0", "stack": "MembraneStack-v1"}
 OBS_SIZES = {"target": 16, "stack": 20}
 CENTRE_X = 13.35  # the middle pin's x
 

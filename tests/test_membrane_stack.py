@@ -44,7 +44,7 @@ def test_random_starts_are_the_original_tasks():
 
 
 def test_stack_observation_layout():
-    env = gym.make("MembraneStack-v0", obs_noise_std=0.0)
+    env = gym.make("MembraneStack-v1", obs_noise_std=0.0)
     env.reset(seed=1)
     for _ in range(5):
         observation, *_ = env.step(np.full(5, 0.5, np.float32))
@@ -67,7 +67,8 @@ def test_stack_reward_far_apart():
     apart = np.array([[8.0, RESTING_Y], [18.0, RESTING_Y]])
     reward, nearly, stacked = stack_reward(apart, np.zeros((2, 2)), np.zeros(2), np.ones(5), box_side=SIDE)
     assert not nearly and not stacked
-    assert reward == pytest.approx(-10.0 / REWARD_LENGTH_SCALE - SIDE / REWARD_LENGTH_SCALE - 0.25)
+    # the distance from on top (10 u across, a side down) and the cost of a step (a side)
+    assert reward == pytest.approx(-10.0 / REWARD_LENGTH_SCALE - 2 * SIDE / REWARD_LENGTH_SCALE - 0.25)
 
 
 def test_stack_reward_on_top_moving_and_at_rest():
@@ -75,10 +76,25 @@ def test_stack_reward_on_top_moving_and_at_rest():
     moving = np.full((2, 2), REST_SPEED)
     reward, nearly, stacked = stack_reward(on_top, moving, np.zeros(2), np.zeros(5), box_side=SIDE)
     assert nearly and not stacked
-    assert reward == pytest.approx(-0.5 / REWARD_LENGTH_SCALE + 2.0 - 0.5 / REWARD_LENGTH_SCALE)
+    assert reward == pytest.approx((-0.5 - SIDE + 2.0 - 0.5) / REWARD_LENGTH_SCALE)
     reward, nearly, stacked = stack_reward(on_top, np.zeros((2, 2)), np.zeros(2), np.zeros(5), box_side=SIDE)
     assert nearly and stacked
-    assert reward == pytest.approx(2.0 + STACKED_BONUS - 1.0 / REWARD_LENGTH_SCALE)
+    assert reward == pytest.approx(STACKED_BONUS + (-0.5 - SIDE + 2.0 - 0.5) / REWARD_LENGTH_SCALE)
+
+
+def test_every_step_before_the_stack_costs():
+    """No state pays per step, so a stack at rest (+10, the end) beats any nearly stacked hovering."""
+    rng = np.random.default_rng(0)
+    rewards = {True: [], False: []}
+    for _ in range(2000):
+        offset = rng.uniform([-2.5, -0.5], [2.5, 0.5])  # around on top, nearly stacked or not
+        boxes = ON_TOP + [[0.0, 0.0], list(offset)]
+        speeds = rng.uniform(0.0, REST_SPEED / 2 if rng.random() < 0.5 else 2 * REST_SPEED, (2, 2))
+        reward, _, stacked = stack_reward(boxes, speeds, rng.uniform(-0.2, 0.2, 2), np.zeros(5), box_side=SIDE)
+        rewards[stacked].append(reward)
+    assert len(rewards[True]) > 50 and len(rewards[False]) > 500
+    assert max(rewards[False]) < -(SIDE - 2.0) / REWARD_LENGTH_SCALE + 1e-9  # at best -0.15 per step
+    assert min(rewards[True]) > STACKED_BONUS - (SIDE + 2.0) / REWARD_LENGTH_SCALE
 
 
 @pytest.mark.parametrize("offset, nearly_expected", [
@@ -106,14 +122,14 @@ def test_a_tipped_top_box_is_not_stacked():
 
 
 def test_stacked_at_rest_gives_the_bonus_and_ends_the_episode():
-    env = gym.make("MembraneStack-v0")
+    env = gym.make("MembraneStack-v1")
     env.reset(seed=0, options={"box_positions": ON_TOP})
     _, reward, terminated, _, info = env.step(np.zeros(5, np.float32))
-    assert terminated and info["stacked"] and reward > STACKED_BONUS + 1.9
+    assert terminated and info["stacked"] and reward > STACKED_BONUS - SIDE / REWARD_LENGTH_SCALE
 
 
 def test_a_tipped_box_on_top_gets_no_bonus():
-    env = gym.make("MembraneStack-v0")
+    env = gym.make("MembraneStack-v1")
     sim = env.unwrapped.sim
     # box 1 on box 0, turned 45 degrees onto a corner
     env.reset(seed=0, options={"box_positions": ON_TOP + [[0.0, 0.0], [0.0, 2.0 * np.sqrt(2.0) - 2.0 + 0.01]]})
@@ -123,17 +139,17 @@ def test_a_tipped_box_on_top_gets_no_bonus():
 
 
 def test_a_box_dropped_onto_the_other_stacks_under_zero_actions():
-    env = gym.make("MembraneStack-v0")
+    env = gym.make("MembraneStack-v1")
     env.reset(seed=0, options={"box_positions": [[CENTRE_X, RESTING_Y], [CENTRE_X + 0.8, 6.9]]})
     for step in range(1, 101):
         _, reward, terminated, truncated, info = env.step(np.zeros(5, np.float32))
         if terminated:
             break
-    assert terminated and info["stacked"] and reward > STACKED_BONUS and step < 100
+    assert terminated and info["stacked"] and reward > STACKED_BONUS - SIDE / REWARD_LENGTH_SCALE and step < 100
 
 
 def test_side_by_side_boxes_do_not_end_the_episode():
-    env = gym.make("MembraneStack-v0")
+    env = gym.make("MembraneStack-v1")
     env.reset(seed=0, options={"box_positions": [[8.0, RESTING_Y], [18.0, RESTING_Y]]})
     for _ in range(50):
         _, reward, terminated, _, info = env.step(np.zeros(5, np.float32))
@@ -166,7 +182,7 @@ def test_a_box_slides_on_slopes_steeper_than_its_friction_angle(slope_degrees, s
 
 @pytest.mark.slow
 def test_the_planner_stacks_from_a_random_start():
-    env = gym.make("MembraneStack-v0")
+    env = gym.make("MembraneStack-v1")
     episode = run_episode(env, StackPlanner(seed=0), seed=0)
     assert episode["stacked"] and episode["length"] < 256
     assert episode["return"] > STACKED_BONUS

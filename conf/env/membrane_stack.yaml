@@ -4,7 +4,7 @@
 env:
   name: membrane_stack
   backend: gym
-  id: MembraneStack-v0
+  id: MembraneStack-v1
   kwargs:
     # std of the Gaussian noise on every observation entry (model units: cm, cm/s); the env's
     # default, written out so that it can be overridden: env.kwargs.obs_noise_std=0

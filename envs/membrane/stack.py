@@ -1,4 +1,4 @@
-"""``MembraneStack-v0``: stack one box on the other."""
+"""``MembraneStack-v1``: stack one box on the other."""
 from __future__ import annotations
 
 from typing import Any
@@ -38,10 +38,16 @@ def stack_reward(box_positions: np.ndarray, box_velocities: np.ndarray, box_angl
     With the higher box as the top one, ``dx`` is its horizontal offset from the lower box and
     ``dy`` its height above the lower box minus one box side, both in units of
     :data:`~torchrl_mbae_envs.membrane.base_env.REWARD_LENGTH_SCALE`. The reward is
-    ``-|dx| - |dy| - 0.05 sum|a|``; *nearly stacked* (within :data:`NEARLY_STACKED_DX`
-    horizontally and :data:`STACKED_DY` vertically) adds ``2 - |dx|``; *stacked at rest* (within
+    ``-|dx| - |dy| - side - 0.05 sum|a|`` (``side``, the box side in the same units, is a cost per
+    step); *nearly stacked* (within :data:`NEARLY_STACKED_DX` horizontally and :data:`STACKED_DY`
+    vertically) adds ``NEARLY_STACKED_DX - |dx|`` in the same units; *stacked at rest* (within
     :data:`STACKED_DX` and :data:`STACKED_DY`, faces parallel within :data:`STACKED_TILT`, both
     boxes slower than :data:`REST_SPEED`) adds 10 and ends the episode.
+
+    Every step before the stack costs, as in the original task, whose distance term ``-|Δx| - |Δy|``
+    counts the full height difference: so ending the episode stacked is worth more than keeping the
+    boxes nearly stacked and moving. ``MembraneStack-v0`` paid up to +2 per nearly stacked step
+    against a one-off +10, and there the best policy never let a stack come to rest (docs/membrane.md).
 
     Args:
         box_positions: ``(2, 2)`` box centres. box_velocities: ``(2, 2)``. box_angles: ``(2,)``.
@@ -57,22 +63,22 @@ def stack_reward(box_positions: np.ndarray, box_velocities: np.ndarray, box_angl
         >>> import numpy as np
         >>> reward, nearly, stacked = stack_reward(np.array([[10.0, 2.5], [10.0, 6.5]]), np.zeros((2, 2)),
         ...                                        np.zeros(2), np.zeros(5), box_side=4.0)
-        >>> reward, nearly, stacked
-        (12.0, True, True)
+        >>> round(reward, 4), nearly, stacked
+        (9.8502, True, True)
     """
     positions = np.asarray(box_positions, np.float64)
     order = np.argsort(positions[:, 1])
     bottom, top = positions[order]
     offset_x, offset_y = float(top[0] - bottom[0]), float(top[1] - bottom[1] - box_side)
     dx, dy = abs(offset_x) / REWARD_LENGTH_SCALE, abs(offset_y) / REWARD_LENGTH_SCALE
-    reward = -dx - dy - ACTION_COST * float(np.sum(np.abs(action)))
+    reward = -dx - dy - box_side / REWARD_LENGTH_SCALE - ACTION_COST * float(np.sum(np.abs(action)))
     nearly_stacked = bool(abs(offset_x) < NEARLY_STACKED_DX and abs(offset_y) < STACKED_DY)
     angles = np.asarray(box_angles, np.float64)
     parallel = abs(float(face_angle(angles[order[1]] - angles[order[0]]))) < STACKED_TILT
     at_rest = float(np.max(np.linalg.norm(box_velocities, axis=1))) < REST_SPEED
     stacked = nearly_stacked and abs(offset_x) < STACKED_DX and parallel and at_rest
     if nearly_stacked:
-        reward += 2.0 - dx
+        reward += NEARLY_STACKED_DX / REWARD_LENGTH_SCALE - dx
     if stacked:
         reward += STACKED_BONUS
     return reward, nearly_stacked, stacked
@@ -94,7 +100,7 @@ class MembraneStackEnv(MembraneEnv):
     Examples:
         >>> import gymnasium as gym
         >>> import torchrl_mbae_envs
-        >>> env = gym.make("MembraneStack-v0")
+        >>> env = gym.make("MembraneStack-v1")
         >>> observation, _ = env.reset(seed=0)
         >>> observation.shape
         (20,)

@@ -1,4 +1,4 @@
-"""Is ``MembraneStack-v0`` possible? A planner on the true simulator stacks the boxes.
+"""Is ``MembraneStack-v1`` possible? A planner on the true simulator stacks the boxes.
 
 :class:`StackPlanner` is the cross-entropy method over short open-loop command sequences, each
 candidate scored by running it on the environment's own simulation (saved and restored around
@@ -106,7 +106,7 @@ class StackPlanner:
 
 def run_episode(env: gym.Env, planner: StackPlanner, *, seed: int, frame_every: int = 0,
                 frame_size: tuple[int, int] = (240, 300)) -> dict:
-    """One episode of ``MembraneStack-v0`` under ``planner``: return, length, whether it stacked, frames.
+    """One episode of ``MembraneStack-v1`` under ``planner``: return, length, whether it stacked, frames.
 
     ``frame_every > 0`` draws the state after every ``frame_every``-th step and the last one.
     """
@@ -144,7 +144,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--population", type=int, default=32)
     args = parser.parse_args(argv)
 
-    env = gym.make("MembraneStack-v0")
+    env = gym.make("MembraneStack-v1")
     planner = StackPlanner(population=args.population, seed=0)
     episodes, strip_seed = [], None
     for seed in range(args.first_seed, args.first_seed + args.episodes):
