@@ -1,0 +1,68 @@
+#!/bin/bash
+# The background sweeps of docs/results.md (issue 10's paper panels, issue 13's other learners): two workers
+# take (name, arm, seed) jobs from a queue, in order, and run each with torchrl_mbae.experiments.sweep.
+# Running this again is safe: the queue is rebuilt, finished runs are skipped and unfinished ones resume
+# from their checkpoints (the frame budget is not part of a run's directory, so a larger one continues it).
+#   CHECKOUT=<a checkout with its .venv> DIR=<where out/, runs/, logs/ go> bash docs/results/sweep_queue.sh
+set -e
+: "${CHECKOUT:?the checkout to run, with its .venv}" "${DIR:?where out/, runs/ and logs/ go}"
+mkdir -p "$DIR/logs"
+queue="$DIR/queue"
+: > "$queue"
+job() {  # name arm seed frames extra-overrides: one run
+  echo "$1 $2 $3 collector.total_frames=$4$5" >> "$queue"
+}
+add() {  # name base arm-overrides frames extra-overrides seeds...: per seed, the MBAE arm <base>_mbae_gan and
+         # the base learner's arm <base> (the same overrides and mbae=off)
+  local name=$1 base=$2 arm=$3 frames=$4 extra=$5; shift 5
+  for seed in "$@"; do
+    job "$name" "${base}_mbae_gan=$arm" "$seed" "$frames" "$extra"
+    job "$name" "$base=$arm,mbae=off" "$seed" "$frames" "$extra"
+  done
+}
+# issue 13: TD3 on HalfCheetah with sota's noise (env=halfcheetah sets algo.std=0.2); its seed 0 without
+# MBAE is the anchor against the TD3 paper's curves (docs/results.md)
+TD3_HALFCHEETAH="algo=td3,env=halfcheetah,algo.std=0.1"
+reference() {  # env frames extra-overrides seeds...: CACLA with and without MBAE, the env's reference preset
+  local env=$1; shift
+  add "$env" cacla "+experiment=${env}_reference" "$@"
+}
+# issue 10: the cheap envs' five seeds, then three seeds of each costly env, then their last two.
+# MembraneStack-v0's runs (runs/membrane_stack, `reference membrane_stack 500000 ...`) ran from checkout 0636a07, with
+# this script as at 9c2db8a; MembraneStack-v1 (the reward that makes a stack at rest worth ending on) runs as membrane_stack_v1.
+STACK_V1=(membrane_stack_v1 cacla +experiment=membrane_stack_reference 500000 ",eval.every_frames=25000")
+reference reacher 200000 "" 0 1 2 3 4
+reference membrane_target 300000 "" 0 1 2 3 4
+for env in halfcheetah biped2d; do reference $env 300000 ",eval.every_frames=25000" 0 1 2; done
+job td3_halfcheetah "td3=$TD3_HALFCHEETAH,mbae=off" 0 100000 ",eval.every_frames=10000"
+add "${STACK_V1[@]}" 0
+for env in halfcheetah biped2d; do reference $env 300000 ",eval.every_frames=25000" 3 4; done
+add "${STACK_V1[@]}" 1 2 3 4
+# issue 13: the appendix's learners on the particle world (their sota or reference defaults, 300k frames)
+add ppo_particle ppo algo=ppo 300000 "" 0 1 2 3 4
+add cacla_on_policy_particle cacla_on_policy algo=cacla_on_policy 300000 "" 0 1 2 3 4
+# issue 13: TD3 with and without MBAE on HalfCheetah, at the 100k frames this machine allows for ten runs
+add td3_halfcheetah td3 "$TD3_HALFCHEETAH" 100000 ",eval.every_frames=10000" 0 1 2 3 4
+# issue 10: the Membrane target at the pipeline's own defaults, where CACLA learned (+721 at 350k,
+# membrane.md); the reference preset did not learn it in 300k frames
+add membrane_target_defaults cacla env=membrane_target 400000 "" 0 1 2 3 4
+# issue 13: TD3 and SAC on the particle world, 100k frames (a TD3 or SAC update costs ~16 ms here)
+add td3_particle td3 algo=td3 100000 "" 0 1 2 3 4
+add sac_particle sac algo=sac 100000 "" 0 1 2
+worker() {
+  cd "$CHECKOUT"
+  while true; do
+    job=$(flock "$queue.lock" bash -c "head -1 '$queue'; sed -i 1d '$queue'")
+    [ -z "$job" ] && break
+    read -r env arm seed overrides <<< "$job"
+    common=(); IFS=, read -ra parts <<< "$overrides"; for o in "${parts[@]}"; do common+=(--override "$o"); done
+    echo "$(date -u +%FT%T) START $job"
+    .venv/bin/python -m torchrl_mbae.experiments.sweep --out "$DIR/out/$env" --runs "$DIR/runs/$env" \
+        --arm "$arm" --seeds "$seed" "${common[@]}" > "$DIR/logs/$env.${arm%%=*}.$seed.log" 2>&1 \
+        && echo "$(date -u +%FT%T) END $job" || echo "$(date -u +%FT%T) FAILED $job"
+  done
+}
+worker > "$DIR/worker1.log" 2>&1 &
+sleep 20  # the two runs' starts apart
+worker > "$DIR/worker2.log" 2>&1 &
+wait
