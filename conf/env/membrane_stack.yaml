@@ -26,6 +26,6 @@ network:
   actor_hidden: [128, 64]
   value_hidden: [128, 64]
 collector:
-  # the same budget as membrane_target; a 600k-frame CACLA run stacked in 18 % of 50 evaluation
-  # episodes, zero actions in 16 % (docs/membrane.md)
+  # the same budget as membrane_target; on MembraneStack-v0's reward a 600k-frame CACLA run stacked in
+  # 18 % of 50 evaluation episodes, zero actions in 16 % (docs/membrane.md)
   total_frames: 1_000_000
