@@ -36,8 +36,12 @@ reference membrane_target 300000 "" 0 1 2 3 4
 for env in halfcheetah biped2d; do reference $env 300000 ",eval.every_frames=25000" 0 1 2; done
 job td3_halfcheetah "td3=$TD3_HALFCHEETAH,mbae=off" 0 100000 ",eval.every_frames=10000"
 add "${STACK_V1[@]}" 0
+# the reference preset's seed 0 ended at zero actions' level on v1 too; on v0 the pipeline's defaults
+# (γ 0.99, 128-64 networks) had stacked in many episodes at 200k-250k frames before unlearning it
+STACK_V1_DEFAULTS=(membrane_stack_v1_defaults cacla env=membrane_stack 500000 ",eval.every_frames=25000")
+add "${STACK_V1_DEFAULTS[@]}" 0
 for env in halfcheetah biped2d; do reference $env 300000 ",eval.every_frames=25000" 3 4; done
-add "${STACK_V1[@]}" 1 2 3 4
+add "${STACK_V1_DEFAULTS[@]}" 1 2 3 4
 # issue 13: the appendix's learners on the particle world (their sota or reference defaults, 300k frames)
 add ppo_particle ppo algo=ppo 300000 "" 0 1 2 3 4
 add cacla_on_policy_particle cacla_on_policy algo=cacla_on_policy 300000 "" 0 1 2 3 4
