@@ -2,19 +2,23 @@
 
 Builds the pipeline's env and agent from the config (by default the 10-D particle world with MBAE
 and the cGAN world model), fills a replay batch with a short rollout of the collection policy,
-and times every loss step (CACLA, the world model, DYNA, the reward model when on) on it. Prints
-the table and writes it to a JSON file.
+and times every loss step (CACLA, the world model, DYNA, the reward model when on) on it. With
+``--compile``, also each step with its loss module ``torch.compile``'d (the forward in one graph, its
+backward compiled ahead of time by AOTAutograd; the optimiser stays eager), and the compile time.
+Prints the table and writes it to a JSON file.
 
 Usage::
 
     python -m benchmarks.bench_updates --out docs/results/bench_updates.json
     python -m benchmarks.bench_updates --override world_model=mse
+    python -m benchmarks.bench_updates --compile --out docs/results/bench_updates_compile.json
 """
 from __future__ import annotations
 
 import argparse
 import json
 import platform
+import time
 from pathlib import Path
 
 import torch
@@ -23,10 +27,17 @@ from benchmarks.timing import median_seconds
 from torchrl_mbae.pipeline.builders import make_agent
 from torchrl_mbae.pipeline.compose import compose_config
 from torchrl_mbae.pipeline.env import make_env
+from torchrl_mbae.pipeline.loss_step import LossStep
 
 
-def run(*, overrides: list[str], repeats: int, number: int) -> dict:
-    """Milliseconds per step of each loss, by name, on one replay-sized batch."""
+def _compiled(step: LossStep) -> LossStep:
+    """The same step (same parameters and optimiser) with its loss module compiled."""
+    return LossStep(torch.compile(step.loss), step.optimizer, grad_clip=step.grad_clip,
+                    target_updater=step.target_updater, every=step.every)
+
+
+def run(*, overrides: list[str], repeats: int, number: int, compile: bool = False) -> dict:
+    """Milliseconds per step of each loss, by name, on one replay-sized batch (and compiled, with ``compile``)."""
     cfg = compose_config(overrides)
     torch.set_num_threads(cfg.num_threads)
     torch.manual_seed(cfg.seed)
@@ -41,16 +52,33 @@ def run(*, overrides: list[str], repeats: int, number: int) -> dict:
         for name, step in agent.loss_steps.items()
     }
     every = {name: step.every for name, step in agent.loss_steps.items()}
-    per_update = sum(milliseconds[name] / every[name] for name in milliseconds)
-    return {
+    result = {
         "overrides": overrides,
         "batch_size": batch_size,
         "ms_per_step": milliseconds,
         "every": every,
-        "ms_per_agent_update": per_update,
+        "ms_per_agent_update": _per_update(milliseconds, every),
         "torch_threads": torch.get_num_threads(),
         "machine": platform.platform(),
     }
+    if compile:
+        compiled = {name: _compiled(step) for name, step in agent.loss_steps.items()}
+        compile_seconds = {}
+        for name, step in compiled.items():
+            start = time.perf_counter()
+            step(batch)
+            compile_seconds[name] = time.perf_counter() - start
+        result["compiled"] = {
+            "ms_per_step": {name: 1e3 * median_seconds(lambda step=step: step(batch), repeats=repeats, number=number)
+                            for name, step in compiled.items()},
+            "compile_seconds": compile_seconds,
+        }
+        result["compiled"]["ms_per_agent_update"] = _per_update(result["compiled"]["ms_per_step"], every)
+    return result
+
+
+def _per_update(milliseconds: dict[str, float], every: dict[str, int]) -> float:
+    return sum(milliseconds[name] / every[name] for name in milliseconds)
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -58,12 +86,20 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--override", action="append", default=[], help="a config override, repeatable")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--number", type=int, default=50)
+    parser.add_argument("--compile", action="store_true", help="also time each step with its loss compiled")
     parser.add_argument("--out", type=Path, default=Path("outputs/bench_updates.json"))
     args = parser.parse_args(argv)
-    result = run(overrides=args.override, repeats=args.repeats, number=args.number)
+    result = run(overrides=args.override, repeats=args.repeats, number=args.number, compile=args.compile)
+    compiled = result.get("compiled")
     for name, value in result["ms_per_step"].items():
-        print(f"{name:14s} {value:6.2f} ms per step, every {result['every'][name]} update(s)")
-    print(f"{'per update':14s} {result['ms_per_agent_update']:6.2f} ms (batch {result['batch_size']})")
+        line = f"{name:14s} {value:6.2f} ms per step, every {result['every'][name]} update(s)"
+        if compiled:
+            line += f"; compiled {compiled['ms_per_step'][name]:6.2f} ms ({compiled['compile_seconds'][name]:.1f} s to compile)"
+        print(line)
+    line = f"{'per update':14s} {result['ms_per_agent_update']:6.2f} ms (batch {result['batch_size']})"
+    if compiled:
+        line += f"; compiled {compiled['ms_per_agent_update']:6.2f} ms"
+    print(line)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2))
     return result
