@@ -6,8 +6,10 @@ import matplotlib.image
 import mujoco
 import numpy as np
 import pytest
+import torchrl_mbae_envs  # noqa: F401  (registers MembraneStack-v1)
 import yaml
 from matplotlib.figure import Figure
+from torchrl.envs import GymEnv, TransformedEnv
 from torchrl.envs.utils import RandomPolicy
 
 from torchrl_mbae.experiments import mujoco_episode
@@ -18,6 +20,7 @@ from torchrl_mbae.experiments.mujoco_episode import (
     segment_ends,
     simulator_of,
 )
+from torchrl_mbae.experiments.policy_comparison import terminations_by_start
 from torchrl_mbae.pipeline.compose import compose_config
 from torchrl_mbae.pipeline.env import make_env
 from torchrl_mbae.pipeline.evaluate import evaluate
@@ -242,3 +245,21 @@ def test_a_trained_run_gets_its_numbers_against_the_baselines_and_a_strip(reache
     # the arm, the target and the arena's sides are drawn in colour on white
     saturation = image[..., :3].max(axis=-1) - image[..., :3].min(axis=-1)
     assert (saturation > 0.3).mean() > 0.03
+
+
+def test_a_trained_run_compared_start_by_start(reacher_run, tmp_path, capsys):
+    result = mujoco_episode.main([str(reacher_run), "--out", str(tmp_path / "strip.png"), "--episodes", "2",
+                                  "--frames", "2", "--by-start", "3", "--eval-seed", "7"])
+    # Reacher never terminates: no start ends early under either policy
+    assert result["by_start"] == {"starts": 3, "first_seed": 7, "trained": 0, "zero": 0, "both": 0,
+                                  "trained_only": 0, "zero_only": 0}
+    assert "from 3 seeded starts: terminated trained 0, zero actions 0" in capsys.readouterr().out
+
+
+def test_each_start_is_its_seed_s_whatever_ran_before():
+    env = TransformedEnv(GymEnv("MembraneStack-v1"))
+    zero = lambda td: td.set("action", env.action_spec.zero())  # noqa: E731
+    stacked = terminations_by_start(env, zero, seeds=range(10), max_steps=256)
+    # zero actions end stacked from some starts (those that begin on a stack), not from all; in any order
+    assert 0 < int(stacked.sum()) < 10
+    assert terminations_by_start(env, zero, seeds=range(9, -1, -1), max_steps=256).flip(0).equal(stacked)

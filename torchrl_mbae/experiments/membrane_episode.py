@@ -57,7 +57,7 @@ def main(argv: list[str] | None = None) -> dict:
     args = parser.parse_args(argv)
     return compare_with_baselines(
         args.run, picture=args.out, write_picture=functools.partial(write_strip, every=args.every),
-        episodes=args.episodes, seed=args.seed, eval_seed=args.eval_seed,
+        episodes=args.episodes, seed=args.seed, eval_seed=args.eval_seed, by_start=args.by_start,
     )
 
 

@@ -319,7 +319,7 @@ def main(argv: list[str] | None = None) -> dict:
     args = parser.parse_args(argv)
     write_picture = functools.partial(write_episode_strip, every=args.every, frames=args.frames, plane=args.plane)
     return compare_with_baselines(args.run, picture=args.out, write_picture=write_picture, episodes=args.episodes,
-                                  seed=args.seed, eval_seed=args.eval_seed)
+                                  seed=args.seed, eval_seed=args.eval_seed, by_start=args.by_start)
 
 
 if __name__ == "__main__":

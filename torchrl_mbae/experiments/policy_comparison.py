@@ -8,7 +8,9 @@ random actions and zero actions over the same episodes (the pipeline's
 :func:`~torchrl_mbae.pipeline.evaluate.evaluate`, the env reseeded before each), prints them, has one
 episode of the trained policy pictured, and writes the numbers to a JSON file beside the picture.
 ``terminated`` in them is the share of episodes that ended by termination (in the Membrane stack
-task: stacked; for the biped: fallen).
+task: stacked; for the biped: fallen). With ``by_start``, it also runs the trained policy and zero
+actions from the same seeded starts, one episode each, and counts where each ended by termination:
+in the stack task, "stacked where zero actions did not" is a stack the policy built rather than kept.
 """
 from __future__ import annotations
 
@@ -21,12 +23,12 @@ import torch
 from omegaconf import DictConfig
 from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import TransformedEnv
-from torchrl.envs.utils import RandomPolicy
+from torchrl.envs.utils import ExplorationType, RandomPolicy, set_exploration_type
 
 from torchrl_mbae.pipeline.evaluate import evaluate
 from torchrl_mbae.pipeline.load import load_run
 
-__all__ = ["PictureWriter", "add_comparison_arguments", "compare_with_baselines"]
+__all__ = ["PictureWriter", "add_comparison_arguments", "compare_with_baselines", "terminations_by_start"]
 
 #: Pictures one episode of the policy in an unbatched env of the run, into the file ``path``; returns
 #: extra entries for the JSON file (``{}`` for none). Called as ``write(env, policy, cfg, path)``.
@@ -40,6 +42,31 @@ def add_comparison_arguments(parser: argparse.ArgumentParser, *, episodes: int) 
     parser.add_argument("--episodes", type=int, default=episodes)
     parser.add_argument("--seed", type=int, default=3, help="the pictured episode's seed")
     parser.add_argument("--eval-seed", type=int, default=10_000, help="the evaluation episodes' seed")
+    parser.add_argument("--by-start", type=int, default=0,
+                        help="also this many seeded starts (seeds from --eval-seed), trained policy against zero actions")
+
+
+@torch.no_grad()
+def terminations_by_start(env: TransformedEnv, policy, *, seeds: range, max_steps: int) -> torch.Tensor:
+    """Whether one deterministic episode of ``policy`` from each seeded start ended by termination.
+
+    ``env`` is unbatched; it is reseeded with each of ``seeds`` before its episode, so two policies
+    given the same seeds start from the same states.
+
+    Examples:
+        >>> from torchrl.envs import GymEnv, TransformedEnv
+        >>> env = TransformedEnv(GymEnv("Pendulum-v1"))
+        >>> zero = lambda td: td.set("action", env.action_spec.zero())
+        >>> terminations_by_start(env, zero, seeds=range(2), max_steps=5)
+        tensor([False, False])
+    """
+    ended = []
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        for start in seeds:
+            env.set_seed(start)
+            episode = env.rollout(max_steps, policy, break_when_any_done=True)
+            ended.append(bool(episode.get(("next", "terminated")).any()))
+    return torch.tensor(ended)
 
 
 def compare_with_baselines(
@@ -51,6 +78,7 @@ def compare_with_baselines(
     seed: int,
     eval_seed: int,
     num_envs: int = 10,
+    by_start: int = 0,
 ) -> dict:
     """Evaluate a run's trained policy, random actions and zero actions; picture one episode; write and print.
 
@@ -65,11 +93,15 @@ def compare_with_baselines(
         eval_seed: the evaluation env's seed, set again before each policy so all three see the same
             episodes (and the random actions' torch seed).
         num_envs: the evaluation env's batch size.
+        by_start: starts (seeds ``eval_seed``, ``eval_seed + 1``, ...) on which the trained policy and
+            zero actions run one episode each (:func:`terminations_by_start`); 0 for none.
 
     Returns:
         What the JSON file holds: ``run``, ``episodes``, the three evaluations ``trained``,
         ``random`` and ``zero`` (each :func:`~torchrl_mbae.pipeline.evaluate.evaluate`'s numbers),
-        ``picture``, ``picture_seed``, and the picture writer's extra entries.
+        ``picture``, ``picture_seed``, the picture writer's extra entries, and with ``by_start``,
+        ``by_start``: the number of starts where the trained policy's episode, zero actions', both and
+        only one of them ended by termination.
     """
     env, agent, cfg = load_run(run, num_envs=num_envs, seed=eval_seed)
     steps = cfg.env.max_episode_steps
@@ -83,13 +115,30 @@ def compare_with_baselines(
     env.close()
 
     single, _, _ = load_run(run, num_envs=1, seed=seed)
+    by_start_counts = {}
+    if by_start:
+        starts = range(eval_seed, eval_seed + by_start)
+        ended = {name: terminations_by_start(single, policy, seeds=starts, max_steps=steps)
+                 for name, policy in (("trained", agent.actor),
+                                      ("zero", lambda td: td.set("action", single.action_spec.zero())))}
+        by_start_counts = {"by_start": {
+            "starts": by_start, "first_seed": eval_seed,
+            "trained": int(ended["trained"].sum()), "zero": int(ended["zero"].sum()),
+            "both": int((ended["trained"] & ended["zero"]).sum()),
+            "trained_only": int((ended["trained"] & ~ended["zero"]).sum()),
+            "zero_only": int((ended["zero"] & ~ended["trained"]).sum()),
+        }}
     single.set_seed(seed)
     picture.parent.mkdir(parents=True, exist_ok=True)
     picture_entries = write_picture(single, agent.actor, cfg, picture)
     result = {"run": str(run), "episodes": episodes, "trained": trained, "random": random, "zero": zero,
-              "picture": str(picture), "picture_seed": seed, **picture_entries}
+              "picture": str(picture), "picture_seed": seed, **picture_entries, **by_start_counts}
     picture.with_suffix(".json").write_text(json.dumps(result, indent=2))
     for name, numbers in (("trained", trained), ("random", random), ("zero", zero)):
         print(f"{name}: {numbers['reward']:.1f} ± {numbers['reward_std']:.1f}, terminated in "
               f"{numbers['terminated']:.0%} of {episodes} episodes")
+    if by_start:
+        counts = result["by_start"]
+        print(f"from {by_start} seeded starts: terminated trained {counts['trained']}, zero actions {counts['zero']}, "
+              f"both {counts['both']}, trained only {counts['trained_only']}, zero actions only {counts['zero_only']}")
     return result
