@@ -251,9 +251,9 @@ def test_a_trained_run_compared_start_by_start(reacher_run, tmp_path, capsys):
     result = mujoco_episode.main([str(reacher_run), "--out", str(tmp_path / "strip.png"), "--episodes", "2",
                                   "--frames", "2", "--by-start", "3", "--eval-seed", "7"])
     # Reacher never terminates: no start ends early under either policy
-    assert result["by_start"] == {"starts": 3, "first_seed": 7, "trained": 0, "zero": 0, "both": 0,
-                                  "trained_only": 0, "zero_only": 0}
-    assert "from 3 seeded starts: terminated trained 0, zero actions 0" in capsys.readouterr().out
+    assert result["by_start"] == {"starts": 3, "first_seed": 7, "trained": 0, "random": 0, "zero": 0,
+                                  "trained_where_zero_not": 0, "random_where_zero_not": 0, "zero_where_trained_not": 0}
+    assert "from 3 seeded starts, ended by termination: trained 0 (0 where zero actions did not)" in capsys.readouterr().out
 
 
 def test_each_start_is_its_seed_s_whatever_ran_before():

@@ -8,9 +8,9 @@ random actions and zero actions over the same episodes (the pipeline's
 :func:`~torchrl_mbae.pipeline.evaluate.evaluate`, the env reseeded before each), prints them, has one
 episode of the trained policy pictured, and writes the numbers to a JSON file beside the picture.
 ``terminated`` in them is the share of episodes that ended by termination (in the Membrane stack
-task: stacked; for the biped: fallen). With ``by_start``, it also runs the trained policy and zero
-actions from the same seeded starts, one episode each, and counts where each ended by termination:
-in the stack task, "stacked where zero actions did not" is a stack the policy built rather than kept.
+task: stacked; for the biped: fallen). With ``by_start``, it also runs the three policies from the
+same seeded starts, one episode each, and counts where each ended by termination: in the stack
+task, "stacked where zero actions did not" is a stack the policy built rather than kept.
 """
 from __future__ import annotations
 
@@ -43,7 +43,7 @@ def add_comparison_arguments(parser: argparse.ArgumentParser, *, episodes: int) 
     parser.add_argument("--seed", type=int, default=3, help="the pictured episode's seed")
     parser.add_argument("--eval-seed", type=int, default=10_000, help="the evaluation episodes' seed")
     parser.add_argument("--by-start", type=int, default=0,
-                        help="also this many seeded starts (seeds from --eval-seed), trained policy against zero actions")
+                        help="also this many seeded starts (seeds from --eval-seed), one episode of each policy from each")
 
 
 @torch.no_grad()
@@ -100,8 +100,9 @@ def compare_with_baselines(
         What the JSON file holds: ``run``, ``episodes``, the three evaluations ``trained``,
         ``random`` and ``zero`` (each :func:`~torchrl_mbae.pipeline.evaluate.evaluate`'s numbers),
         ``picture``, ``picture_seed``, the picture writer's extra entries, and with ``by_start``,
-        ``by_start``: the number of starts where the trained policy's episode, zero actions', both and
-        only one of them ended by termination.
+        ``by_start``: the number of starts from which each policy's episode ended by termination, from
+        which the trained policy's and random actions' did where zero actions' did not, and from which
+        zero actions' did where the trained policy's did not.
     """
     env, agent, cfg = load_run(run, num_envs=num_envs, seed=eval_seed)
     steps = cfg.env.max_episode_steps
@@ -118,15 +119,16 @@ def compare_with_baselines(
     by_start_counts = {}
     if by_start:
         starts = range(eval_seed, eval_seed + by_start)
+        torch.manual_seed(eval_seed)
         ended = {name: terminations_by_start(single, policy, seeds=starts, max_steps=steps)
-                 for name, policy in (("trained", agent.actor),
+                 for name, policy in (("trained", agent.actor), ("random", RandomPolicy(single.action_spec)),
                                       ("zero", lambda td: td.set("action", single.action_spec.zero())))}
         by_start_counts = {"by_start": {
             "starts": by_start, "first_seed": eval_seed,
-            "trained": int(ended["trained"].sum()), "zero": int(ended["zero"].sum()),
-            "both": int((ended["trained"] & ended["zero"]).sum()),
-            "trained_only": int((ended["trained"] & ~ended["zero"]).sum()),
-            "zero_only": int((ended["zero"] & ~ended["trained"]).sum()),
+            **{name: int(value.sum()) for name, value in ended.items()},
+            "trained_where_zero_not": int((ended["trained"] & ~ended["zero"]).sum()),
+            "random_where_zero_not": int((ended["random"] & ~ended["zero"]).sum()),
+            "zero_where_trained_not": int((ended["zero"] & ~ended["trained"]).sum()),
         }}
     single.set_seed(seed)
     picture.parent.mkdir(parents=True, exist_ok=True)
@@ -139,6 +141,8 @@ def compare_with_baselines(
               f"{numbers['terminated']:.0%} of {episodes} episodes")
     if by_start:
         counts = result["by_start"]
-        print(f"from {by_start} seeded starts: terminated trained {counts['trained']}, zero actions {counts['zero']}, "
-              f"both {counts['both']}, trained only {counts['trained_only']}, zero actions only {counts['zero_only']}")
+        print(f"from {by_start} seeded starts, ended by termination: trained {counts['trained']} "
+              f"({counts['trained_where_zero_not']} where zero actions did not), random {counts['random']} "
+              f"({counts['random_where_zero_not']}), zero actions {counts['zero']} "
+              f"({counts['zero_where_trained_not']} where the trained policy did not)")
     return result
