@@ -20,7 +20,7 @@ from torchrl_mbae.experiments.mujoco_episode import (
     segment_ends,
     simulator_of,
 )
-from torchrl_mbae.experiments.policy_comparison import terminations_by_start
+from torchrl_mbae.experiments.policy_comparison import terminations_by_start, zero_actions
 from torchrl_mbae.pipeline.compose import compose_config
 from torchrl_mbae.pipeline.env import make_env
 from torchrl_mbae.pipeline.evaluate import evaluate
@@ -258,7 +258,7 @@ def test_a_trained_run_compared_start_by_start(reacher_run, tmp_path, capsys):
 
 def test_each_start_is_its_seed_s_whatever_ran_before():
     env = TransformedEnv(GymEnv("MembraneStack-v1"))
-    zero = lambda td: td.set("action", env.action_spec.zero())  # noqa: E731
+    zero = zero_actions(env)
     stacked = terminations_by_start(env, zero, seeds=range(10), max_steps=256)
     # zero actions end stacked from some starts (those that begin on a stack), not from all; in any order
     assert 0 < int(stacked.sum()) < 10

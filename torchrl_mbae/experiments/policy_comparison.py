@@ -21,6 +21,7 @@ from pathlib import Path
 
 import torch
 from omegaconf import DictConfig
+from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import TransformedEnv
 from torchrl.envs.utils import ExplorationType, RandomPolicy, set_exploration_type
@@ -28,7 +29,8 @@ from torchrl.envs.utils import ExplorationType, RandomPolicy, set_exploration_ty
 from torchrl_mbae.pipeline.evaluate import evaluate
 from torchrl_mbae.pipeline.load import load_run
 
-__all__ = ["PictureWriter", "add_comparison_arguments", "compare_with_baselines", "terminations_by_start"]
+__all__ = ["PictureWriter", "add_comparison_arguments", "compare_with_baselines", "terminations_by_start",
+           "zero_actions"]
 
 #: Pictures one episode of the policy in an unbatched env of the run, into the file ``path``; returns
 #: extra entries for the JSON file (``{}`` for none). Called as ``write(env, policy, cfg, path)``.
@@ -46,6 +48,18 @@ def add_comparison_arguments(parser: argparse.ArgumentParser, *, episodes: int) 
                         help="also this many seeded starts (seeds from --eval-seed), one episode of each policy from each")
 
 
+def zero_actions(env: TransformedEnv) -> Callable[[TensorDictBase], TensorDictBase]:
+    """A policy that writes ``env``'s zero action (the Membrane's pins held still).
+
+    Examples:
+        >>> from torchrl.envs import GymEnv, TransformedEnv
+        >>> env = TransformedEnv(GymEnv("Pendulum-v1"))
+        >>> zero_actions(env)(env.reset())["action"]
+        tensor([0.])
+    """
+    return lambda tensordict: tensordict.set("action", env.action_spec.zero())
+
+
 @torch.no_grad()
 def terminations_by_start(env: TransformedEnv, policy, *, seeds: range, max_steps: int) -> torch.Tensor:
     """Whether one deterministic episode of ``policy`` from each seeded start ended by termination.
@@ -56,8 +70,7 @@ def terminations_by_start(env: TransformedEnv, policy, *, seeds: range, max_step
     Examples:
         >>> from torchrl.envs import GymEnv, TransformedEnv
         >>> env = TransformedEnv(GymEnv("Pendulum-v1"))
-        >>> zero = lambda td: td.set("action", env.action_spec.zero())
-        >>> terminations_by_start(env, zero, seeds=range(2), max_steps=5)
+        >>> terminations_by_start(env, zero_actions(env), seeds=range(2), max_steps=5)
         tensor([False, False])
     """
     ended = []
@@ -93,8 +106,8 @@ def compare_with_baselines(
         eval_seed: the evaluation env's seed, set again before each policy so all three see the same
             episodes (and the random actions' torch seed).
         num_envs: the evaluation env's batch size.
-        by_start: starts (seeds ``eval_seed``, ``eval_seed + 1``, ...) on which the trained policy and
-            zero actions run one episode each (:func:`terminations_by_start`); 0 for none.
+        by_start: starts (seeds ``eval_seed``, ``eval_seed + 1``, ...) from which the trained policy,
+            random actions and zero actions run one episode each (:func:`terminations_by_start`); 0 for none.
 
     Returns:
         What the JSON file holds: ``run``, ``episodes``, the three evaluations ``trained``,
@@ -112,7 +125,7 @@ def compare_with_baselines(
     torch.manual_seed(eval_seed)
     random = evaluate(env, RandomPolicy(env.action_spec), episodes=episodes, max_steps=steps)
     env.set_seed(eval_seed)
-    zero = evaluate(env, lambda td: td.set("action", env.action_spec.zero()), episodes=episodes, max_steps=steps)
+    zero = evaluate(env, zero_actions(env), episodes=episodes, max_steps=steps)
     env.close()
 
     single, _, _ = load_run(run, num_envs=1, seed=seed)
@@ -122,7 +135,7 @@ def compare_with_baselines(
         torch.manual_seed(eval_seed)
         ended = {name: terminations_by_start(single, policy, seeds=starts, max_steps=steps)
                  for name, policy in (("trained", agent.actor), ("random", RandomPolicy(single.action_spec)),
-                                      ("zero", lambda td: td.set("action", single.action_spec.zero())))}
+                                      ("zero", zero_actions(single)))}
         by_start_counts = {"by_start": {
             "starts": by_start, "first_seed": eval_seed,
             **{name: int(value.sum()) for name, value in ended.items()},
