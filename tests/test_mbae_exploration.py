@@ -261,20 +261,16 @@ def test_exploring_without_a_spec_raises_and_deterministic_calls_need_none():
     torch.testing.assert_close(out["action"], data["action"])
 
 
-def test_spec_projects_with_its_own_project(monkeypatch):
-    spec = Bounded(-1.0, 1.0, (3,))
-    projected = []
-    original = Bounded.project
-
-    def recording_project(self, value):
-        projected.append(value.shape)
-        return original(self, value)
-
-    monkeypatch.setattr(Bounded, "project", recording_project)
-    mbae = make_mbae(spec=spec, action_lr_init=100.0)
-    out = mbae(make_data(6))
-    assert projected == [torch.Size([6, 3])]
-    assert (out["action"].abs() <= 1).all()
+def test_projection_is_the_specs_own_row_by_row():
+    # bounds that differ by row: each stepped row ends where Bounded.project puts its unprojected step
+    low = -torch.linspace(0.2, 1.0, 6).unsqueeze(-1).expand(6, 3)
+    spec = Bounded(low, -low, (6, 3))
+    data = make_data(6)
+    unprojected = make_mbae(action_lr_init=100.0)(data.clone())["action"]
+    out = make_mbae(spec=spec, action_lr_init=100.0)(data.clone())
+    torch.testing.assert_close(out["action"], spec.project(unprojected))
+    assert (out["action"].abs() <= -low).all()
+    assert (out["action"].abs() == -low).any(-1).all()
 
 
 def test_spec_can_be_set_later_and_is_validated():

@@ -400,10 +400,10 @@ class MBAEExploration(TensorDictModuleBase):
         observation = chosen_rows(self.observation_key)
         start = chosen_rows(self.loc_key) if self.start_from == "mean" else flat_action[chosen]
         start = start.detach()
+        bounds = self._bounds(action)
         if self.policy_scale_key is not None:
             step_scale = chosen_rows(self.policy_scale_key).detach()
         else:
-            bounds = self._bounds(action)
             step_scale = (
                 None if bounds is None else ((bounds[1] - bounds[0]) / 2).reshape(num_total, -1)[chosen]
             )
@@ -420,10 +420,12 @@ class MBAEExploration(TensorDictModuleBase):
         self.last_changed_fraction.fill_(kept.numel() / num_total)
         # The mean over no rows is NaN; report 0 then.
         self.last_mean_delta_norm.copy_(kept_delta.norm(dim=-1).mean().nan_to_num(0.0))
-        # the spec projects the whole action (its bounds may be batched like the env); only the
-        # rows MBAE set are taken from it, so the others keep the actor's graph
+        # the whole action is projected (its bounds may be batched like the env); only the rows
+        # MBAE set are taken from it, so the others keep the actor's graph
         proposal = flat_action.detach().index_put((kept,), new_action[finite].to(action.dtype))
-        projected = self._spec[self.action_key].project(proposal.reshape(action.shape))
+        proposal = proposal.reshape(action.shape)
+        # the clamp is Bounded.project's own, without its bounds test, which costs more at these sizes
+        projected = self._spec[self.action_key].project(proposal) if bounds is None else proposal.clamp(*bounds)
         flat_action = torch.where(
             changed.unsqueeze(-1), projected.reshape(num_total, -1), flat_action
         )
