@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections import defaultdict
 from pathlib import Path
 
 import pytest
@@ -13,6 +14,7 @@ import torch
 
 from torchrl_mbae.pipeline.compose import compose_config
 from torchrl_mbae.pipeline.config import ConfigError, validate_config
+from torchrl_mbae.pipeline.loss_step import LossStep
 from torchrl_mbae.pipeline.trainer import Trainer
 
 REPO = Path(__file__).resolve().parents[1]
@@ -148,6 +150,9 @@ def test_a_stop_signal_writes_a_checkpoint_and_exits_with_its_status(tmp_path, s
         (["mbae.p=1.5"], "mbae.p=1.5 is invalid: must be a finite number in [0, 1]"),
         (["mbae.normalize=unit"], "mbae.normalize='unit' is invalid: must be one of std, l2, none"),
         (["world_model.noise_dim=0"], "world_model.noise_dim=0 is invalid: must be a positive integer"),
+        (["world_model.batch_size=0"], "world_model.batch_size=0 is invalid: must be a positive integer"),
+        (["world_model.batch_size=512", "replay_buffer.size=100", "replay_buffer.batch_size=32"],
+         "world_model.batch_size=512 is invalid: must not exceed replay_buffer.size=100"),
     ],
 )
 def test_bad_config_is_rejected_with_one_clear_line(overrides, message):
@@ -232,6 +237,32 @@ def test_updates_follow_the_update_to_data_ratio(tmp_path):
     trainer.train()
     # updates start with the batch that completes the warm-up: 2 batches of 500 frames at 0.05
     assert trainer.updates == 50
+
+
+def test_the_world_model_trains_every_other_update_on_its_own_batch_size(tmp_path, monkeypatch):
+    overrides = [*SHORT, "mbae=on", "optim.utd_ratio=0.05", "collector.init_random_frames=1000",
+                 "world_model.every=2", "world_model.batch_size=96"]
+    trainer = Trainer(compose_config(overrides), tmp_path)
+    rows_by_step, sampled = defaultdict(list), []
+    names = {id(step): name for name, step in trainer.agent.loss_steps.items()}
+    step_call, sample = LossStep.__call__, trainer.replay_buffer.sample
+
+    def recording_step(self, batch):
+        rows_by_step[names[id(self)]].append(batch.numel())
+        return step_call(self, batch)
+
+    def recording_sample(batch_size=None):
+        sampled.append(batch_size)
+        return sample(batch_size)
+
+    monkeypatch.setattr(LossStep, "__call__", recording_step)
+    monkeypatch.setattr(trainer.replay_buffer, "sample", recording_sample)
+    trainer.train()
+    assert trainer.updates == 50
+    # updates 0, 2, ..., 48 train the world and reward models on 96 rows; the agent takes 64 of them
+    assert rows_by_step["world_model"] == rows_by_step["reward_model"] == [96] * 25
+    assert rows_by_step["cacla"] == [64] * 50
+    assert sampled == [96, 64] * 25
 
 
 def test_the_last_evaluation_keeps_the_configured_thread_count(tmp_path, monkeypatch):

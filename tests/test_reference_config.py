@@ -99,7 +99,7 @@ def test_reward_bounds_scale_the_sampled_rewards_only(tmp_path):
     trainer = Trainer(cfg, tmp_path)
     reward = torch.tensor([[-5.0], [-2.5], [0.0], [1.0]])
     trainer.replay_buffer.extend(TensorDict({"observation": torch.zeros(4, 10), ("next", "reward"): reward}, [4]))
-    sampled = trainer.replay_buffer.sample()["next", "reward"]
+    sampled = trainer.replay_buffer.sample(4)["next", "reward"]
     # each sampled row is one of the stored ones, times 0.2 / 5
     assert all(any(torch.isclose(value, stored * 0.04) for stored in reward) for value in sampled)
     assert torch.equal(trainer.replay_buffer.storage.get(torch.arange(4))["next", "reward"], reward)

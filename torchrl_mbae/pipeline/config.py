@@ -83,12 +83,10 @@ def validate_config(cfg: DictConfig) -> None:
         )
     if collector.kind == "ray" and importlib.util.find_spec("ray") is None:
         raise ConfigError("collector.kind=ray needs Ray: pip install 'torchrl-mbae[ray]'")
-    if cfg.replay_buffer.batch_size > cfg.replay_buffer.size:
-        raise _fail(
-            "replay_buffer.batch_size",
-            cfg.replay_buffer.batch_size,
-            f"must not exceed replay_buffer.size={cfg.replay_buffer.size}",
-        )
+    for name, rows in (("replay_buffer.batch_size", cfg.replay_buffer.batch_size),
+                       ("world_model.batch_size", cfg.world_model.batch_size)):
+        if rows is not None and rows > cfg.replay_buffer.size:
+            raise _fail(name, rows, f"must not exceed replay_buffer.size={cfg.replay_buffer.size}")
     if cfg.eval.num_envs > cfg.eval.episodes:
         raise _fail("eval.num_envs", cfg.eval.num_envs, f"must not exceed eval.episodes={cfg.eval.episodes}")
     _check_learner(cfg)

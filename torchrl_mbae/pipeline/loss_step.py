@@ -29,6 +29,9 @@ class LossStep:
         grad_clip (float, optional): max gradient norm over the optimised parameters.
         target_updater (TargetNetUpdater, optional): stepped after every optimiser step.
         every (int): run on every ``every``-th agent update. Defaults to 1.
+        batch_size (int, optional): the rows of each replay batch this step trains on; the
+            trainer samples enough rows for its largest due step and gives each its first
+            ``batch_size``. ``None`` (default): the replay buffer's batch size.
 
     Examples:
         >>> import torch
@@ -60,14 +63,18 @@ class LossStep:
         grad_clip: float | None = None,
         target_updater: TargetNetUpdater | None = None,
         every: int = 1,
+        batch_size: int | None = None,
     ) -> None:
         if every < 1:
             raise ValueError(f"every={every!r}: must be a positive integer")
+        if batch_size is not None and batch_size < 1:
+            raise ValueError(f"batch_size={batch_size!r}: must be a positive integer or None")
         self.loss = loss
         self.optimizer = optimizer
         self.grad_clip = grad_clip
         self.target_updater = target_updater
         self.every = every
+        self.batch_size = batch_size
         self._parameters: Sequence[torch.Tensor] = [
             p for group in optimizer.param_groups for p in group["params"]
         ]

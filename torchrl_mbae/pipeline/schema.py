@@ -271,8 +271,11 @@ class WorldModelConfig:
     hidden: List[int] = key([128, 128, 128], Sizes())
     dropout: float = key(0.1, Range(0, 1, open_high=True))
     lr: float = key(1.0e-3, POSITIVE)
-    # a world-model step every `every` agent updates
+    # a world-model (and reward-model) step every `every` agent updates, on `batch_size` replay
+    # rows (null: replay_buffer.batch_size); every=2 batch_size=64 sees as many transitions per
+    # frame as 1 and 32, in half the steps
     every: int = key(1, POSITIVE_INT)
+    batch_size: Optional[int] = key(None, POSITIVE_INT, optional=True)
     # agent updates start only after this many frames; the world model trains from the start
     pretrain_frames: int = key(0, NON_NEGATIVE_INT)
     # gan only: the noise size, the discriminator, and generator loss = mse_coeff·MSE +

@@ -122,8 +122,8 @@ class Trainer:
             collapse_updates=cfg.guard.collapse_updates,
         )
         self.replay_buffer = TensorDictReplayBuffer(
+            # no batch size of its own: each update samples the rows its due steps need (_update)
             storage=LazyTensorStorage(cfg.replay_buffer.size, device=cfg.device),
-            batch_size=cfg.replay_buffer.batch_size,
             # replay_buffer.reward_bounds: the learners see scaled rewards; the storage keeps the env's
             transform=make_reward_scaling(cfg),
         )
@@ -299,15 +299,22 @@ class Trainer:
         pretraining = self._pretraining()
         # an on-policy learner's step runs on the collected batch (_on_policy_update), not on replay
         on_policy_name = self.agent.on_policy.name if self.agent.on_policy is not None else None
+        default_rows = self.cfg.replay_buffer.batch_size
         while self.update_credit >= 1 and not self._stop.requested:
-            batch = self.replay_buffer.sample()
-            for name, step in self.agent.loss_steps.items():
-                if name == on_policy_name:
-                    continue
-                if self.updates % step.every == 0 and not (pretraining and name in self.agent.agent_steps):
-                    output = step(batch)
-                    self.guard.check_losses(name, output, frames=self.frames, updates=self.updates + 1)
-                    outputs[name].append(output)
+            due = {
+                name: step
+                for name, step in self.agent.loss_steps.items()
+                if name != on_policy_name
+                and self.updates % step.every == 0
+                and not (pretraining and name in self.agent.agent_steps)
+            }
+            rows = {name: step.batch_size or default_rows for name, step in due.items()}
+            # one sample serves every due step: its first rows are a uniform sample of their own
+            batch = self.replay_buffer.sample(max(rows.values())) if due else None
+            for name, step in due.items():
+                output = step(batch if rows[name] == batch.numel() else batch[: rows[name]])
+                self.guard.check_losses(name, output, frames=self.frames, updates=self.updates + 1)
+                outputs[name].append(output)
             self.updates += 1
             self.update_credit -= 1
             if self.guard.parameters_due(self.updates):

@@ -93,7 +93,7 @@ def make_world_model(cfg: DictConfig, observation_dim: int, action_dim: int) -> 
     """The world model ``world_model.type`` names, the step that trains it, and its modules by name."""
     wm_cfg = cfg.world_model
     network = {"activation": cfg.network.activation, "dropout": wm_cfg.dropout}
-    step = {"grad_clip": cfg.optim.grad_clip, "every": wm_cfg.every}
+    step = {"grad_clip": cfg.optim.grad_clip, "every": wm_cfg.every, "batch_size": wm_cfg.batch_size}
     if wm_cfg.type == "mse":
         world_model = DeterministicDynamicsModel(
             make_densenet(observation_dim + action_dim, observation_dim, hidden=wm_cfg.hidden, **network)
@@ -164,6 +164,7 @@ def make_model_based_parts(
             make_adam([(reward_model, cfg.world_model.reward_lr)], weight_decay=cfg.optim.weight_decay),
             grad_clip=cfg.optim.grad_clip,
             every=cfg.world_model.every,
+            batch_size=cfg.world_model.batch_size,
         )
         modules["reward_model"] = reward_model
         transferable.append("reward_model")
