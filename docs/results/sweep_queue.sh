@@ -42,6 +42,12 @@ STACK_V1_DEFAULTS=(membrane_stack_v1_defaults cacla env=membrane_stack 500000 ",
 add "${STACK_V1_DEFAULTS[@]}" 0
 for env in halfcheetah biped2d; do reference $env 300000 ",eval.every_frames=25000" 3 4; done
 add "${STACK_V1_DEFAULTS[@]}" 1 2 3 4
+# issue 11 (b): the default `python train.py` (the particle world's reference preset) against the same with the
+# world and reward models trained every second update on 64 rows instead of every update on the replay's 32
+for seed in 0 1 2 3 4; do
+  job particle_wm_batches cacla_mbae_gan=mbae=on "$seed" 300000 ""
+  job particle_wm_batches cacla_mbae_gan_wm_every2_rows64=world_model.every=2,world_model.batch_size=64 "$seed" 300000 ""
+done
 # issue 13: the appendix's learners on the particle world (their sota or reference defaults, 300k frames)
 add ppo_particle ppo algo=ppo 300000 "" 0 1 2 3 4
 add cacla_on_policy_particle cacla_on_policy algo=cacla_on_policy 300000 "" 0 1 2 3 4
