@@ -43,10 +43,14 @@ add "${STACK_V1_DEFAULTS[@]}" 0
 for env in halfcheetah biped2d; do reference $env 300000 ",eval.every_frames=25000" 3 4; done
 add "${STACK_V1_DEFAULTS[@]}" 1 2 3 4
 # issue 11 (b): the default `python train.py` (the particle world's reference preset) against the same with the
-# world and reward models trained every second update on 64 rows instead of every update on the replay's 32
+# world and reward models trained every 4th (8th) update on 128 (256) rows instead of every update on the
+# replay's 32: as many transitions per frame; (b) 0.57 (0.60) against 0.39 on the quiet machine (every 2nd on
+# 64: 0.45, not run)
 for seed in 0 1 2 3 4; do
   job particle_wm_batches cacla_mbae_gan=mbae=on "$seed" 300000 ""
-  job particle_wm_batches cacla_mbae_gan_wm_every2_rows64=world_model.every=2,world_model.batch_size=64 "$seed" 300000 ""
+  for every in 4 8; do
+    job particle_wm_batches "cacla_mbae_gan_wm_every${every}=world_model.every=$every,world_model.batch_size=$((32 * every))" "$seed" 300000 ""
+  done
 done
 # issue 13: the appendix's learners on the particle world (their sota or reference defaults, 300k frames)
 add ppo_particle ppo algo=ppo 300000 "" 0 1 2 3 4
