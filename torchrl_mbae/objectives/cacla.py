@@ -291,8 +291,9 @@ class CACLALoss(LossModule):
         ``δ`` is computed once and serves both losses; :meth:`value_loss` and :meth:`actor_loss`
         compute each loss on its own.
         """
-        td_error, value_target = self._td_error(tensordict)
-        loss_value, metadata = self._value_loss(tensordict, td_error, value_target)
+        prediction = self._state_value(tensordict, self.value_network_params)
+        td_error, value_target = self._td_error(tensordict, prediction)
+        loss_value, metadata = self._value_loss(tensordict, prediction, td_error, value_target)
         loss_actor, actor_metadata = self._actor_loss(tensordict, td_error)
         return TensorDict(
             {"loss_actor": loss_actor, "loss_value": loss_value, **metadata, **actor_metadata},
@@ -301,35 +302,44 @@ class CACLALoss(LossModule):
 
     def value_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """The critic's loss and ``{"value_target_mean": ...}``; writes ``|δ|`` under ``tensor_keys.priority``."""
-        td_error, value_target = self._td_error(tensordict)
-        return self._value_loss(tensordict, td_error, value_target)
+        prediction = self._state_value(tensordict, self.value_network_params)
+        td_error, value_target = self._td_error(tensordict, prediction)
+        return self._value_loss(tensordict, prediction, td_error, value_target)
 
     def actor_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """The actor's loss and the ``δ`` diagnostics (every output but the losses and ``value_target_mean``)."""
-        td_error, _ = self._td_error(tensordict)
+        with torch.no_grad():
+            prediction = self._state_value(tensordict, self._cached_detached_value_params)
+        td_error, _ = self._td_error(tensordict, prediction)
         return self._actor_loss(tensordict, td_error)
 
-    def _td_error(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
-        """``δ`` (shaped like the batch) and the TD target, without gradient.
+    def _state_value(self, tensordict: TensorDictBase, params: TensorDictBase) -> torch.Tensor:
+        """``V(s)`` of the batch's states with ``params``."""
+        td_value = tensordict.select(*self.value_network.in_keys, strict=False)
+        with params.to_module(self.value_network):
+            return self.value_network(td_value).get(self.tensor_keys.value)
 
-        The value estimator writes them on a shallow copy, so that the batch is left as it was.
+    def _td_error(self, tensordict: TensorDictBase, prediction: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``δ`` (shaped like the batch) and the TD target, without gradient, from ``prediction = V(s)``.
+
+        Only the target comes from the value estimator (its ``value_estimate``: ``V_target`` at the
+        next states), as in TorchRL's ``DDPGLoss``, so ``V(s)`` is computed once, by the caller. The
+        estimator writes on a shallow copy, so that the batch is left as it was.
         """
-        td_copy = tensordict.copy()
         with torch.no_grad():
-            self.value_estimator(
-                td_copy,
-                params=self._cached_detached_value_params,
-                target_params=self._value_target_params,
+            value_target = self.value_estimator.value_estimate(
+                tensordict.copy(), target_params=self._value_target_params
             )
-        td_error = td_copy.get(self.tensor_keys.advantage).reshape(tensordict.batch_size)
-        return td_error, td_copy.get(self.tensor_keys.value_target)
+        td_error = (value_target - prediction.detach()).reshape(tensordict.batch_size)
+        return td_error, value_target
 
     def _value_loss(
-        self, tensordict: TensorDictBase, td_error: torch.Tensor, value_target: torch.Tensor
+        self,
+        tensordict: TensorDictBase,
+        prediction: torch.Tensor,
+        td_error: torch.Tensor,
+        value_target: torch.Tensor,
     ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-        td_value = tensordict.select(*self.value_network.in_keys, strict=False)
-        with self.value_network_params.to_module(self.value_network):
-            prediction = self.value_network(td_value).get(self.tensor_keys.value)
         loss = distance_loss(prediction, value_target, loss_function=self.loss_function)
         loss = loss.reshape(*tensordict.batch_size, -1).mean(-1)
         tensordict.set(self.tensor_keys.priority, td_error.abs(), inplace=True)
