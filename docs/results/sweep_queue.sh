@@ -9,8 +9,9 @@ set -e
 mkdir -p "$DIR/logs"
 queue="$DIR/queue"
 : > "$queue"
-job() {  # name arm seed frames extra-overrides: one run
-  echo "$1 $2 $3 collector.total_frames=$4$5" >> "$queue"
+job() {  # name arm seed frames extra-overrides [commit]: one run, from CHECKOUT or from that commit's own
+         # worktree and venv ($DIR/checkouts/<commit>, made by the first job that needs it)
+  echo "$1 $2 $3 collector.total_frames=$4$5 $6" >> "$queue"
 }
 add() {  # name base arm-overrides frames extra-overrides seeds...: per seed, the MBAE arm <base>_mbae_gan and
          # the base learner's arm <base> (the same overrides and mbae=off)
@@ -52,6 +53,11 @@ for seed in 0 1 2 3 4; do
     job particle_wm_batches "cacla_mbae_gan_wm_every${every}=world_model.every=$every,world_model.batch_size=$((32 * every))" "$seed" 300000 ""
   done
 done
+# issue 11 (d): CACLA with delta from one plain critic call (e2b3ade) against the 5 committed CACLA runs of the
+# reference preset (docs/results/particle10d_reference); seed 0 again from the commit before, to check that it
+# still gives the committed curve
+for seed in 0 1 2 3 4; do job particle_cacla_td_error cacla=mbae=off "$seed" 300000 "" e2b3ade; done
+job particle_cacla_td_error cacla_before=mbae=off 0 300000 "" 2fb5465
 # issue 13: the appendix's learners on the particle world (their sota or reference defaults, 300k frames)
 add ppo_particle ppo algo=ppo 300000 "" 0 1 2 3 4
 add cacla_on_policy_particle cacla_on_policy algo=cacla_on_policy 300000 "" 0 1 2 3 4
@@ -63,12 +69,19 @@ add td3_halfcheetah td3 "$TD3_HALFCHEETAH" 100000 ",eval.every_frames=10000" 0 1
 # issue 13: TD3 and SAC on the particle world, 100k frames (a TD3 or SAC update costs ~16 ms here)
 add td3_particle td3 algo=td3 100000 "" 0 1 2 3 4
 add sac_particle sac algo=sac 100000 "" 0 1 2
+checkout_of() {  # commit: its worktree with a venv, made once (under the queue's lock)
+  local code="$DIR/checkouts/$1"
+  flock "$queue.lock" bash -c "[ -x '$code/.venv/bin/python' ] || { git -C '$CHECKOUT' worktree add --force --detach '$code' '$1' \
+      && cd '$code' && python3 -m venv .venv && .venv/bin/pip install -q -e .; }" >&2 && echo "$code"
+}
 worker() {
-  cd "$CHECKOUT"
   while true; do
     job=$(flock "$queue.lock" bash -c "head -1 '$queue'; sed -i 1d '$queue'")
     [ -z "$job" ] && break
-    read -r env arm seed overrides <<< "$job"
+    read -r env arm seed overrides commit <<< "$job"
+    if [ -n "$commit" ]; then code=$(checkout_of "$commit") || { echo "$(date -u +%FT%T) FAILED $job (no checkout)"; continue; }
+    else code=$CHECKOUT; fi
+    cd "$code"
     common=(); IFS=, read -ra parts <<< "$overrides"; for o in "${parts[@]}"; do common+=(--override "$o"); done
     echo "$(date -u +%FT%T) START $job"
     .venv/bin/python -m torchrl_mbae.experiments.sweep --out "$DIR/out/$env" --runs "$DIR/runs/$env" \
