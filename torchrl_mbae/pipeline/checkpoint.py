@@ -235,25 +235,41 @@ def _flatten(config: Any, prefix: str = "") -> dict[str, Any]:
 _SECTION_IDENTITY = ("name", "enabled")
 
 
-def config_changes(saved: Mapping[str, Any], current: Mapping[str, Any], *, may_change: Iterable[str]) -> list[str]:
+def config_changes(
+    saved: Mapping[str, Any],
+    current: Mapping[str, Any],
+    *,
+    may_change: Iterable[str],
+    defaults: Mapping[str, Any] | None = None,
+) -> list[str]:
     """The dotted keys whose values differ between two configs (plain nested dicts), each as
     ``key: old -> new``, leaving out the keys under any of the ``may_change`` prefixes.
 
     A section whose ``name`` or ``enabled`` changed (another env, MBAE turned off) is one entry,
-    which counts its other changed keys rather than listing them.
+    which counts its other changed keys rather than listing them. A key the saved config lacks is
+    unchanged where its current value is its value in ``defaults`` (the schema's): a key added
+    after the checkpoint was written, whose default keeps what the code did before.
 
     Examples:
         >>> saved = {"env": {"name": "particle", "n_dims": 10}, "collector": {"total_frames": 10}, "seed": 0}
         >>> current = {"env": {"name": "membrane", "n_dims": 5}, "collector": {"total_frames": 20}, "seed": 1}
         >>> config_changes(saved, current, may_change=["collector.total_frames"])
         ["env.name: 'particle' -> 'membrane' (and 1 other env key)", 'seed: 0 -> 1']
+        >>> newer = {"seed": 0, "world_model": {"every": 1, "batch_size": None}}
+        >>> config_changes({"seed": 0, "world_model": {"every": 1}}, newer, may_change=[], defaults=newer)
+        []
     """
     allowed = tuple(may_change)
     old, new = _flatten(saved), _flatten(current)
+    defaults_flat = _flatten(defaults) if defaults else {}
+
+    def saved_value(key: str) -> Any:
+        return old[key] if key in old else defaults_flat.get(key, "<absent>")
+
     differing = [
         key
         for key in sorted(old.keys() | new.keys())
-        if old.get(key, "<absent>") != new.get(key, "<absent>")
+        if saved_value(key) != new.get(key, "<absent>")
         and not any(key == prefix or key.startswith(prefix + ".") for prefix in allowed)
     ]
     # the section of each changed identifying key, and that key

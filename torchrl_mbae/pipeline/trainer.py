@@ -36,6 +36,7 @@ from torchrl_mbae.pipeline.env import make_env, observation_norm_stats
 from torchrl_mbae.pipeline.evaluate import evaluate
 from torchrl_mbae.pipeline.guard import DivergenceError, DivergenceGuard
 from torchrl_mbae.pipeline.logger import make_logger
+from torchrl_mbae.pipeline.schema import TrainConfig
 from torchrl_mbae.pipeline.stop import StopSignals
 from torchrl_mbae.pipeline.transition_log import TransitionLog
 
@@ -163,7 +164,8 @@ class Trainer:
 
     def _check_resumable(self, saved_config: dict[str, Any]) -> None:
         current = OmegaConf.to_container(self.cfg, resolve=True)
-        changes = config_changes(saved_config, current, may_change=RESUME_MAY_CHANGE)
+        schema_defaults = OmegaConf.to_container(OmegaConf.structured(TrainConfig))
+        changes = config_changes(saved_config, current, may_change=RESUME_MAY_CHANGE, defaults=schema_defaults)
         if changes:
             more = [change.partition(":")[0] for change in changes[4:]]
             shown = "; ".join(changes[:4]) + (f"; and in {', '.join(more)}" if more else "")
