@@ -43,6 +43,11 @@ STACK_V1_DEFAULTS=(membrane_stack_v1_defaults cacla env=membrane_stack 500000 ",
 add "${STACK_V1_DEFAULTS[@]}" 0
 for env in halfcheetah biped2d; do reference $env 300000 ",eval.every_frames=25000" 3 4; done
 add "${STACK_V1_DEFAULTS[@]}" 1 2 3 4
+# issue 11 (d): CACLA with delta from one plain critic call (e2b3ade) against the 5 committed CACLA runs of the
+# reference preset (docs/results/particle10d_reference); seed 0 again from the commit before, to check that it
+# still gives the committed curve
+for seed in 0 1 2 3 4; do job particle_cacla_td_error cacla=mbae=off "$seed" 300000 "" e2b3ade; done
+job particle_cacla_td_error cacla_before=mbae=off 0 300000 "" 2fb5465
 # issue 11 (b): the default `python train.py` (the particle world's reference preset) against the same with the
 # world and reward models trained every 4th (8th) update on 128 (256) rows instead of every update on the
 # replay's 32: as many transitions per frame; (b) 0.57 (0.60) against 0.39 on the quiet machine (every 2nd on
@@ -53,11 +58,6 @@ for seed in 0 1 2 3 4; do
     job particle_wm_batches "cacla_mbae_gan_wm_every${every}=world_model.every=$every,world_model.batch_size=$((32 * every))" "$seed" 300000 ""
   done
 done
-# issue 11 (d): CACLA with delta from one plain critic call (e2b3ade) against the 5 committed CACLA runs of the
-# reference preset (docs/results/particle10d_reference); seed 0 again from the commit before, to check that it
-# still gives the committed curve
-for seed in 0 1 2 3 4; do job particle_cacla_td_error cacla=mbae=off "$seed" 300000 "" e2b3ade; done
-job particle_cacla_td_error cacla_before=mbae=off 0 300000 "" 2fb5465
 # issue 13: the appendix's learners on the particle world (their sota or reference defaults, 300k frames)
 add ppo_particle ppo algo=ppo 300000 "" 0 1 2 3 4
 add cacla_on_policy_particle cacla_on_policy algo=cacla_on_policy 300000 "" 0 1 2 3 4
