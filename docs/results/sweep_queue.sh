@@ -49,14 +49,11 @@ add "${STACK_V1_DEFAULTS[@]}" 1 2 3 4
 for seed in 0 1 2 3 4; do job particle_cacla_td_error cacla=mbae=off "$seed" 300000 "" e2b3ade; done
 job particle_cacla_td_error cacla_before=mbae=off 0 300000 "" 2fb5465
 # issue 11 (b): the default `python train.py` (the particle world's reference preset) against the same with the
-# world and reward models trained every 4th (8th) update on 128 (256) rows instead of every update on the
-# replay's 32: as many transitions per frame; (b) 0.57 (0.60) against 0.39 on the quiet machine (every 2nd on
-# 64: 0.45, not run)
+# world and reward models trained every 8th update on 256 rows instead of every update on the replay's 32 (as many
+# transitions per frame): (b) 0.57 against 0.39 on the quiet machine (every 4th on 128: 0.54, every 2nd on 64: 0.45)
 for seed in 0 1 2 3 4; do
   job particle_wm_batches cacla_mbae_gan=mbae=on "$seed" 300000 ""
-  for every in 4 8; do
-    job particle_wm_batches "cacla_mbae_gan_wm_every${every}=world_model.every=$every,world_model.batch_size=$((32 * every))" "$seed" 300000 ""
-  done
+  job particle_wm_batches cacla_mbae_gan_wm_every8=world_model.every=8,world_model.batch_size=256 "$seed" 300000 ""
 done
 # issue 13: the appendix's learners on the particle world (their sota or reference defaults, 300k frames)
 add ppo_particle ppo algo=ppo 300000 "" 0 1 2 3 4
