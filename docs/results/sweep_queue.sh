@@ -47,7 +47,7 @@ add "${STACK_V1_DEFAULTS[@]}" 1 2 3 4
 # reference preset (docs/results/particle10d_reference); seed 0 again from the commit before, to check that it
 # still gives the committed curve
 for seed in 0 1 2 3 4; do job particle_cacla_td_error cacla=mbae=off "$seed" 300000 "" e2b3ade; done
-job particle_cacla_td_error cacla_before=mbae=off 0 300000 "" 2fb5465
+for seed in 0 1 2 3 4; do job particle_cacla_td_error cacla_before=mbae=off "$seed" 300000 "" 2fb5465; done
 # issue 11 (b): the default `python train.py` (the particle world's reference preset) against the same with the
 # world and reward models trained every 8th update on 256 rows instead of every update on the replay's 32 (as many
 # transitions per frame): (b) 0.57 against 0.39 on the quiet machine (every 4th on 128: 0.54, every 2nd on 64: 0.45)
