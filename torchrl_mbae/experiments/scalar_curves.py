@@ -56,16 +56,17 @@ def write_scalar_curves(runs: Path, scalar: str, out: Path, *, window: int) -> l
     Raises ``FileNotFoundError`` naming the scalar and the folder when no run logged it.
     """
     written = []
-    for log in sorted(Path(runs).glob(f"*/seed_*/logs/scalars/{scalar}.csv")):
-        seed_dir = log.parents[2 + scalar.count("/")]
-        match = _SEED_DIR.fullmatch(seed_dir.name)
+    runs = Path(runs)
+    for log in sorted(runs.glob(f"*/seed_*/logs/scalars/{scalar}.csv")):
+        arm, seed_dir = log.relative_to(runs).parts[:2]
+        match = _SEED_DIR.fullmatch(seed_dir)
         if match is None:
             continue
         frames, values = read_curve_csv(log)
         finite = np.isfinite(values)
         ends, means = window_means(frames[finite], values[finite], window=window)
         out.mkdir(parents=True, exist_ok=True)
-        path = out / f"{seed_dir.parent.name}_seed{match['seed']}.csv"
+        path = out / f"{arm}_seed{match['seed']}.csv"
         path.write_text("".join(f"{end},{float(mean)!r}\n" for end, mean in zip(ends, means)))
         written.append(path)
     if not written:
