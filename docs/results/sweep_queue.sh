@@ -43,9 +43,8 @@ STACK_V1_DEFAULTS=(membrane_stack_v1_defaults cacla env=membrane_stack 500000 ",
 add "${STACK_V1_DEFAULTS[@]}" 0
 for env in halfcheetah biped2d; do reference $env 300000 ",eval.every_frames=25000" 3 4; done
 add "${STACK_V1_DEFAULTS[@]}" 1 2 3 4
-# issue 11 (d): CACLA with delta from one plain critic call (e2b3ade) against the 5 committed CACLA runs of the
-# reference preset (docs/results/particle10d_reference); seed 0 again from the commit before, to check that it
-# still gives the committed curve
+# issue 11 (d): CACLA with delta from one plain critic call (e2b3ade) against the commit before it (2fb5465), 5 seeds
+# each (the committed reference-preset CACLA curves, from f0e20a7, are not reproduced by 2fb5465: docs/results.md)
 for seed in 0 1 2 3 4; do job particle_cacla_td_error cacla=mbae=off "$seed" 300000 "" e2b3ade; done
 for seed in 0 1 2 3 4; do job particle_cacla_td_error cacla_before=mbae=off "$seed" 300000 "" 2fb5465; done
 # issue 11 (b): the default `python train.py` (the particle world's reference preset) against the same with the
