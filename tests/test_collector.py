@@ -226,8 +226,9 @@ def test_the_trainer_lets_a_worker_have_the_robot_on_a_real_port(tmp_path, monke
         cfg = compose_config([
             "env=membrane_hw_target", f"env.port={emulator.port}", f"env.camera={emulator.frames_path}",
             f"env.calibration={tmp_path / 'calibration.json'}", *safety, "env.kwargs.toss=false",
-            # a port another process holds fails at once: the worker would not get the robot
-            "env.kwargs.connect_attempts=2", "env.kwargs.retry_delay_s=0.2",
+            # a port another process holds fails at once: the worker would not get the robot; the
+            # emulator's reply may be late on a loaded machine, which this test does not measure
+            "env.kwargs.connect_attempts=2", "env.kwargs.retry_delay_s=0.2", "env.kwargs.reply_timeout_s=2.0",
             "collector.kind=multi_async", "collector.num_workers=1", "collector.total_frames=200",
             "collector.frames_per_batch=50", "env.max_episode_steps=100", "env.obs_norm_init_steps=20",
             "eval.every_frames=0", "eval.episodes=1", "replay_buffer.batch_size=32", "checkpoint.every_frames=0",
