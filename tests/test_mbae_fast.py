@@ -158,7 +158,7 @@ def test_compiled_path_matches_the_eager_path(fresh_compile_cache, options):
     world_model, value, reward_model = make_networks()
     world_model.eval()  # dropout's mask is drawn differently in a compiled graph
     if options.pop("use_reward_model", False):
-        options["reward_model"] = reward_model
+        options["reward_model"] = reward_model.eval()
     spec = Bounded(-1.0, 1.0, (DIM,))
     eager = MBAEExploration(world_model, value, spec=spec, **options)
     compiled = MBAEExploration(world_model, value, spec=spec, compile=True, **options)
@@ -182,6 +182,36 @@ def test_compiled_padding_changes_no_real_row(fresh_compile_cache):
     eager = MBAEExploration(world_model, value, **options).action_delta(observation, action)
     compiled = MBAEExploration(world_model, value, compile=True, **options)
     torch.testing.assert_close(compiled.action_delta(observation, action), eager, rtol=1e-4, atol=1e-5)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("batch_shape", [(13,), (3, 7)], ids=["13-rows", "3x7"])
+def test_compiled_forward_sets_the_same_rows_and_actions_as_the_eager_one(fresh_compile_cache, batch_shape):
+    # no random draws in Δ (no model noise, no random length), so only the row choice, drawn
+    # before the graph, is random
+    torch.manual_seed(0)
+    world_model = DeterministicDynamicsModel(DenseNetMLP(2 * DIM, DIM, num_cells=(16, 16)))
+    value = make_value_network(DIM, hidden_sizes=(16,))
+    options = {"spec": Bounded(-1.0, 1.0, (DIM,)), "p": 0.4, "random_length": False,
+               "policy_scale_key": "scale", "action_lr_init": 2.0}
+    eager = MBAEExploration(world_model.eval(), value, **options)
+    compiled = MBAEExploration(world_model, value, compile=True, **options)
+    num_rows = batch_shape[0] * batch_shape[-1] if len(batch_shape) > 1 else batch_shape[0]
+    observation, action, scale = (x.reshape(*batch_shape, DIM) for x in make_inputs(num_rows))
+    data = TensorDict({"observation": observation, "action": action, "scale": scale}, list(batch_shape))
+    for mbae in (eager, compiled):
+        torch.manual_seed(0)
+        with torch.no_grad():
+            mbae.out = mbae(data.clone())
+    changed = eager.out["mbae"]
+    # some rows set, some not, and the padding (the chosen count is no multiple of 8) set none
+    assert changed.any() and not changed.all() and int(changed.sum()) % 8
+    assert torch.equal(compiled.out["mbae"], changed)
+    torch.testing.assert_close(compiled.out["action"], eager.out["action"], rtol=1e-4, atol=1e-5)
+    # the step of 2 half-ranges pushes some actions onto the bounds
+    assert (eager.out["action"].abs() == 1).any()
+    for name in ("num_nonfinite", "num_zero_delta", "last_changed_fraction", "last_mean_delta_norm"):
+        torch.testing.assert_close(getattr(compiled, name), getattr(eager, name), rtol=1e-4, atol=1e-5)
 
 
 @pytest.mark.slow

@@ -55,14 +55,17 @@ def test_densenet_dropout_is_active_in_train_mode_only():
     torch.testing.assert_close(net(inputs), net(inputs), rtol=0, atol=0)
 
 
-def test_densenet_dropout_reaches_the_input():
+@pytest.mark.parametrize("compiled", [False, True], ids=["eager", "compiled"])
+def test_densenet_dropout_reaches_the_input(compiled):
     # With no hidden layer, the only dropout is the one on the input.
     torch.manual_seed(3)
     net = DenseNetMLP(100, 1, num_cells=(), dropout=0.5).train()
     with torch.no_grad():
         net.output_layer.weight.fill_(1.0)
         net.output_layer.bias.zero_()
-    outputs = net(torch.ones(200, 100))
+    # compiled, the mask is drawn with rand_like instead of nn.Dropout: the same dropout
+    forward = torch.compile(net, dynamic=False) if compiled else net
+    outputs = forward(torch.ones(200, 100))
     # Each kept input counts 1 / (1 - p) = 2, so the sum is an even number near 100.
     assert torch.all(outputs.remainder(2) == 0)
     assert outputs.std() > 0

@@ -81,8 +81,17 @@ class DenseNetMLP(nn.Module):
         self.output_layer = nn.Linear(width, out_features)
 
     def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
-        features = [self.dropout(torch.cat(inputs, -1) if len(inputs) > 1 else inputs[0])]
+        features = [self._dropped(torch.cat(inputs, -1) if len(inputs) > 1 else inputs[0])]
         for layer in self.hidden_layers:
             hidden = self.activation(layer(torch.cat(features, -1)))
-            features.append(self.dropout(hidden))
+            features.append(self._dropped(hidden))
         return self.output_layer(torch.cat(features, -1))
+
+    def _dropped(self, features: torch.Tensor) -> torch.Tensor:
+        probability = self.dropout.p
+        if torch.compiler.is_compiling() and self.training and probability > 0:
+            # the same dropout; inductor fuses a mask drawn with rand_like into its kernels, while
+            # on a CPU it calls nn.Dropout's bernoulli_ eagerly, one call per layer
+            keep = torch.rand_like(features) >= probability
+            return features * keep / (1.0 - probability)
+        return self.dropout(features)

@@ -151,12 +151,16 @@ class MBAEExploration(TensorDictModuleBase):
             (``mask_key="exploratory"``) this makes ``p`` the share of the
             *exploring* actions that MBAE sets, as in the reference code.
             Defaults to ``None`` (every sample can be chosen).
-        compile (bool): compute ``Δ`` (the gradient through both networks, its
-            normalisation and scaling) in one graph compiled with
-            :func:`torch.compile` around :func:`torch.func.grad`. The chosen rows
-            are padded to a multiple of 8, and each padded size compiles once per
-            process on its first call (tens of seconds on a CPU; the inductor
-            cache, ``TORCHINDUCTOR_CACHE_DIR``, makes later processes faster).
+        compile (bool): run the exploring step after the row draw (gathering
+            the chosen rows, the gradient through the networks, ``Δ``, the
+            statistics, setting the rows and the projection) as one graph
+            compiled with :func:`torch.compile` around :func:`torch.func.grad`,
+            with inductor's C++ wrapper, whose per-kernel call costs less than
+            its Python one at these sizes. The chosen rows are padded to a
+            multiple of 8 with unchosen ones, which are computed and left unset,
+            and each padded size compiles once per process on its first call
+            (tens of seconds on a CPU; the inductor cache,
+            ``TORCHINDUCTOR_CACHE_DIR``, makes later processes faster).
             Compiled random draws (model noise, dropout, ``|N(0, 1)|``) differ
             from eager ones, so results agree in distribution, not number for
             number. Every padded size and every module instance is one more
@@ -386,50 +390,77 @@ class MBAEExploration(TensorDictModuleBase):
                     "entry; put the module that writes it (e.g. TemperatureGateModule) first."
                 )
             chosen &= mask.reshape(num_total)
-        chosen = chosen.nonzero().squeeze(-1)
-        changed = torch.zeros(num_total, dtype=torch.bool, device=action.device)
-        if chosen.numel() == 0:
+        num_chosen = int(chosen.sum())
+        if num_chosen == 0:
             self.last_changed_fraction.zero_()
             self.last_mean_delta_norm.zero_()
-            return action, changed.reshape(batch_shape)
+            return action, chosen.reshape(batch_shape)
 
-        def chosen_rows(key: NestedKey) -> torch.Tensor:
+        def flat(key: NestedKey) -> torch.Tensor:
             value = tensordict.get(key)
-            return value.reshape(num_total, *value.shape[len(batch_shape) :])[chosen]
+            return value.reshape(num_total, *value.shape[len(batch_shape) :])
 
-        observation = chosen_rows(self.observation_key)
-        start = chosen_rows(self.loc_key) if self.start_from == "mean" else flat_action[chosen]
-        start = start.detach()
+        observation = flat(self.observation_key).detach()
+        start = (flat(self.loc_key) if self.start_from == "mean" else flat_action).detach()
         bounds = self._bounds(action)
+        if bounds is not None:
+            bounds = tuple(bound.reshape(num_total, -1) for bound in bounds)
         if self.policy_scale_key is not None:
-            step_scale = chosen_rows(self.policy_scale_key).detach()
+            step_scale = flat(self.policy_scale_key).detach()
         else:
-            step_scale = (
-                None if bounds is None else ((bounds[1] - bounds[0]) / 2).reshape(num_total, -1)[chosen]
+            step_scale = None if bounds is None else (bounds[1] - bounds[0]) / 2
+        if self.compile:
+            # one graph per padded number of rows (see _delta); padding takes unchosen rows, masked out
+            num_rows = min(num_chosen - num_chosen % -_ROW_BUCKET, num_total)
+            with torch.no_grad():
+                changed, proposal = _compiled(MBAEExploration._explore_rows)(
+                    self, chosen, num_rows, observation.contiguous(), start.contiguous(),
+                    None if step_scale is None else step_scale.contiguous(), bounds, flat_action.detach(),
+                )
+        else:
+            changed, proposal = self._explore_rows(
+                chosen, num_chosen, observation, start, step_scale, bounds, flat_action.detach()
             )
-        delta = self._delta(observation, start, step_scale=step_scale)
-        new_action = start + delta
-
-        # a non-finite delta makes the sum non-finite too: one test covers both
-        finite = new_action.isfinite().all(-1)
-        kept = chosen[finite]
-        kept_delta = delta[finite]
-        self.num_nonfinite.add_(chosen.numel() - kept.numel())
-        self.num_zero_delta.add_((kept_delta == 0).all(-1).sum())
-        changed[kept] = True
-        self.last_changed_fraction.fill_(kept.numel() / num_total)
-        # The mean over no rows is NaN; report 0 then.
-        self.last_mean_delta_norm.copy_(kept_delta.norm(dim=-1).mean().nan_to_num(0.0))
-        # the whole action is projected (its bounds may be batched like the env); only the rows
-        # MBAE set are taken from it, so the others keep the actor's graph
-        proposal = flat_action.detach().index_put((kept,), new_action[finite].to(action.dtype))
-        proposal = proposal.reshape(action.shape)
-        # the clamp is Bounded.project's own, without its bounds test, which costs more at these sizes
-        projected = self._spec[self.action_key].project(proposal) if bounds is None else proposal.clamp(*bounds)
-        flat_action = torch.where(
-            changed.unsqueeze(-1), projected.reshape(num_total, -1), flat_action
-        )
+        # only the rows MBAE set are taken from the proposal, so the others keep the actor's graph
+        flat_action = torch.where(changed.unsqueeze(-1), proposal, flat_action)
         return flat_action.reshape(action.shape), changed.reshape(batch_shape)
+
+    def _explore_rows(
+        self,
+        chosen: torch.Tensor,
+        num_rows: int,
+        observation: torch.Tensor,
+        start: torch.Tensor,
+        step_scale: torch.Tensor | None,
+        bounds: tuple[torch.Tensor, torch.Tensor] | None,
+        action: torch.Tensor,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Which rows MBAE sets, and the action with them set and projected, for flat inputs.
+
+        ``Δ`` is computed for ``num_rows`` rows, the chosen ones first in batch order; rows past
+        the chosen count are padding and stay unset. Static shapes throughout, so that it compiles
+        into one graph per ``num_rows``. Updates the statistics buffers.
+        """
+        rows = torch.argsort(chosen.logical_not().to(torch.uint8), stable=True)[:num_rows]
+        valid = torch.arange(num_rows, device=chosen.device) < chosen.sum()
+        start = start[rows]
+        delta = self._eager_delta(observation[rows], start, None if step_scale is None else step_scale[rows])
+        new_action = start + delta
+        # a non-finite delta makes the sum non-finite too: one test covers both
+        kept = valid & new_action.isfinite().all(-1)
+        num_kept = kept.sum()
+        self.num_nonfinite.add_(valid.sum() - num_kept)
+        self.num_zero_delta.add_((kept & (delta == 0).all(-1)).sum())
+        self.last_changed_fraction.copy_(num_kept / action.shape[0])
+        # the mean norm over the kept rows, 0 if none was kept
+        kept_norm = torch.where(kept, delta.norm(dim=-1), 0.0)
+        self.last_mean_delta_norm.copy_(kept_norm.sum() / num_kept.clamp(min=1))
+        changed = torch.zeros_like(chosen).index_put((rows,), kept)
+        set_rows = torch.where(kept.unsqueeze(-1), new_action.to(action.dtype), action[rows])
+        proposal = action.index_put((rows,), set_rows)
+        # Bounded.project's own clamp, without its bounds test, which costs more at these sizes;
+        # projecting into an Unbounded spec leaves the values as they are
+        return changed, proposal if bounds is None else proposal.clamp(*bounds)
 
     def action_delta(
         self,
@@ -614,7 +645,7 @@ def _compiled(function: Callable) -> Callable:
 
     Static shapes: the caller pads its rows into a few sizes.
     """
-    return torch.compile(function, dynamic=False)
+    return torch.compile(function, dynamic=False, options={"cpp_wrapper": True})
 
 
 def _first_output(
