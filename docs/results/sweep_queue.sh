@@ -54,6 +54,11 @@ for seed in 0 1 2 3 4; do
   job particle_wm_batches cacla_mbae_gan=mbae=on "$seed" 300000 ""
   job particle_wm_batches cacla_mbae_gan_wm_every8=world_model.every=8,world_model.batch_size=256 "$seed" 300000 ""
 done
+# issue 11 (a, c): mbae.compile=true (98454aa: the whole exploring step in one graph) against the default arm above;
+# 35c2684 is that commit cherry-picked onto this queue's checkout (4d0751f), so that the arms differ only in compile
+for seed in 0 1 2 3 4; do
+  job particle_wm_batches cacla_mbae_gan_compile=mbae=on,mbae.compile=true "$seed" 300000 "" 35c2684
+done
 # issue 13: the appendix's learners on the particle world (their sota or reference defaults, 300k frames)
 add ppo_particle ppo algo=ppo 300000 "" 0 1 2 3 4
 add cacla_on_policy_particle cacla_on_policy algo=cacla_on_policy 300000 "" 0 1 2 3 4
