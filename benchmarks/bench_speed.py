@@ -7,7 +7,8 @@
     run against the CACLA-only run (``mbae=off``), at the default update ratio, in alternating
     rounds; ``--pipeline-override`` adds overrides to the MBAE arm (e.g. ``mbae.compile=true``).
 (c) ``collector``: a TorchRL ``Collector``'s frames/s on the Membrane target task, the actor
-    followed by MBAE against the actor alone (Gaussian exploration only), in alternating rounds.
+    followed by MBAE against the actor alone (Gaussian exploration only), in alternating rounds; with
+    ``--compile`` also the actor followed by MBAE with ``mbae.compile=true``.
 (d) ``update``: one optimisation step of the pipeline's CACLA loss against TorchRL's ``DDPGLoss``
     with the same network sizes (128-64), batch (256) and optimiser, in alternating rounds.
 
@@ -180,15 +181,23 @@ def pipeline_fps(*, frames: int, rounds: int, mbae_overrides: list[str]) -> dict
             "fps": median, "fps_all_rounds": fps, "ratio": _ratios(median, "mbae", "cacla")}
 
 
-def collector_fps(*, frames: int, rounds: int, num_envs: int, mbae_overrides: list[str]) -> dict:
-    """(c): Collector frames/s on the Membrane target task, actor + MBAE against the actor alone."""
-    cfg = compose_config(["env=membrane_target", f"collector.num_envs={num_envs}", *mbae_overrides])
+def collector_fps(*, frames: int, rounds: int, num_envs: int, mbae_overrides: list[str], compile: bool) -> dict:
+    """(c): Collector frames/s on the Membrane target task, actor + MBAE against the actor alone.
+
+    With ``compile``, also actor + MBAE built with ``mbae.compile=true`` (the same seed, so the same
+    networks), in the same alternating rounds; its warm-up round compiles it.
+    """
+    overrides = ["env=membrane_target", f"collector.num_envs={num_envs}", *mbae_overrides]
+    cfg = compose_config(overrides)
     torch.manual_seed(cfg.seed)
     env = make_env(cfg.env, num_envs=num_envs, seed=cfg.seed)
     agent = make_agent(cfg, env)
     frames_per_batch = 10 * num_envs
 
     policies = {"mbae": agent.policy, "gaussian": agent.actor}
+    if compile:
+        torch.manual_seed(cfg.seed)
+        policies["mbae[compile]"] = make_agent(compose_config([*overrides, "mbae.compile=true"]), env).policy
     for policy in policies.values():  # warm-up
         collector_rates(env, policy, frames=frames, frames_per_batch=frames_per_batch)
     fps: dict[str, list[dict[str, float]]] = {name: [] for name in policies}
@@ -196,8 +205,9 @@ def collector_fps(*, frames: int, rounds: int, num_envs: int, mbae_overrides: li
         for name, policy in policies.items():
             fps[name].append(collector_rates(env, policy, frames=frames, frames_per_batch=frames_per_batch))
     median = {name: _median_by_clock(values) for name, values in fps.items()}
+    ratios = {name: _ratios(median, name, "gaussian") for name in median if name != "gaussian"}
     return {"num_envs": num_envs, "frames_per_round": frames, "rounds": rounds, "fps": median,
-            "fps_all_rounds": fps, "ratio": _ratios(median, "mbae", "gaussian")}
+            "fps_all_rounds": fps, "ratio": ratios["mbae"], "ratios": ratios}
 
 
 def _ddpg_step(observation_dim: int, action_spec, cfg) -> LossStep:
@@ -244,7 +254,7 @@ def update_step(*, repeats: int, number: int) -> dict:
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", nargs="+", choices=PARTS, default=list(PARTS))
-    parser.add_argument("--compile", action="store_true", help="(a): also time MBAE(compile=True)")
+    parser.add_argument("--compile", action="store_true", help="(a), (c): also time MBAE(compile=True)")
     parser.add_argument("--batch", type=int, default=64)
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--number", type=int, default=200, help="calls per timed run in (a) and (d)")
@@ -272,7 +282,8 @@ def main(argv: list[str] | None = None) -> dict:
         record["update"] = update_step(repeats=args.repeats, number=args.number // 4)
     if "collector" in args.only:
         record["collector"] = collector_fps(frames=args.collector_frames, rounds=args.collector_rounds,
-                                            num_envs=10, mbae_overrides=args.pipeline_override)
+                                            num_envs=10, mbae_overrides=args.pipeline_override,
+                                            compile=args.compile)
     if "pipeline" in args.only:
         record["pipeline"] = pipeline_fps(frames=args.pipeline_frames, rounds=args.pipeline_rounds,
                                           mbae_overrides=args.pipeline_override)
@@ -298,8 +309,9 @@ def main(argv: list[str] | None = None) -> dict:
               f"ratio {both(record['pipeline']['ratio'], '.3f')}")
     if "collector" in record:
         fps = record["collector"]["fps"]
-        print(f"(c) collector frames/s, membrane target: mbae {both(fps['mbae'], '.0f')}, "
-              f"gaussian {both(fps['gaussian'], '.0f')}, ratio {both(record['collector']['ratio'], '.3f')}")
+        for name, ratio in record["collector"]["ratios"].items():
+            print(f"(c) collector frames/s, membrane target: {name} {both(fps[name], '.0f')}, "
+                  f"gaussian {both(fps['gaussian'], '.0f')}, ratio {both(ratio, '.3f')}")
     if "update" in record:
         ms = record["update"]["ms_per_step"]
         print(f"(d) update at batch {record['update']['batch_size']}: cacla {both(ms['cacla'], '.2f')} ms, "
