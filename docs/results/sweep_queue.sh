@@ -62,14 +62,14 @@ done
 # issue 13: the appendix's learners on the particle world (their sota or reference defaults, 300k frames)
 add ppo_particle ppo algo=ppo 300000 "" 0 1 2 3 4
 add cacla_on_policy_particle cacla_on_policy algo=cacla_on_policy 300000 "" 0 1 2 3 4
-# issue 10: the Membrane target at the pipeline's own defaults, where CACLA learned (+721 at 350k,
-# membrane.md); the reference preset did not learn it in 300k frames
-add membrane_target_defaults cacla env=membrane_target 400000 "" 0 1 2 3 4
 # issue 13: TD3 with and without MBAE on HalfCheetah, at the 100k frames this machine allows for ten runs
 add td3_halfcheetah td3 "$TD3_HALFCHEETAH" 100000 ",eval.every_frames=10000" 0 1 2 3 4
 # issue 13: TD3 and SAC on the particle world, 100k frames (a TD3 or SAC update costs ~16 ms here)
 add td3_particle td3 algo=td3 100000 "" 0 1 2 3 4
 add sac_particle sac algo=sac 100000 "" 0 1 2
+# issue 10 (resolved), last so that issue 13's runs come first: the Membrane target at the pipeline's own
+# defaults, where CACLA learned (+721 at 350k, membrane.md); the reference preset did not in 300k frames
+add membrane_target_defaults cacla env=membrane_target 400000 "" 0 1 2 3 4
 checkout_of() {  # commit: its worktree with a venv, made once (under the queue's lock)
   local code="$DIR/checkouts/$1"
   flock "$queue.lock" bash -c "[ -x '$code/.venv/bin/python' ] || { git -C '$CHECKOUT' worktree add --force --detach '$code' '$1' \
