@@ -162,3 +162,18 @@ def test_cli_writes_every_output_where_asked(tmp_path, capsys):
     assert table.strip() == capsys.readouterr().out.strip()
     assert "| fast | 3 | 9.0 [8.0, 10.0] | 500 | 500 | 2.00 |" in table
     assert (out / "curves.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_cli_plots_a_positive_scalar_on_a_log_axis(tmp_path, monkeypatch):
+    import matplotlib.axes
+
+    curves = tmp_path / "curves"
+    for seed in range(3):
+        write_csv(curves / f"model_seed{seed}.csv", [1000, 2000, 3000], [1e-2, 1e-4 * (seed + 1), 1e-5])
+    labels, scales = [], []
+    monkeypatch.setattr(matplotlib.axes.Axes, "set_ylabel", lambda self, label, **kw: labels.append(label))
+    monkeypatch.setattr(matplotlib.axes.Axes, "set_yscale", lambda self, scale, **kw: scales.append(scale))
+    plot_curves.main(["--curves", str(curves), "--baseline", "model", "--reps", "100", "--ylabel", "held-out MSE",
+                      "--log-y", "--plot", str(tmp_path / "mse.png")])
+    assert labels == ["held-out MSE (mean, 95 % t-interval over seeds)"] and scales == ["log"]
+    assert (tmp_path / "mse.png").is_file()

@@ -38,8 +38,10 @@ def plot(
     title: str,
     reference: float | None = None,
     reference_label: str = "reference",
+    ylabel: str = "eval return",
+    log_y: bool = False,
 ) -> None:
-    """Each arm's mean eval return over seeds against frames, with its 95 % t-interval band."""
+    """Each arm's mean eval return (or other curve) over seeds against frames, with its 95 % t-interval band."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -54,7 +56,9 @@ def plot(
     if reference is not None:
         axis.axhline(reference, color="grey", linestyle=":", linewidth=1, label=reference_label)
     axis.set_xlabel("environment frames")
-    axis.set_ylabel("eval return (mean, 95 % t-interval over seeds)")
+    axis.set_ylabel(f"{ylabel} (mean, 95 % t-interval over seeds)")
+    if log_y:
+        axis.set_yscale("log")
     axis.set_title(title)
     axis.legend(fontsize="small")
     axis.grid(alpha=0.3)
@@ -82,6 +86,8 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--reference", type=float, default=None, help="a horizontal reference return on the plot")
     parser.add_argument("--reference-label", default="reference")
     parser.add_argument("--title", default=None)
+    parser.add_argument("--ylabel", default="eval return", help="what the curves are, e.g. a scalar_curves scalar")
+    parser.add_argument("--log-y", action="store_true", help="a log-scale y axis (an error that falls by decades)")
     parser.add_argument("--plot", type=Path, default=None, help="where the learning-curve figure goes")
     parser.add_argument("--summary-json", type=Path, default=None)
     parser.add_argument("--summary-md", type=Path, default=None)
@@ -97,7 +103,7 @@ def main(argv: list[str] | None = None) -> dict:
     table = markdown_table(summary)
     if args.plot is not None:
         plot(curves, args.plot, title=args.title or (args.curves or args.multirun).name,
-             reference=args.reference, reference_label=args.reference_label)
+             reference=args.reference, reference_label=args.reference_label, ylabel=args.ylabel, log_y=args.log_y)
     for path, text in ((args.summary_json, json.dumps(summary, indent=2)), (args.summary_md, table + "\n")):
         if path is not None:
             path.parent.mkdir(parents=True, exist_ok=True)
