@@ -411,7 +411,7 @@ class MBAEExploration(TensorDictModuleBase):
             step_scale = None if bounds is None else (bounds[1] - bounds[0]) / 2
         if self.compile:
             # one graph per padded number of rows (see _delta); padding takes unchosen rows, masked out
-            num_rows = min(num_chosen - num_chosen % -_ROW_BUCKET, num_total)
+            num_rows = min(_padded_rows(num_chosen), num_total)
             with torch.no_grad():
                 changed, proposal = _compiled(MBAEExploration._explore_rows)(
                     self, chosen, num_rows, observation.contiguous(), start.contiguous(),
@@ -510,7 +510,7 @@ class MBAEExploration(TensorDictModuleBase):
         # symbolic ones), so the rows are padded to a multiple of _ROW_BUCKET: a few graphs serve
         # every number of chosen rows. Rows are independent, so padding changes no real row.
         num_rows = action.shape[0]
-        padding = -num_rows % _ROW_BUCKET
+        padding = _padded_rows(num_rows) - num_rows
 
         def padded(tensor: torch.Tensor | None, value: float = 0.0) -> torch.Tensor | None:
             if tensor is None:
@@ -637,6 +637,11 @@ class MBAEExploration(TensorDictModuleBase):
                 f"broadcast to the action's shape {tuple(action.shape)}; give "
                 "MBAEExploration the unbatched action spec."
             ) from error
+
+
+def _padded_rows(num_rows: int) -> int:
+    """``num_rows`` rounded up to a multiple of ``_ROW_BUCKET``: the compiled graphs' row counts."""
+    return -(-num_rows // _ROW_BUCKET) * _ROW_BUCKET
 
 
 @functools.cache
