@@ -390,7 +390,8 @@ class MBAEExploration(TensorDictModuleBase):
                     "entry; put the module that writes it (e.g. TemperatureGateModule) first."
                 )
             chosen &= mask.reshape(num_total)
-        num_chosen = int(chosen.sum())
+        chosen_count = chosen.sum()
+        num_chosen = int(chosen_count)
         if num_chosen == 0:
             self.last_changed_fraction.zero_()
             self.last_mean_delta_norm.zero_()
@@ -414,12 +415,12 @@ class MBAEExploration(TensorDictModuleBase):
             num_rows = min(_padded_rows(num_chosen), num_total)
             with torch.no_grad():
                 changed, proposal = _compiled(MBAEExploration._explore_rows)(
-                    self, chosen, num_rows, observation.contiguous(), start.contiguous(),
+                    self, chosen, chosen_count, num_rows, observation.contiguous(), start.contiguous(),
                     None if step_scale is None else step_scale.contiguous(), bounds, flat_action.detach(),
                 )
         else:
             changed, proposal = self._explore_rows(
-                chosen, num_chosen, observation, start, step_scale, bounds, flat_action.detach()
+                chosen, chosen_count, num_chosen, observation, start, step_scale, bounds, flat_action.detach()
             )
         # only the rows MBAE set are taken from the proposal, so the others keep the actor's graph
         flat_action = torch.where(changed.unsqueeze(-1), proposal, flat_action)
@@ -428,6 +429,7 @@ class MBAEExploration(TensorDictModuleBase):
     def _explore_rows(
         self,
         chosen: torch.Tensor,
+        chosen_count: torch.Tensor,
         num_rows: int,
         observation: torch.Tensor,
         start: torch.Tensor,
@@ -438,11 +440,11 @@ class MBAEExploration(TensorDictModuleBase):
         """Which rows MBAE sets, and the action with them set and projected, for flat inputs.
 
         ``Δ`` is computed for ``num_rows`` rows, the chosen ones first in batch order; rows past
-        the chosen count are padding and stay unset. Static shapes throughout, so that it compiles
+        ``chosen_count`` (a tensor, so that the count does not pick the graph) are padding and stay unset. Static shapes throughout, so that it compiles
         into one graph per ``num_rows``. Updates the statistics buffers.
         """
         rows = torch.argsort(chosen.logical_not().to(torch.uint8), stable=True)[:num_rows]
-        valid = torch.arange(num_rows, device=chosen.device) < chosen.sum()
+        valid = torch.arange(num_rows, device=chosen.device) < chosen_count
         start = start[rows]
         delta = self._eager_delta(observation[rows], start, None if step_scale is None else step_scale[rows])
         new_action = start + delta
