@@ -3,14 +3,21 @@
 # take (name, arm, seed) jobs from a queue, in order, and run each with torchrl_mbae.experiments.sweep.
 # Running this again is safe: the queue is rebuilt, finished runs are skipped and unfinished ones resume
 # from their checkpoints (the frame budget is not part of a run's directory, so a larger one continues it).
+# A run whose curve has landed (LANDED/<name>/curves/<arm>_seed<seed>.csv; LANDED defaults to the folder of
+# this script) is not queued, so that a fresh machine, with DIR lost, runs only what has not landed.
 #   CHECKOUT=<a checkout with its .venv> DIR=<where out/, runs/, logs/ go> bash docs/results/sweep_queue.sh
+# DRY_RUN=1 prints the queue and starts nothing.
+# The queue's CHECKOUT since 2026-12-18 is 2fb5465 with ebf0dff cherry-picked onto it (then 4d0751f; rebuilt on a
+# fresh machine by `git worktree add --detach <dir> 2fb5465 && git -C <dir> cherry-pick ebf0dff`, then a venv).
 set -e
 : "${CHECKOUT:?the checkout to run, with its .venv}" "${DIR:?where out/, runs/ and logs/ go}"
+LANDED=${LANDED:-$(cd "$(dirname "$0")" && pwd)}
 mkdir -p "$DIR/logs"
 queue="$DIR/queue"
 : > "$queue"
 job() {  # name arm seed frames extra-overrides [commit]: one run, from CHECKOUT or from that commit's own
          # worktree and venv ($DIR/checkouts/<commit>, made by the first job that needs it)
+  [ -e "$LANDED/$1/curves/${2%%=*}_seed$3.csv" ] && return
   echo "$1 $2 $3 collector.total_frames=$4$5 $6" >> "$queue"
 }
 add() {  # name base arm-overrides frames extra-overrides seeds...: per seed, the MBAE arm <base>_mbae_gan and
@@ -36,7 +43,6 @@ reference reacher 200000 "" 0 1 2 3 4
 reference membrane_target 300000 "" 0 1 2 3 4
 for env in halfcheetah biped2d; do reference $env 300000 ",eval.every_frames=25000" 0 1 2; done
 job td3_halfcheetah "td3=$TD3_HALFCHEETAH,mbae=off" 0 100000 ",eval.every_frames=10000"
-add "${STACK_V1[@]}" 0
 # the reference preset's seed 0 ended at zero actions' level on v1 too; on v0 the pipeline's defaults
 # (γ 0.99, 128-64 networks) had stacked in many episodes at 200k-250k frames before unlearning it
 STACK_V1_DEFAULTS=(membrane_stack_v1_defaults cacla env=membrane_stack 500000 ",eval.every_frames=25000")
@@ -57,19 +63,23 @@ done
 # issue 11 (a, c): mbae.compile=true (98454aa: the whole exploring step in one graph) against the default arm above;
 # 35c2684 is that commit cherry-picked onto this queue's checkout (4d0751f), so that the arms differ only in compile
 for seed in 0 1 2 3 4; do
-  job particle_wm_batches cacla_mbae_gan_compile=mbae=on,mbae.compile=true "$seed" 300000 "" 35c2684
+  job particle_mbae_compile cacla_mbae_gan_compile=mbae=on,mbae.compile=true "$seed" 300000 "" 35c2684
 done
 # issue 13: the appendix's learners on the particle world (their sota or reference defaults, 300k frames)
 add ppo_particle ppo algo=ppo 300000 "" 0 1 2 3 4
 add cacla_on_policy_particle cacla_on_policy algo=cacla_on_policy 300000 "" 0 1 2 3 4
-# issue 13: TD3 with and without MBAE on HalfCheetah, at the 100k frames this machine allows for ten runs
-add td3_halfcheetah td3 "$TD3_HALFCHEETAH" 100000 ",eval.every_frames=10000" 0 1 2 3 4
-# issue 13: TD3 and SAC on the particle world, 100k frames (a TD3 or SAC update costs ~16 ms here)
-add td3_particle td3 algo=td3 100000 "" 0 1 2 3 4
+# issue 13: SAC and TD3 on the particle world, 100k frames (a TD3 or SAC update costs ~16 ms here), the shorter
+# runs first; then TD3 with and without MBAE on HalfCheetah, at the 100k frames this machine allows for ten runs
 add sac_particle sac algo=sac 100000 "" 0 1 2
+add td3_particle td3 algo=td3 100000 "" 0 1 2 3 4
+add td3_halfcheetah td3 "$TD3_HALFCHEETAH" 100000 ",eval.every_frames=10000" 0 1 2 3 4
 # issue 10 (resolved), last so that issue 13's runs come first: the Membrane target at the pipeline's own
 # defaults, where CACLA learned (+721 at 350k, membrane.md); the reference preset did not in 300k frames
 add membrane_target_defaults cacla env=membrane_target 400000 "" 0 1 2 3 4
+# issue 10: the reference preset's seed 0 on MembraneStack-v1 (its start-by-start JSONs are in membrane_stack_v1/);
+# its curves were not committed, so a fresh machine runs it again, last
+add "${STACK_V1[@]}" 0
+[ -n "$DRY_RUN" ] && { cat "$queue"; exit 0; }
 checkout_of() {  # commit: its worktree with a venv, made once (under the queue's lock)
   local code="$DIR/checkouts/$1"
   flock "$queue.lock" bash -c "[ -x '$code/.venv/bin/python' ] || { git -C '$CHECKOUT' worktree add --force --detach '$code' '$1' \
