@@ -71,10 +71,27 @@ def test_learner_trains_with_and_without_mbae(algo, mbae, tmp_path):
     if algo in ("ppo", "cacla_on_policy") and mbae == "false":
         # on-policy: the learner never samples the replay buffer, which only a world model would use
         assert summary["updates"] == 0
+    on_policy = trainer.agent.on_policy
+    if on_policy is None:
+        assert summary["on_policy_steps"] == 0
+    else:
+        # every batch (no warm-up): its epochs of steps, over minibatches (PPO) or the whole batch
+        steps_per_epoch = -(-200 // on_policy.minibatch_size) if on_policy.minibatch_size else 1
+        assert summary["on_policy_steps"] == 3 * on_policy.num_epochs * steps_per_epoch > 0
     if algo != "cacla_on_policy":
         # (on-policy CACLA moves its actor only once the critic finds positive advantages)
         moved = [not torch.equal(before[name], param) for name, param in trainer.agent.actor.named_parameters()]
         assert any(moved)
+
+
+def test_a_resumed_on_policy_run_keeps_counting_its_steps(tmp_path):
+    overrides = ["algo=ppo", "mbae.enabled=false", *SMOKE, *ON_POLICY, "collector.total_frames=400"]
+    first = Trainer(compose_config(overrides), tmp_path / "first")
+    assert first.train()["on_policy_steps"] == 2 * 2 * 2  # batches x epochs x minibatches
+    resumed = Trainer(compose_config([*overrides, "collector.total_frames=600", f"resume={tmp_path / 'first'}"]),
+                      tmp_path / "second")
+    assert resumed.on_policy_steps == 8
+    assert resumed.train()["on_policy_steps"] == 12
 
 
 def test_td3_explores_with_gaussian_noise_then_mbae_on_min_q_of_the_policy():

@@ -132,7 +132,10 @@ class Trainer:
             TransitionLog(self.run_dir / "transitions") if cfg.replay_buffer.transition_log else None
         )
         self.frames = 0
+        # replay updates (every learner's world model; the off-policy learners' own steps too), and an
+        # on-policy learner's optimisation steps on its collected batches
         self.updates = 0
+        self.on_policy_steps = 0
         # updates owed to the collected frames (optim.utd_ratio): a fraction, or more after a stop
         # that cut an update loop short
         self.update_credit = 0.0
@@ -192,6 +195,7 @@ class Trainer:
         return {
             "frames": self.frames,
             "updates": self.updates,
+            "on_policy_steps": self.on_policy_steps,
             "update_credit": self.update_credit,
             "last_eval_frames": self.last_eval_frames,
             "modules": {name: module.state_dict() for name, module in self.agent.modules.items()},
@@ -236,6 +240,7 @@ class Trainer:
                     self.transition_log.append(stored)
         self.frames = state["frames"]
         self.updates = state["updates"]
+        self.on_policy_steps = state.get("on_policy_steps", 0)  # not in checkpoints before 2026-12-21
         self.update_credit = state["update_credit"]
         self.last_eval_frames = state.get("last_eval_frames", self.frames)
         # building the collector resets the envs and may draw random numbers: these wait for it
@@ -335,7 +340,9 @@ class Trainer:
         on_policy = self.agent.on_policy
         if on_policy is None or self._pretraining():
             return {}
-        return {f"{on_policy.name}/{key}": value for key, value in _mean_outputs(on_policy(data)).items()}
+        outputs = on_policy(data)
+        self.on_policy_steps += len(outputs)
+        return {f"{on_policy.name}/{key}": value for key, value in _mean_outputs(outputs).items()}
 
     def _exploration_metrics(self, data: TensorDictBase) -> dict[str, float]:
         """The exploration gate's temperature and share of exploring actions; MBAE's share of the
@@ -539,6 +546,7 @@ class Trainer:
         return {
             "frames": self.frames,
             "updates": self.updates,
+            "on_policy_steps": self.on_policy_steps,
             "eval_reward": self.last_eval,
             "fps": (self.frames - start_frames) / max(elapsed, 1e-9),
             "seconds": elapsed,
