@@ -11,6 +11,7 @@ from torchrl_mbae.experiments.statistics import (
     MULTIRUN_CURVE,
     final_scores,
     iqm_with_ci,
+    markdown_table,
     mean_curve_ci,
     probability_of_improvement_with_ci,
     read_curves_dir,
@@ -95,6 +96,24 @@ def test_summary_frames_to_thresholds_baseline_and_speedup():
     assert fast["final_iqm"] == pytest.approx(9.0)
     low, high = fast["final_iqm_ci"]
     assert 8.0 <= low <= 9.0 <= high <= 10.0
+
+
+def test_early_scores_are_each_runs_mean_eval_up_to_a_frame_and_rank_the_faster_arm():
+    curves = {"base": ramp_runs(0.01), "fast": ramp_runs(0.02)}
+    summary = summarize(curves, baseline="base", last_k=2, early_up_to=500, reps=500)
+    base, fast = summary["arms"]["base"], summary["arms"]["fast"]
+    # the evals at 0, 100, ..., 500: base's mean curve -10 ... -5 (mean -7.5), fast's -10 ... 0 (mean -5)
+    assert base["early_scores"] == pytest.approx([-8.5, -7.5, -6.5])
+    assert fast["early_scores"] == pytest.approx([-6.0, -5.0, -4.0])
+    assert fast["early_iqm"] == pytest.approx(-5.0)
+    # every fast run's early score is above every base run's
+    assert fast["early_probability_of_improvement"][0] == 1.0
+    assert base["early_probability_of_improvement"][0] == 0.5
+    table = markdown_table(summary)
+    assert "early IQM [95 % CI] (mean eval to 500)" in table and "| -5.0 [" in table
+    assert "early" not in markdown_table(summarize(curves, baseline="base", last_k=2, reps=100))
+    with pytest.raises(ValueError, match=re.escape("early_up_to=50: expected at least two evals at or before it")):
+        summarize(curves, baseline="base", early_up_to=50)
 
 
 def test_summary_rejects_unknown_baseline_and_window():

@@ -5,8 +5,9 @@ multirun folder (``--multirun``; a job's arm is its overrides without ``seed=``,
 ``--ignore-key`` / ``--arm-key``). The statistics are those of
 :mod:`torchrl_mbae.experiments.statistics`: a Student-t band over seeds on the curves; the IQM of the
 per-seed final scores (mean of the last ``--last-k`` evals) with a 95 % stratified-bootstrap CI
-(rliable); frames to ``--thresholds`` and to the baseline arm's final return, and the speed-up.
-Each output is written only where its path is given; the table is always printed.
+(rliable); frames to ``--thresholds`` and to the baseline arm's final return, and the speed-up; with
+``--early-up-to FRAMES``, each run's mean eval up to that frame (its learning speed), as an IQM and a
+probability of improvement. Each output is written only where its path is given; the table is always printed.
 
 Usage::
 
@@ -81,6 +82,8 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--baseline", required=True, help="the arm whose final return the others are timed to")
     parser.add_argument("--last-k", type=int, default=3, help="evals averaged into a run's final score")
     parser.add_argument("--thresholds", type=float, nargs="*", default=[], help="returns to time the mean curves to")
+    parser.add_argument("--early-up-to", type=int, default=None,
+                        help="also score each run by its mean eval up to this frame (learning speed, per run)")
     parser.add_argument("--reps", type=int, default=10_000, help="bootstrap replications")
     parser.add_argument("--bootstrap-seed", type=int, default=0)
     parser.add_argument("--reference", type=float, default=None, help="a horizontal reference return on the plot")
@@ -99,7 +102,7 @@ def main(argv: list[str] | None = None) -> dict:
         curves = read_multirun(args.multirun, ignore_keys=tuple(args.ignore_key or ["seed"]),
                                arm_keys=args.arm_key, seed_key=args.seed_key)
     summary = summarize(curves, baseline=args.baseline, last_k=args.last_k, thresholds=args.thresholds,
-                        reps=args.reps, seed=args.bootstrap_seed)
+                        early_up_to=args.early_up_to, reps=args.reps, seed=args.bootstrap_seed)
     table = markdown_table(summary)
     if args.plot is not None:
         plot(curves, args.plot, title=args.title or (args.curves or args.multirun).name,

@@ -27,6 +27,9 @@ The statistics follow Agarwal et al. (2021), "Deep RL at the edge of the statist
 * **frames to a return**: the first eval frame at which the arm's mean curve is at least the return;
   the speed-up of an arm is the frames the baseline arm needs to reach its own final return divided
   by the frames the arm needs to reach it.
+* **early score** of a run (optional, ``early_up_to``): the mean of its evals up to a frame, the area
+  under its curve there over the frames, a per-run measure of learning speed that the thresholds of
+  one mean curve are not; its IQM and probability of improvement are computed as for the final score.
 """
 from __future__ import annotations
 
@@ -166,6 +169,19 @@ def final_scores(returns: np.ndarray, *, last_k: int) -> np.ndarray:
     return returns[:, -last_k:].mean(1)
 
 
+def early_scores(frames: np.ndarray, returns: np.ndarray, *, up_to: int) -> np.ndarray:
+    """Each run's early score: the mean of its evals at frames ``≤ up_to`` (``returns`` is runs × evals).
+
+    Examples:
+        >>> early_scores(np.array([0, 10, 20]), np.array([[-4.0, -2.0, 0.0], [-6.0, -6.0, 6.0]]), up_to=10)
+        array([-3., -6.])
+    """
+    kept = frames <= up_to
+    if kept.sum() < 2:
+        raise ValueError(f"early_up_to={up_to}: expected at least two evals at or before it (the evals are at {frames.tolist()})")
+    return returns[:, kept].mean(1)
+
+
 def _stratified_bootstrap(score_dict: Mapping[str, object], metric, *, reps: int, confidence: float, seed: int):
     """rliable's ``get_interval_estimates``, repeatable for a seed."""
     from rliable import library
@@ -244,18 +260,24 @@ def summarize(
     baseline: str,
     last_k: int = 3,
     thresholds: Sequence[float] = (),
+    early_up_to: int | None = None,
     reps: int = 10_000,
     seed: int = 0,
 ) -> dict:
     """Per arm: runs, final-score IQM with its 95 % CI, the probability that a run of the arm ends
     better than a run of the baseline (with its 95 % CI), frames to each threshold and to the baseline
-    arm's final return (the mean over its runs of their final scores), and the speed-up over the baseline.
+    arm's final return (the mean over its runs of their final scores), and the speed-up over the baseline;
+    with ``early_up_to``, the early scores' IQM and probability of improvement too.
     """
     if baseline not in curves:
         raise ValueError(f"baseline {baseline!r} is not among the arms {sorted(curves)}")
     stacked = {arm: stack_runs(runs) for arm, runs in curves.items()}
     scores = {arm: final_scores(returns, last_k=last_k) for arm, (_, returns) in stacked.items()}
     iqms = iqm_with_ci(scores, reps=reps, seed=seed)
+    early = None
+    if early_up_to is not None:
+        early = {arm: early_scores(frames, returns, up_to=early_up_to) for arm, (frames, returns) in stacked.items()}
+        early_iqms = iqm_with_ci(early, reps=reps, seed=seed)
     baseline_final = float(scores[baseline].mean())
     base_frames, base_returns = stacked[baseline]
     baseline_frames = frames_to_reach(base_frames, base_returns.mean(0), baseline_final)
@@ -277,11 +299,21 @@ def summarize(
             "frames_to_baseline_final": to_baseline,
             "speedup": baseline_frames / to_baseline if baseline_frames is not None and to_baseline else None,
         }
+        if early is not None:
+            arms[arm].update({
+                "early_scores": early[arm].tolist(),
+                "early_iqm": early_iqms[arm][0],
+                "early_iqm_ci": list(early_iqms[arm][1:]),
+                "early_probability_of_improvement": list(
+                    probability_of_improvement_with_ci(early[arm], early[baseline], reps=reps, seed=seed)
+                ),
+            })
     return {
         "baseline": baseline,
         "baseline_final_return": baseline_final,
         "baseline_frames_to_own_final": baseline_frames,
         "last_k": last_k,
+        "early_up_to": early_up_to,
         "bootstrap": {"reps": reps, "seed": seed, "confidence": 0.95},
         "curve_band": "Student-t 95 % interval of the mean over seeds",
         "arms": arms,
@@ -312,6 +344,9 @@ def markdown_table(summary: dict) -> str:
         "speed-up",
         f"P(final > {summary['baseline']}'s) [95 % CI]",
     ]
+    early_up_to = summary.get("early_up_to")
+    if early_up_to is not None:
+        header += [f"early IQM [95 % CI] (mean eval to {early_up_to:,})", f"P(early > {summary['baseline']}'s) [95 % CI]"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for arm, row in sorted(summary["arms"].items()):
         low, high = row["final_iqm_ci"]
@@ -324,5 +359,9 @@ def markdown_table(summary: dict) -> str:
             "—" if row["speedup"] is None else f"{row['speedup']:.2f}",
             "{:.2f} [{:.2f}, {:.2f}]".format(*row["probability_of_improvement"]),
         ]
+        if early_up_to is not None:
+            low, high = row["early_iqm_ci"]
+            cells += [f"{row['early_iqm']:.1f} [{low:.1f}, {high:.1f}]",
+                      "{:.2f} [{:.2f}, {:.2f}]".format(*row["early_probability_of_improvement"])]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
