@@ -4,7 +4,8 @@
 # Running this again is safe: the queue is rebuilt, finished runs are skipped and unfinished ones resume
 # from their checkpoints (the frame budget is not part of a run's directory, so a larger one continues it).
 # A run whose curve has landed (LANDED/<name>/curves/<arm>_seed<seed>.csv; LANDED defaults to the folder of
-# this script) is not queued, so that a fresh machine, with DIR lost, runs only what has not landed.
+# this script) is not queued, so that a fresh machine, with DIR lost, runs only what has not landed; a run
+# that finishes copies its curve there, into the working tree, to be committed.
 #   CHECKOUT=<a checkout with its .venv> DIR=<where out/, runs/, logs/ go> bash docs/results/sweep_queue.sh
 # DRY_RUN=1 prints the queue and starts nothing.
 # The queue's CHECKOUT since 2026-12-18 is 2fb5465 with ebf0dff cherry-picked onto it (then 4d0751f; rebuilt on a
@@ -97,6 +98,7 @@ worker() {
     echo "$(date -u +%FT%T) START $job"
     .venv/bin/python -m torchrl_mbae.experiments.sweep --out "$DIR/out/$env" --runs "$DIR/runs/$env" \
         --arm "$arm" --seeds "$seed" "${common[@]}" > "$DIR/logs/$env.${arm%%=*}.$seed.log" 2>&1 \
+        && mkdir -p "$LANDED/$env/curves" && cp "$DIR/out/$env/curves/${arm%%=*}_seed$seed.csv" "$LANDED/$env/curves/" \
         && echo "$(date -u +%FT%T) END $job" || echo "$(date -u +%FT%T) FAILED $job"
   done
 }
