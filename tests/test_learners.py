@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 import torch
 from torchrl.collectors import Collector
-from torchrl.envs.utils import ExplorationType
+from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import AdditiveGaussianModule
 
 from torchrl_mbae.modules import BehaviourLogProb, MBAEExploration, PolicyStateValue
@@ -104,6 +104,25 @@ def test_td3_explores_with_gaussian_noise_then_mbae_on_min_q_of_the_policy():
     assert isinstance(value, PolicyStateValue)
     # MBAE climbs the Q-networks the loss trains, not the Q-module's initial weights
     assert value.qvalue_params is agent.modules["td3"].qvalue_network_params
+
+
+@pytest.mark.parametrize("algo", ["td3", "sac"])
+def test_off_policy_mbae_nudges_the_action_by_about_the_noise_std_not_across_the_box(algo):
+    # the particle world's actions are in [-1, 1]^10; TD3's noise std is 0.1
+    torch.manual_seed(0)
+    cfg = compose_config([f"algo={algo}", "env.obs_norm=false", "mbae.p=1.0"])
+    env = make_env(cfg.env, num_envs=64, seed=0)
+    agent = make_agent(cfg, env)
+    mbae = agent.policy.module[-1]
+    batch = env.reset()
+    with set_exploration_type(ExplorationType.RANDOM), torch.no_grad():
+        explored = agent.policy.module[0](batch)
+        before = explored.get("action").clone()
+        after = mbae(explored)
+    moved = (after.get("action") - before).norm(dim=-1)
+    assert after.get("mbae").all()
+    # the reference's rule: |N(0, 1)| times the normalised gradient (norm about sqrt(10)) times 0.1
+    assert 0.05 < moved.mean() < 0.6 and moved.max() < 2.0
 
 
 def test_ppo_with_mbae_collects_batches_whose_ratio_is_one():

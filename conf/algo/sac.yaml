@@ -28,8 +28,11 @@ replay_buffer:
   size: 1_000_000
   batch_size: 256
 mbae:
-  # the TanhNormal's scale is that of the pre-tanh Gaussian, not of the action
+  # the TanhNormal's scale is that of the pre-tanh Gaussian, not of the action: the half-range, with
+  # TD3's step sizes (conf/algo/td3.yaml: 0.1 -> 0.01, the reference's measured in a 0.1 noise std)
   step_scale: range
+  action_lr_init: 0.1
+  action_lr_end: 0.01
 dyna:
   # DYNA trains a state-value network; SAC has none
   every: 0

@@ -31,8 +31,13 @@ replay_buffer:
   size: 1_000_000
   batch_size: 256
 mbae:
-  # a deterministic actor has no std to measure the step in
+  # a deterministic actor has no std to measure the step in: the half-range, with the reference's
+  # step sizes (1 -> 0.1 of the policy's std) times the noise std 0.1, so that MBAE's step is measured
+  # in the exploration noise's std as the reference's is in the policy's; at 1 -> 0.1 of the half-range
+  # the step was ~2.5 on the 10-D particle world's [-1, 1] box, a jump to its corners, not a nudge
   step_scale: range
+  action_lr_init: 0.1
+  action_lr_end: 0.01
 dyna:
   # DYNA trains a state-value network; TD3 has none
   every: 0

@@ -31,7 +31,11 @@ add() {  # name base arm-overrides frames extra-overrides seeds...: per seed, th
 }
 # issue 13: TD3 on HalfCheetah with sota's noise (env=halfcheetah sets algo.std=0.2); its seed 0 without
 # MBAE is the anchor against the TD3 paper's curves (docs/results.md)
-TD3_HALFCHEETAH="algo=td3,env=halfcheetah,algo.std=0.1"
+# MBAE's step sizes for TD3 and SAC (conf/algo/td3.yaml: the reference's, measured in TD3's noise std), named
+# here because the queue's checkout predates them in conf/algo/{td3,sac}.yaml (at its 1 -> 0.1 of the half-range
+# the step was ~2.5 on the particle world's [-1, 1]^10 box; SAC's seed 0 ran so, as sac_mbae_gan_range)
+OFF_POLICY_MBAE_STEP="mbae.action_lr_init=0.1,mbae.action_lr_end=0.01"
+TD3_HALFCHEETAH="algo=td3,env=halfcheetah,algo.std=0.1,$OFF_POLICY_MBAE_STEP"
 reference() {  # env frames extra-overrides seeds...: CACLA with and without MBAE, the env's reference preset
   local env=$1; shift
   add "$env" cacla "+experiment=${env}_reference" "$@"
@@ -71,8 +75,8 @@ add ppo_particle ppo algo=ppo 300000 "" 0 1 2 3 4
 add cacla_on_policy_particle cacla_on_policy algo=cacla_on_policy 300000 "" 0 1 2 3 4
 # issue 13: SAC and TD3 on the particle world, 100k frames (a TD3 or SAC update costs ~16 ms here), the shorter
 # runs first; then TD3 with and without MBAE on HalfCheetah, at the 100k frames this machine allows for ten runs
-add sac_particle sac algo=sac 100000 "" 0 1 2
-add td3_particle td3 algo=td3 100000 "" 0 1 2 3 4
+add sac_particle sac "algo=sac,$OFF_POLICY_MBAE_STEP" 100000 "" 0 1 2
+add td3_particle td3 "algo=td3,$OFF_POLICY_MBAE_STEP" 100000 "" 0 1 2 3 4
 add td3_halfcheetah td3 "$TD3_HALFCHEETAH" 100000 ",eval.every_frames=10000" 0 1 2 3 4
 # issue 10 (resolved), last so that issue 13's runs come first: the Membrane target at the pipeline's own
 # defaults, where CACLA learned (+721 at 350k, membrane.md); the reference preset did not in 300k frames
