@@ -95,14 +95,15 @@ worker() {
     job=$(flock "$queue.lock" bash -c "head -1 '$queue'; sed -i 1d '$queue'")
     [ -z "$job" ] && break
     read -r env arm seed overrides commit <<< "$job"
+    arm_name=${arm%%=*}
     if [ -n "$commit" ]; then code=$(checkout_of "$commit") || { echo "$(date -u +%FT%T) FAILED $job (no checkout)"; continue; }
     else code=$CHECKOUT; fi
     cd "$code"
     common=(); IFS=, read -ra parts <<< "$overrides"; for o in "${parts[@]}"; do common+=(--override "$o"); done
     echo "$(date -u +%FT%T) START $job"
     .venv/bin/python -m torchrl_mbae.experiments.sweep --out "$DIR/out/$env" --runs "$DIR/runs/$env" \
-        --arm "$arm" --seeds "$seed" "${common[@]}" > "$DIR/logs/$env.${arm%%=*}.$seed.log" 2>&1 \
-        && mkdir -p "$LANDED/$env/curves" && cp "$DIR/out/$env/curves/${arm%%=*}_seed$seed.csv" "$LANDED/$env/curves/" \
+        --arm "$arm" --seeds "$seed" "${common[@]}" > "$DIR/logs/$env.$arm_name.$seed.log" 2>&1 \
+        && mkdir -p "$LANDED/$env/curves" && cp "$DIR/out/$env/curves/${arm_name}_seed$seed.csv" "$LANDED/$env/curves/" \
         && echo "$(date -u +%FT%T) END $job" || echo "$(date -u +%FT%T) FAILED $job"
   done
 }
