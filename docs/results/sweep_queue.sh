@@ -75,9 +75,11 @@ add ppo_particle ppo algo=ppo 300000 "" 0 1 2 3 4
 add cacla_on_policy_particle cacla_on_policy algo=cacla_on_policy 300000 "" 0 1 2 3 4
 # issue 13: SAC and TD3 on the particle world, 100k frames (a TD3 or SAC update costs ~16 ms here), the shorter
 # runs first; then TD3 with and without MBAE on HalfCheetah, at the 100k frames this machine allows for ten runs
-add sac_particle sac "algo=sac,$OFF_POLICY_MBAE_STEP" 100000 "" 0 1 2
-add td3_particle td3 "algo=td3,$OFF_POLICY_MBAE_STEP" 100000 "" 0 1 2 3 4
-add td3_halfcheetah td3 "$TD3_HALFCHEETAH" 100000 ",eval.every_frames=10000" 0 1 2 3 4
+# (an hour each, so they checkpoint every 10k frames: a run cut off by a session's end resumes where it was)
+HOURLY_CHECKPOINTS=",checkpoint.every_frames=10000"
+add sac_particle sac "algo=sac,$OFF_POLICY_MBAE_STEP" 100000 "$HOURLY_CHECKPOINTS" 0 1 2
+add td3_particle td3 "algo=td3,$OFF_POLICY_MBAE_STEP" 100000 "$HOURLY_CHECKPOINTS" 0 1 2 3 4
+add td3_halfcheetah td3 "$TD3_HALFCHEETAH" 100000 ",eval.every_frames=10000$HOURLY_CHECKPOINTS" 0 1 2 3 4
 # issue 10 (resolved), last so that issue 13's runs come first: the Membrane target at the pipeline's own
 # defaults, where CACLA learned (+721 at 350k, membrane.md); the reference preset did not in 300k frames
 add membrane_target_defaults cacla env=membrane_target 400000 "" 0 1 2 3 4
