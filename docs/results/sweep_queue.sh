@@ -78,6 +78,9 @@ add cacla_on_policy_particle cacla_on_policy algo=cacla_on_policy 300000 "" 0 1 
 # (an hour each, so they checkpoint every 10k frames: a run cut off by a session's end resumes where it was)
 HOURLY_CHECKPOINTS=",checkpoint.every_frames=10000"
 add sac_particle sac "algo=sac,$OFF_POLICY_MBAE_STEP" 100000 "$HOURLY_CHECKPOINTS" 0 1 2
+# PPO + MBAE at the TD3/SAC step sizes: PPO's std starts at the whole half-range, so at the reference's 1 -> 0.1
+# of it the mean ||delta|| was ~1, ten times CACLA's; a second MBAE arm against the landed ppo_particle arms
+for seed in 0 1 2 3 4; do job ppo_particle "ppo_mbae_gan_small_step=algo=ppo,$OFF_POLICY_MBAE_STEP" "$seed" 300000 ""; done
 add td3_particle td3 "algo=td3,$OFF_POLICY_MBAE_STEP" 100000 "$HOURLY_CHECKPOINTS" 0 1 2 3 4
 add td3_halfcheetah td3 "$TD3_HALFCHEETAH" 100000 ",eval.every_frames=10000$HOURLY_CHECKPOINTS" 0 1 2 3 4
 # issue 10 (resolved), last so that issue 13's runs come first: the Membrane target at the pipeline's own
