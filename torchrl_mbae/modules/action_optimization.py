@@ -6,6 +6,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.data.tensor_specs import Bounded
 
+from torchrl_mbae.modules._checks import check_positive_int
 from torchrl_mbae.modules.mbae import MBAEExploration
 
 __all__ = ["ActionOptimization"]
@@ -59,8 +60,7 @@ class ActionOptimization(TensorDictModuleBase):
     """
 
     def __init__(self, mbae: MBAEExploration, *, num_iterations: int = 10) -> None:
-        if int(num_iterations) != num_iterations or num_iterations < 1:
-            raise ValueError(f"num_iterations must be a positive int, got {num_iterations}.")
+        num_iterations = check_positive_int("num_iterations", num_iterations)
         in_keys = [mbae.observation_key, mbae.action_key]
         if mbae.policy_scale_key is not None:
             in_keys.append(mbae.policy_scale_key)

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import functools
-import math
 
 from collections.abc import Callable, Mapping
 
@@ -13,6 +12,14 @@ from tensordict.utils import NestedKey
 from torchrl.data.tensor_specs import Bounded, Composite, TensorSpec, Unbounded
 from torchrl.envs.utils import exploration_type, ExplorationType
 
+from torchrl_mbae.modules._checks import (
+    action_composite,
+    check_choice,
+    check_interval,
+    check_non_negative_finite,
+    check_positive,
+    check_positive_int,
+)
 from torchrl_mbae.modules.dynamics import DeterministicDynamicsModel
 from torchrl_mbae.modules.schedules import log_temperature
 
@@ -240,28 +247,17 @@ class MBAEExploration(TensorDictModuleBase):
         mask_key: NestedKey | None = None,
         compile: bool = False,
     ) -> None:
-        _check_choice("normalize", normalize, _NORMALIZATIONS)
-        _check_choice("start_from", start_from, _STARTS)
-        _check_choice("schedule", schedule, _SCHEDULES)
-        _check_interval("p", p, 0.0, 1.0)
-        _check_interval("gamma", gamma, 0.0, 1.0)
-        _check_interval("temperature_min", temperature_min, 0.0, 1.0)
-        for name, value in (
-            ("action_lr_init", action_lr_init),
-            ("action_lr_end", action_lr_end),
-        ):
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name} must be a finite float >= 0, got {value}.")
-        for name, value in (
-            ("annealing_num_steps", annealing_num_steps),
-            ("num_samples", num_samples),
-        ):
-            if int(value) != value or value < 1:
-                raise ValueError(f"{name} must be a positive int, got {value}.")
-        if not temperature_exponent > 0:
-            raise ValueError(
-                f"temperature_exponent must be > 0, got {temperature_exponent}."
-            )
+        check_choice("normalize", normalize, _NORMALIZATIONS)
+        check_choice("start_from", start_from, _STARTS)
+        check_choice("schedule", schedule, _SCHEDULES)
+        check_interval("p", p, 0.0, 1.0)
+        check_interval("gamma", gamma, 0.0, 1.0)
+        check_interval("temperature_min", temperature_min, 0.0, 1.0)
+        check_non_negative_finite("action_lr_init", action_lr_init)
+        check_non_negative_finite("action_lr_end", action_lr_end)
+        annealing_num_steps = check_positive_int("annealing_num_steps", annealing_num_steps)
+        num_samples = check_positive_int("num_samples", num_samples)
+        check_positive("temperature_exponent", temperature_exponent)
 
         self.action_key = action_key
         self.observation_key = observation_key
@@ -286,10 +282,10 @@ class MBAEExploration(TensorDictModuleBase):
         self.p = p
         self.action_lr_init = action_lr_init
         self.action_lr_end = action_lr_end
-        self.annealing_num_steps = int(annealing_num_steps)
+        self.annealing_num_steps = annealing_num_steps
         self.normalize = normalize
         self.random_length = random_length
-        self.num_samples = int(num_samples)
+        self.num_samples = num_samples
         self.start_from = start_from
         self.gamma = gamma
         self.schedule = schedule
@@ -314,9 +310,8 @@ class MBAEExploration(TensorDictModuleBase):
 
     @spec.setter
     def spec(self, value: TensorSpec | None) -> None:
+        value = action_composite(value, self.action_key)
         if value is not None:
-            if not isinstance(value, Composite):
-                value = Composite({self.action_key: value}, shape=value.shape[:-1])
             action_spec = value[self.action_key]
             if not (
                 isinstance(action_spec, (Bounded, Unbounded))
@@ -672,13 +667,3 @@ def _first_output(
         return module.predict(inputs[module.observation_key], inputs[module.action_key])
     batch_size = next(iter(inputs.values())).shape[:1]
     return module(TensorDict(dict(inputs), batch_size=batch_size)).get(module.out_keys[0])
-
-
-def _check_choice(name: str, value: str, choices: tuple[str, ...]) -> None:
-    if value not in choices:
-        raise ValueError(f"{name} must be one of {choices}, got {value!r}.")
-
-
-def _check_interval(name: str, value: float, low: float, high: float) -> None:
-    if not low <= value <= high:
-        raise ValueError(f"{name} must be in [{low}, {high}], got {value}.")

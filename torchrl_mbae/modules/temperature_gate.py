@@ -8,6 +8,7 @@ from tensordict.utils import NestedKey
 from torchrl.data.tensor_specs import Bounded, Composite, TensorSpec
 from torchrl.envs.utils import exploration_type, ExplorationType
 
+from torchrl_mbae.modules._checks import action_composite, check_interval, check_positive, check_positive_int
 from torchrl_mbae.modules.schedules import log_temperature
 
 __all__ = ["TemperatureGateModule"]
@@ -101,23 +102,16 @@ class TemperatureGateModule(TensorDictModuleBase):
         loc_key: NestedKey = "loc",
         exploratory_key: NestedKey = "exploratory",
     ) -> None:
-        if int(annealing_num_steps) != annealing_num_steps or annealing_num_steps < 1:
-            raise ValueError(
-                f"annealing_num_steps must be a positive int, got {annealing_num_steps}."
-            )
-        if not temperature_exponent > 0:
-            raise ValueError(
-                f"temperature_exponent must be > 0, got {temperature_exponent}."
-            )
-        if not 0.0 <= temperature_min <= 1.0:
-            raise ValueError(f"temperature_min must be in [0.0, 1.0], got {temperature_min}.")
+        annealing_num_steps = check_positive_int("annealing_num_steps", annealing_num_steps)
+        check_positive("temperature_exponent", temperature_exponent)
+        check_interval("temperature_min", temperature_min, 0.0, 1.0)
         self.action_key = action_key
         self.loc_key = loc_key
         self.exploratory_key = exploratory_key
         self.in_keys = [action_key, loc_key]
         self.out_keys = [action_key, exploratory_key]
         super().__init__()
-        self.annealing_num_steps = int(annealing_num_steps)
+        self.annealing_num_steps = annealing_num_steps
         self.temperature_exponent = temperature_exponent
         self.temperature_min = temperature_min
         self.register_buffer("frames", torch.zeros((), dtype=torch.long))
@@ -133,9 +127,7 @@ class TemperatureGateModule(TensorDictModuleBase):
 
     @spec.setter
     def spec(self, value: TensorSpec | None) -> None:
-        if value is not None and not isinstance(value, Composite):
-            value = Composite({self.action_key: value}, shape=value.shape[:-1])
-        self._spec = value
+        self._spec = action_composite(value, self.action_key)
 
     def step(self, frames: int = 1) -> None:
         """Advances the temperature schedule by ``frames`` frames.
