@@ -7,23 +7,35 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+# a small, fast 10-D particle run: 3 batches of 500 frames, the first of random actions; the
+# pipeline tests change single keys with short_run(...)
+SHORT_RUN = {
+    "collector.total_frames": 1500,
+    "collector.frames_per_batch": 500,
+    "collector.num_envs": 10,
+    "collector.init_random_frames": 500,
+    "replay_buffer.size": 5000,
+    "replay_buffer.batch_size": 64,
+    "optim.utd_ratio": 0.02,
+    "eval.every_frames": 500,
+    "eval.episodes": 4,
+    "eval.num_envs": 4,
+    "checkpoint.every_frames": 500,
+    "env.obs_norm_init_steps": 200,
+    "progress_bar": "false",
+}
+
+
+def short_run(changes: dict[str, object] | None = None) -> list[str]:
+    """SHORT_RUN's overrides with ``changes`` set in place (Hydra takes one value a key)."""
+    return [f"{key}={value}" for key, value in {**SHORT_RUN, **(changes or {})}.items()]
+
+
 # a 2-D particle run of two 500-frame batches, the first of random actions
-TINY_2D = [
-    "env.n_dims=2",
-    "collector.total_frames=1000",
-    "collector.frames_per_batch=500",
-    "collector.num_envs=10",
-    "collector.init_random_frames=500",
-    "replay_buffer.size=2000",
-    "replay_buffer.batch_size=64",
-    "optim.utd_ratio=0.02",
-    "eval.every_frames=0",
-    "eval.episodes=2",
-    "eval.num_envs=2",
-    "checkpoint.every_frames=0",
-    "env.obs_norm_init_steps=200",
-    "progress_bar=false",
-]
+TINY_2D = short_run({
+    "env.n_dims": 2, "collector.total_frames": 1000, "replay_buffer.size": 2000, "eval.every_frames": 0,
+    "eval.episodes": 2, "eval.num_envs": 2, "checkpoint.every_frames": 0,
+})
 
 
 def train_tiny_2d(run_dir: Path, *overrides: str) -> Path:

@@ -17,23 +17,10 @@ from torchrl_mbae.pipeline.config import ConfigError, validate_config
 from torchrl_mbae.pipeline.loss_step import LossStep
 from torchrl_mbae.pipeline.trainer import Trainer
 
+from conftest import short_run
+
 REPO = Path(__file__).resolve().parents[1]
-# a small, fast particle run: 3 batches of 500 frames
-SHORT = [
-    "collector.total_frames=1500",
-    "collector.frames_per_batch=500",
-    "collector.num_envs=10",
-    "collector.init_random_frames=500",
-    "replay_buffer.size=5000",
-    "replay_buffer.batch_size=64",
-    "optim.utd_ratio=0.02",
-    "eval.every_frames=500",
-    "eval.episodes=4",
-    "eval.num_envs=4",
-    "checkpoint.every_frames=500",
-    "env.obs_norm_init_steps=200",
-    "progress_bar=false",
-]
+SHORT = short_run()
 
 
 def read_scalar(run_dir: Path, name: str) -> list[tuple[int, float]]:

@@ -22,25 +22,12 @@ from torchrl_mbae.pipeline.trainer import Trainer
 from torchrl_mbae.pipeline.transition_log import TransitionLog
 from torchrl_mbae_envs.membrane.protocol import MAX_ENCODED_SIZE, BadLength, FrameDecoder, decode
 
+from conftest import short_run
+
 REPO = Path(__file__).resolve().parents[1]
-# 4 batches of 500 frames; updates start with the first batch, 10 per batch
-RUN = [
-    "collector.total_frames=2000",
-    "collector.frames_per_batch=500",
-    "collector.num_envs=10",
-    "collector.init_random_frames=500",
-    "replay_buffer.size=5000",
-    "replay_buffer.batch_size=64",
-    "optim.utd_ratio=0.02",
-    "eval.every_frames=500",
-    "eval.episodes=4",
-    "eval.num_envs=4",
-    "checkpoint.every_frames=500",
-    "env.obs_norm_init_steps=200",
-    "progress_bar=false",
-    # a hard target copy every 7 updates, so that its counter crosses the checkpoints
-    "algo.target_update_interval=7",
-]
+# 4 batches of 500 frames; updates start with the first batch, 10 per batch, and a hard target copy
+# every 7 updates, so that its counter crosses the checkpoints
+RUN = short_run({"collector.total_frames": 2000, "algo.target_update_interval": 7})
 UPDATES_PER_FRAME = 0.02
 
 
