@@ -6,6 +6,8 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
+from torchrl_mbae.modules._checks import check_positive_int
+
 __all__ = ["DenseNetMLP"]
 
 
@@ -60,9 +62,8 @@ class DenseNetMLP(nn.Module):
     ) -> None:
         super().__init__()
         num_cells = tuple(num_cells)
-        for name, width in (("in_features", in_features), ("out_features", out_features)):
-            if width < 1:
-                raise ValueError(f"{name} must be a positive int, got {width}.")
+        in_features = check_positive_int("in_features", in_features)
+        out_features = check_positive_int("out_features", out_features)
         if any(width < 1 for width in num_cells):
             raise ValueError(f"num_cells must hold positive ints, got {num_cells}.")
         if not 0.0 <= dropout < 1.0:

@@ -5,6 +5,7 @@ import torch
 from tensordict.utils import NestedKey
 from torch import nn
 
+from torchrl_mbae.modules._checks import check_positive_int
 from torchrl_mbae.modules.dynamics import DeterministicDynamicsModel
 
 __all__ = ["ConditionalGANGenerator"]
@@ -56,8 +57,7 @@ class ConditionalGANGenerator(DeterministicDynamicsModel):
         out_key: NestedKey = "predicted_next_observation",
         delta_scale: float = 1.0,
     ) -> None:
-        if noise_dim < 1:
-            raise ValueError(f"noise_dim must be a positive int, got {noise_dim}.")
+        noise_dim = check_positive_int("noise_dim", noise_dim)
         super().__init__(
             network,
             observation_key=observation_key,
