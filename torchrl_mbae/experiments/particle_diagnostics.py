@@ -7,7 +7,11 @@ For each run directory (loaded with :func:`torchrl_mbae.pipeline.load.load_run`)
   observation space, for ``α`` in 0..3 (a good critic is highest at 0, where the target is);
 - ``cos_value_gradient``: the mean cosine between ``−∂V/∂s`` and ``target − position`` at the
   evaluation start states (1: the critic's slope points at the target);
-- ``cos_mbae_delta``: the same for MBAE's ``Δ`` at the policy mean (runs with MBAE only);
+- ``cos_action``, ``sign_agreement``: the same cosine for the deterministic action, and the share of
+  its coordinates whose sign is that of ``target − position`` (1 for the proportional controller; a
+  move is refused whole, so one coordinate pushing into a wall stops the particle);
+- ``cos_mbae_delta``: the same cosine for MBAE's ``Δ`` at the policy mean, or at the deterministic
+  action for a learner whose actor writes no mean (runs with MBAE only);
 - ``refused_fraction``, ``stuck_episodes`` (episodes with over half their moves refused),
   ``median_final_distance``, ``mean_abs_action``.
 
@@ -41,6 +45,14 @@ def value_along_rays(value, observation_dim: int, *, radii=(0.0, 0.5, 1.0, 2.0, 
         }
 
 
+def action_alignment(action: torch.Tensor, to_target: torch.Tensor) -> dict[str, float]:
+    """The mean cosine between ``action`` and ``to_target``, and the share of coordinates of the same sign."""
+    return {
+        "cos_action": torch.cosine_similarity(action, to_target, dim=-1).mean().item(),
+        "sign_agreement": (action.sign() == to_target.sign()).float().mean().item(),
+    }
+
+
 def diagnose(run_dir: Path, *, episodes: int, seed: int) -> dict:
     """The measurements above for one run."""
     torch.manual_seed(seed)
@@ -59,8 +71,11 @@ def diagnose(run_dir: Path, *, episodes: int, seed: int) -> dict:
         "cos_value_gradient": torch.cosine_similarity(-offset_gradient, to_target, dim=-1).mean().item(),
     }
     with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
-        loc = agent.actor(start.clone())["loc"]
+        acted = agent.actor(start.clone())
+    result.update(action_alignment(acted["action"], to_target))
     if agent.exploration is not None:
+        # CACLA's actor writes its mean; TD3's and SAC's write the deterministic action only
+        loc = acted.get(agent.exploration.loc_key, acted["action"])
         delta = agent.exploration.action_delta(start["observation"], loc, policy_scale=torch.ones_like(loc))
         result["cos_mbae_delta"] = torch.cosine_similarity(delta, to_target, dim=-1).mean().item()
     with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
@@ -89,7 +104,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
         rays = ", ".join(f"{radius:g}: {value:.1f}" for radius, value in result["value_along_rays"].items())
         print(f"{result['run']}\n  V along rays {{{rays}}}; cos(-dV/ds, to target) {result['cos_value_gradient']:.2f}; "
               f"cos(MBAE delta, to target) {result.get('cos_mbae_delta', float('nan')):.2f}\n"
-              f"  refused {result['refused_fraction']:.2f}, stuck episodes {result['stuck_episodes']:.2f}, "
+              f"  cos(action, to target) {result['cos_action']:.2f}, sign agreement {result['sign_agreement']:.2f}; "
+              f"refused {result['refused_fraction']:.2f}, stuck episodes {result['stuck_episodes']:.2f}, "
               f"median final distance {result['median_final_distance']:.2f}, mean |a| {result['mean_abs_action']:.2f}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(results, indent=2))
