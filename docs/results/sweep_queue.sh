@@ -81,8 +81,14 @@ add sac_particle sac "algo=sac,$OFF_POLICY_MBAE_STEP" 100000 "$HOURLY_CHECKPOINT
 # PPO + MBAE at the TD3/SAC step sizes: PPO's std starts at the whole half-range, so at the reference's 1 -> 0.1
 # of it the mean ||delta|| was ~1, ten times CACLA's; a second MBAE arm against the landed ppo_particle arms
 for seed in 0 1 2 3 4; do job ppo_particle "ppo_mbae_gan_small_step=algo=ppo,$OFF_POLICY_MBAE_STEP" "$seed" 300000 ""; done
-add td3_particle td3 "algo=td3,$OFF_POLICY_MBAE_STEP" 100000 "$HOURLY_CHECKPOINTS" 0 1 2 3 4
+add td3_particle td3 "algo=td3,$OFF_POLICY_MBAE_STEP" 100000 "$HOURLY_CHECKPOINTS" 0
+# TD3's seed 0 unlearned like SAC's (stuck at the walls, docs/results.md): one run of it with the walls observable,
+# to tell the hidden wall penalty from the learner; then HalfCheetah, whose TD3 baseline is anchored, before the
+# particle world's other four seeds
+job td3_particle_observe_position "td3=algo=td3,$OFF_POLICY_MBAE_STEP,env.observe_position=true,mbae=off" 0 100000 \
+    "$HOURLY_CHECKPOINTS"
 add td3_halfcheetah td3 "$TD3_HALFCHEETAH" 100000 ",eval.every_frames=10000$HOURLY_CHECKPOINTS" 0 1 2 3 4
+add td3_particle td3 "algo=td3,$OFF_POLICY_MBAE_STEP" 100000 "$HOURLY_CHECKPOINTS" 1 2 3 4
 # issue 10 (resolved), last so that issue 13's runs come first: the Membrane target at the pipeline's own
 # defaults, where CACLA learned (+721 at 350k, membrane.md); the reference preset did not in 300k frames
 add membrane_target_defaults cacla env=membrane_target 400000 "" 0 1 2 3 4
