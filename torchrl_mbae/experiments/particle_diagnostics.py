@@ -13,7 +13,12 @@ For each run directory (loaded with :func:`torchrl_mbae.pipeline.load.load_run`)
 - ``cos_mbae_delta``: the same cosine for MBAE's ``Δ`` at the policy mean, or at the deterministic
   action for a learner whose actor writes no mean (runs with MBAE only);
 - ``refused_fraction``, ``stuck_episodes`` (episodes with over half their moves refused),
-  ``median_final_distance``, ``mean_abs_action``.
+  ``median_final_distance``, ``mean_abs_action``;
+- ``value_at_start`` and ``discounted_return``: the mean of ``V`` at the start states, and of the
+  deterministic policy's discounted return from them in the rewards the learner saw
+  (``replay_buffer.reward_bounds``), over the horizon where ``γ^t`` falls to 1 %, ignoring the
+  truncation that a critic bootstraps through. A critic of the deterministic policy (TD3's, SAC's)
+  should match it; a critic of the exploring policy (CACLA's, PPO's) need not.
 
 Usage::
 
@@ -24,13 +29,18 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 
 import torch
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from torchrl_mbae.pipeline.load import load_run
+from torchrl_mbae.pipeline.builders.common import make_reward_scaling
+from torchrl_mbae.pipeline.load import load_run, run_config
+
+# the discounted return is summed until gamma ** t falls below this
+DISCOUNT_TAIL = 0.01
 
 
 def value_along_rays(value, observation_dim: int, *, radii=(0.0, 0.5, 1.0, 2.0, 3.0), directions: int = 64):
@@ -53,10 +63,21 @@ def action_alignment(action: torch.Tensor, to_target: torch.Tensor) -> dict[str,
     }
 
 
+def discounted_return(reward: torch.Tensor, terminated: torch.Tensor, gamma: float) -> torch.Tensor:
+    """``Σ_t γ^t r_t`` per row of ``[rows, time]`` rewards, up to and including each row's first termination."""
+    ended_before = torch.cumsum(terminated.float(), dim=-1) - terminated.float()
+    discount = gamma ** torch.arange(reward.shape[-1], dtype=reward.dtype)
+    return (reward * discount * (ended_before == 0)).sum(-1)
+
+
 def diagnose(run_dir: Path, *, episodes: int, seed: int) -> dict:
     """The measurements above for one run."""
     torch.manual_seed(seed)
-    env, agent, cfg = load_run(run_dir, num_envs=episodes, seed=seed)
+    saved = run_config(run_dir)
+    episode_steps, gamma = saved.env.max_episode_steps, saved.algo.gamma
+    # one rollout long enough for the discounted return; its first episode_steps steps are the episode
+    horizon = max(episode_steps, math.ceil(math.log(DISCOUNT_TAIL) / math.log(gamma)))
+    env, agent, cfg = load_run(run_dir, overrides=[f"env.max_episode_steps={horizon}"], num_envs=episodes, seed=seed)
     start = env.reset()
     to_target = start["target"] - start["position"]
     observation = start["observation"].clone().requires_grad_(True)
@@ -79,8 +100,17 @@ def diagnose(run_dir: Path, *, episodes: int, seed: int) -> dict:
         delta = agent.exploration.action_delta(start["observation"], loc, policy_scale=torch.ones_like(loc))
         result["cos_mbae_delta"] = torch.cosine_similarity(delta, to_target, dim=-1).mean().item()
     with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
-        rollout = env.rollout(cfg.env.max_episode_steps, agent.actor, tensordict=start.clone(),
-                              auto_reset=False, break_when_any_done=False)
+        rollout = env.rollout(horizon, agent.actor, tensordict=start.clone(), auto_reset=False,
+                              break_when_any_done=False)
+    scaling = make_reward_scaling(cfg)
+    learner_view = rollout if scaling is None else scaling(rollout.clone())
+    result.update(
+        value_at_start=value.mean().item(),
+        discounted_return=discounted_return(
+            learner_view["next", "reward"].squeeze(-1), learner_view["next", "terminated"].squeeze(-1), gamma
+        ).mean().item(),
+    )
+    rollout = rollout[:, :episode_steps]
     refused = (rollout["next", "reward"].squeeze(-1) < -1.9).float()
     final_distance = (rollout["next", "target"] - rollout["next", "position"])[:, -1].norm(dim=-1)
     result.update(
@@ -106,7 +136,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
               f"cos(MBAE delta, to target) {result.get('cos_mbae_delta', float('nan')):.2f}\n"
               f"  cos(action, to target) {result['cos_action']:.2f}, sign agreement {result['sign_agreement']:.2f}; "
               f"refused {result['refused_fraction']:.2f}, stuck episodes {result['stuck_episodes']:.2f}, "
-              f"median final distance {result['median_final_distance']:.2f}, mean |a| {result['mean_abs_action']:.2f}")
+              f"median final distance {result['median_final_distance']:.2f}, mean |a| {result['mean_abs_action']:.2f}\n"
+              f"  V at the start {result['value_at_start']:.1f}, discounted return {result['discounted_return']:.1f}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(results, indent=2))
     return results

@@ -14,7 +14,7 @@ from torchrl_mbae.pipeline.compose import compose_config
 from torchrl_mbae.pipeline.config import checkpoint_path
 from torchrl_mbae.pipeline.env import make_env
 
-__all__ = ["load_run"]
+__all__ = ["load_run", "run_config"]
 
 
 def _run_overrides(path: Path) -> list[str]:
@@ -25,6 +25,16 @@ def _run_overrides(path: Path) -> list[str]:
         raise FileNotFoundError(f"{saved} is missing: {run_dir} is not a train.py run directory")
     skipped = ("hydra.", "resume=", "init_from=")
     return [o for o in OmegaConf.load(saved) if not o.startswith(skipped)]
+
+
+def run_config(path: str | Path, *, overrides: Sequence[str] = ()) -> DictConfig:
+    """The config a run was started with, with ``overrides`` applied after the run's own.
+
+    Examples:
+        >>> run_config("outputs/my_run").algo.gamma  # doctest: +SKIP
+        0.99
+    """
+    return compose_config([*_run_overrides(Path(path)), *overrides])
 
 
 def load_run(
@@ -47,7 +57,7 @@ def load_run(
         ...     episode = env.rollout(cfg.env.max_episode_steps, agent.actor)
     """
     path = Path(path)
-    cfg = compose_config([*_run_overrides(path), *overrides])
+    cfg = run_config(path, overrides=overrides)
     state = load_checkpoint(checkpoint_path(path))
     seed = cfg.seed if seed is None else seed
     env = make_env(cfg.env, num_envs=num_envs, seed=seed, device=cfg.device, obs_stats=state["obs_stats"])
