@@ -87,6 +87,9 @@ add td3_particle td3 "algo=td3,$OFF_POLICY_MBAE_STEP" 100000 "$HOURLY_CHECKPOINT
 # particle world's other four seeds
 job td3_particle_observe_position "td3=algo=td3,$OFF_POLICY_MBAE_STEP,env.observe_position=true,mbae=off" 0 100000 \
     "$HOURLY_CHECKPOINTS"
+# and one with the reference particle preset's gamma 0.8: its critic overestimated by ~300 at gamma 0.99, and a shorter
+# horizon bounds how far an overestimate can compound
+job td3_particle_gamma08 "td3=algo=td3,$OFF_POLICY_MBAE_STEP,algo.gamma=0.8,mbae=off" 0 100000 "$HOURLY_CHECKPOINTS"
 add td3_halfcheetah td3 "$TD3_HALFCHEETAH" 100000 ",eval.every_frames=10000$HOURLY_CHECKPOINTS" 0 1 2 3 4
 add td3_particle td3 "algo=td3,$OFF_POLICY_MBAE_STEP" 100000 "$HOURLY_CHECKPOINTS" 1 2 3 4
 # issue 10 (resolved), last so that issue 13's runs come first: the Membrane target at the pipeline's own
