@@ -31,8 +31,13 @@ def run_config(path: str | Path, *, overrides: Sequence[str] = ()) -> DictConfig
     """The config a run was started with, with ``overrides`` applied after the run's own.
 
     Examples:
-        >>> run_config("outputs/my_run").algo.gamma  # doctest: +SKIP
-        0.99
+        >>> import pathlib, tempfile
+        >>> run = pathlib.Path(tempfile.mkdtemp())  # what train.py leaves in a run directory
+        >>> (run / ".hydra").mkdir()
+        >>> _ = (run / ".hydra" / "overrides.yaml").write_text("- algo=td3\\n- seed=3\\n")
+        >>> cfg = run_config(run, overrides=["algo.gamma=0.8"])
+        >>> cfg.algo.name, cfg.algo.gamma, cfg.seed
+        ('td3', 0.8, 3)
     """
     return compose_config([*_run_overrides(Path(path)), *overrides])
 
