@@ -3,8 +3,17 @@ import math
 
 import pytest
 import torch
+from tensordict import TensorDict
+from tensordict.nn import TensorDictModule
 
-from torchrl_mbae.experiments.particle_diagnostics import action_alignment, diagnose, discounted_return
+from torchrl_mbae.experiments.particle_diagnostics import (
+    alignment,
+    diagnose,
+    discounted_return,
+    q_action_gradient,
+    q_gradient_measures,
+)
+from torchrl_mbae.modules import PolicyStateValue
 from torchrl_mbae.pipeline.load import run_config
 
 from conftest import train_tiny_2d
@@ -13,13 +22,45 @@ from conftest import train_tiny_2d
 def test_alignment_of_a_move_toward_the_target_and_away_from_it():
     torch.manual_seed(0)
     to_target = torch.randn(64, 10) * 5
-    toward = action_alignment(to_target / 16, to_target)
-    assert toward["cos_action"] == pytest.approx(1.0) and toward["sign_agreement"] == 1.0
-    away = action_alignment(-to_target / 16, to_target)
-    assert away["cos_action"] == pytest.approx(-1.0) and away["sign_agreement"] == 0.0
+    assert alignment(to_target / 16, to_target) == (pytest.approx(1.0), 1.0)
+    assert alignment(-to_target / 16, to_target) == (pytest.approx(-1.0), 0.0)
     # one coordinate in ten of the wrong sign
     wrong_one = to_target.clamp(-1, 1) * torch.tensor([-1.0] + [1.0] * 9)
-    assert action_alignment(wrong_one, to_target)["sign_agreement"] == pytest.approx(0.9)
+    assert alignment(wrong_one, to_target)[1] == pytest.approx(0.9)
+
+
+def _quadratic_q(best_action):
+    """A PolicyStateValue whose Q is -|a - best_action(s)|^2 (the actor is never called here)."""
+    actor = TensorDictModule(lambda s: torch.zeros_like(s), in_keys=["observation"], out_keys=["action"])
+    qvalue = TensorDictModule(lambda s, a: -((a - best_action(s)) ** 2).sum(-1, keepdim=True),
+                              in_keys=["observation", "action"], out_keys=["state_action_value"])
+    return PolicyStateValue(actor, qvalue)
+
+
+def test_q_action_gradient_points_at_the_best_action():
+    torch.manual_seed(0)
+    observation, action = torch.randn(16, 3), torch.randn(16, 3)
+    gradient = q_action_gradient(_quadratic_q(lambda s: s), observation, action)
+    torch.testing.assert_close(gradient, 2 * (observation - action))
+
+
+def test_q_gradient_measures_count_the_wrong_sign_coordinates_it_turns():
+    # the observation is target - position; two states, the second's move refused, with its first
+    # coordinate pushing the wrong way (into the wall) at the bound and its second the right way
+    to_target = torch.tensor([[1.0, 1.0], [-1.0, 1.0]])
+    rows = TensorDict(observation=to_target, target=to_target, position=torch.zeros(2, 2),
+                      action=torch.tensor([[0.5, 0.5], [1.0, 0.5]]), batch_size=[2])
+    refused = torch.tensor([False, True])
+    # Q's best action is the way to the target: its slope turns the wrong-sign coordinate around
+    turning = q_gradient_measures(_quadratic_q(lambda s: s), rows[:1], rows, refused, torch.ones(2))
+    assert turning["refused_wrong_sign_turned"] == 1.0
+    assert turning["q_action_gradient_sign_agreement"] == 1.0 and turning["cos_q_action_gradient"] > 0.99
+    assert turning["refused_at_bound"] == 0.5
+    # Q's best action pushes every coordinate up, the way out of the wall: nothing is turned
+    pushing = q_gradient_measures(_quadratic_q(lambda s: torch.full_like(s, 2.0)), rows[:1], rows, refused,
+                                  torch.ones(2))
+    assert pushing["refused_wrong_sign_turned"] == 0.0
+    assert pushing["q_action_gradient_sign_agreement_refused"] == 0.5
 
 
 def test_discounted_return_stops_at_the_first_termination():
@@ -56,3 +97,6 @@ def test_diagnose_an_off_policy_mbae_run(tmp_path, algo):
     result = diagnose(run, episodes=8, seed=3)
     _check_bounds(result)
     assert math.isfinite(result["cos_mbae_delta"])
+    # the slope of Q in the action, which these actors climb
+    assert -1 - 1e-6 <= result["cos_q_action_gradient"] <= 1 + 1e-6
+    assert 0 <= result["q_action_gradient_sign_agreement"] <= 1

@@ -10,6 +10,13 @@ For each run directory (loaded with :func:`torchrl_mbae.pipeline.load.load_run`)
 - ``cos_action``, ``sign_agreement``: the same cosine for the deterministic action, and the share of
   its coordinates whose sign is that of ``target − position`` (1 for the proportional controller; a
   move is refused whole, so one coordinate pushing into a wall stops the particle);
+- for a learner with Q-networks (TD3, SAC: ``V`` is a :class:`~torchrl_mbae.modules.PolicyStateValue`),
+  the slope its actor climbs, ``∂Q/∂a`` at the deterministic action: ``cos_q_action_gradient`` and
+  ``q_action_gradient_sign_agreement`` at the start states and, with ``_refused``, at the states of
+  refused moves; there, ``refused_wrong_sign_turned`` is the share of the action's wrong-sign
+  coordinates (the ones pushing into the wall) where ``∂Q/∂a`` points back, and ``refused_at_bound``
+  the share of all the action's coordinates within 1 % of the bound, where a tanh actor's own
+  gradient is nearly zero;
 - ``cos_mbae_delta``: the same cosine for MBAE's ``Δ`` at the policy mean, or at the deterministic
   action for a learner whose actor writes no mean (runs with MBAE only);
 - ``refused_fraction``, ``stuck_episodes`` (episodes with over half their moves refused),
@@ -36,6 +43,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from torchrl_mbae.modules import PolicyStateValue
 from torchrl_mbae.pipeline.builders.common import make_reward_scaling
 from torchrl_mbae.pipeline.load import load_run, run_config
 
@@ -55,11 +63,39 @@ def value_along_rays(value, observation_dim: int, *, radii=(0.0, 0.5, 1.0, 2.0, 
         }
 
 
-def action_alignment(action: torch.Tensor, to_target: torch.Tensor) -> dict[str, float]:
-    """The mean cosine between ``action`` and ``to_target``, and the share of coordinates of the same sign."""
+def alignment(vector: torch.Tensor, to_target: torch.Tensor) -> tuple[float, float]:
+    """The mean cosine between ``vector`` and ``to_target``, and the share of coordinates of the same sign."""
+    cosine = torch.cosine_similarity(vector, to_target, dim=-1).mean().item()
+    return cosine, (vector.sign() == to_target.sign()).float().mean().item()
+
+
+def q_action_gradient(value: PolicyStateValue, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+    """``∂/∂a min_i Q_i(s, a)``: the direction in which TD3's and SAC's actors move their action."""
+    action = action.detach().requires_grad_(True)
+    qvalue = value.action_value(TensorDict(observation=observation, action=action, batch_size=action.shape[:-1]))
+    (gradient,) = torch.autograd.grad(qvalue.sum(), action)
+    return gradient
+
+
+def q_gradient_measures(value: PolicyStateValue, start, rollout, refused: torch.Tensor, high: torch.Tensor) -> dict:
+    """The ``∂Q/∂a`` measures above, at the start states and at the states whose move was refused."""
+    to_target = start["target"] - start["position"]
+    cosine, signs = alignment(q_action_gradient(value, start["observation"], start["action"]), to_target)
+    result = {"cos_q_action_gradient": cosine, "q_action_gradient_sign_agreement": signs}
+    stuck = rollout[refused.bool()]
+    if stuck.numel() == 0:
+        return result
+    to_target = stuck["target"] - stuck["position"]
+    gradient = q_action_gradient(value, stuck["observation"], stuck["action"])
+    cosine, signs = alignment(gradient, to_target)
+    wrong_sign = stuck["action"].sign() != to_target.sign()
+    turned = gradient.sign() == to_target.sign()
     return {
-        "cos_action": torch.cosine_similarity(action, to_target, dim=-1).mean().item(),
-        "sign_agreement": (action.sign() == to_target.sign()).float().mean().item(),
+        **result,
+        "cos_q_action_gradient_refused": cosine,
+        "q_action_gradient_sign_agreement_refused": signs,
+        "refused_wrong_sign_turned": turned[wrong_sign].float().mean().item(),
+        "refused_at_bound": (stuck["action"].abs() >= 0.99 * high).float().mean().item(),
     }
 
 
@@ -93,7 +129,7 @@ def diagnose(run_dir: Path, *, episodes: int, seed: int) -> dict:
     }
     with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
         acted = agent.actor(start.clone())
-    result.update(action_alignment(acted["action"], to_target))
+    result["cos_action"], result["sign_agreement"] = alignment(acted["action"], to_target)
     if agent.exploration is not None:
         # CACLA's actor writes its mean; TD3's and SAC's write the deterministic action only
         loc = acted.get(agent.exploration.loc_key, acted["action"])
@@ -119,6 +155,9 @@ def diagnose(run_dir: Path, *, episodes: int, seed: int) -> dict:
         median_final_distance=final_distance.median().item(),
         mean_abs_action=rollout["action"].abs().mean().item(),
     )
+    if isinstance(agent.value, PolicyStateValue):
+        high = env.action_spec_unbatched.space.high
+        result.update(q_gradient_measures(agent.value, acted, rollout, refused, high))
     return result
 
 
@@ -138,6 +177,13 @@ def main(argv: list[str] | None = None) -> list[dict]:
               f"refused {result['refused_fraction']:.2f}, stuck episodes {result['stuck_episodes']:.2f}, "
               f"median final distance {result['median_final_distance']:.2f}, mean |a| {result['mean_abs_action']:.2f}\n"
               f"  V at the start {result['value_at_start']:.1f}, discounted return {result['discounted_return']:.1f}")
+        if "cos_q_action_gradient" in result:
+            print(f"  dQ/da: cos with the way to the target {result['cos_q_action_gradient']:.2f}, "
+                  f"sign agreement {result['q_action_gradient_sign_agreement']:.2f}; at refused moves "
+                  f"{result.get('cos_q_action_gradient_refused', float('nan')):.2f}, "
+                  f"{result.get('q_action_gradient_sign_agreement_refused', float('nan')):.2f}, wrong-sign "
+                  f"coordinates turned {result.get('refused_wrong_sign_turned', float('nan')):.2f}, "
+                  f"at the bound {result.get('refused_at_bound', float('nan')):.2f}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(results, indent=2))
     return results

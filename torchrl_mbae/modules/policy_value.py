@@ -97,14 +97,28 @@ class PolicyStateValue(TensorDictModuleBase):
         scratch = tensordict.select(self.observation_key).copy()
         with set_exploration_type(self.exploration_type):
             scratch = self.actor(scratch)
-        scratch = scratch.select(self.observation_key, self.action_key)
-        if self.qvalue_params is None:
-            value = self.qvalue_network(scratch.copy()).get(self.qvalue_key)
-        else:
-            values = []
-            for index in range(self.qvalue_params.shape[0]):
-                with self.qvalue_params[index].to_module(self.qvalue_network):
-                    values.append(self.qvalue_network(scratch.copy()).get(self.qvalue_key))
-            value = torch.stack(values).amin(0)
-        tensordict.set(self.out_keys[0], value)
+        tensordict.set(self.out_keys[0], self.action_value(scratch))
         return tensordict
+
+    def action_value(self, tensordict: TensorDictBase) -> torch.Tensor:
+        """``min_i Q_i(s, a)`` at the observation and action of ``tensordict``, which is left unchanged.
+
+        Examples:
+            >>> import torch
+            >>> from tensordict import TensorDict
+            >>> from tensordict.nn import TensorDictModule
+            >>> qvalue = TensorDictModule(
+            ...     lambda s, a: (s * a).sum(-1, keepdim=True), in_keys=["observation", "action"],
+            ...     out_keys=["state_action_value"])
+            >>> value = PolicyStateValue(TensorDictModule(lambda s: -s, ["observation"], ["action"]), qvalue)
+            >>> value.action_value(TensorDict(observation=torch.ones(1, 2), action=torch.ones(1, 2), batch_size=[1]))
+            tensor([[2.]])
+        """
+        scratch = tensordict.select(self.observation_key, self.action_key)
+        if self.qvalue_params is None:
+            return self.qvalue_network(scratch.copy()).get(self.qvalue_key)
+        values = []
+        for index in range(self.qvalue_params.shape[0]):
+            with self.qvalue_params[index].to_module(self.qvalue_network):
+                values.append(self.qvalue_network(scratch.copy()).get(self.qvalue_key))
+        return torch.stack(values).amin(0)
