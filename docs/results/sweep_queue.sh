@@ -92,6 +92,9 @@ job td3_particle_observe_position "td3=algo=td3,$OFF_POLICY_MBAE_STEP,env.observ
 job td3_particle_gamma08 "td3=algo=td3,$OFF_POLICY_MBAE_STEP,algo.gamma=0.8,mbae=off" 0 100000 "$HOURLY_CHECKPOINTS"
 add td3_halfcheetah td3 "$TD3_HALFCHEETAH" 100000 ",eval.every_frames=10000$HOURLY_CHECKPOINTS" 0 1 2 3 4
 add td3_particle td3 "algo=td3,$OFF_POLICY_MBAE_STEP" 100000 "$HOURLY_CHECKPOINTS" 1 2 3 4
+# neither visible walls nor gamma 0.8 made TD3 learn the particle world; one run with three times sota's noise std,
+# so that its critic sees a wider spread of actions at each state to take its action slope from
+job td3_particle_std03 "td3=algo=td3,$OFF_POLICY_MBAE_STEP,algo.std=0.3,mbae=off" 0 100000 "$HOURLY_CHECKPOINTS"
 # issue 10 (resolved), last so that issue 13's runs come first: the Membrane target at the pipeline's own
 # defaults, where CACLA learned (+721 at 350k, membrane.md); the reference preset did not in 300k frames
 add membrane_target_defaults cacla env=membrane_target 400000 "" 0 1 2 3 4
