@@ -40,7 +40,7 @@ import math
 from pathlib import Path
 
 import torch
-from tensordict import TensorDict
+from tensordict import TensorDict, TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from torchrl_mbae.modules import PolicyStateValue
@@ -77,7 +77,9 @@ def q_action_gradient(value: PolicyStateValue, observation: torch.Tensor, action
     return gradient
 
 
-def q_gradient_measures(value: PolicyStateValue, start, rollout, refused: torch.Tensor, high: torch.Tensor) -> dict:
+def q_gradient_measures(
+    value: PolicyStateValue, start: TensorDictBase, rollout: TensorDictBase, refused: torch.Tensor, high: torch.Tensor
+) -> dict:
     """The ``∂Q/∂a`` measures above, at the start states and at the states whose move was refused."""
     to_target = start["target"] - start["position"]
     cosine, signs = alignment(q_action_gradient(value, start["observation"], start["action"]), to_target)
