@@ -1,9 +1,13 @@
-"""The reference code's annealing schedule, shared by the exploration modules."""
+"""The reference code's annealing schedules, shared by the exploration modules."""
 from __future__ import annotations
 
 import math
 
-__all__ = ["log_temperature"]
+__all__ = ["log_temperature", "inverse_log_temperature", "TEMPERATURE_SCHEDULES"]
+
+#: The exploration gate's schedules: the reference code's ``annealing_schedule: "log"``, and what it
+#: did when a settings file set no ``annealing_schedule``.
+TEMPERATURE_SCHEDULES = ("log", "inverse_log")
 
 
 def log_temperature(
@@ -39,3 +43,35 @@ def log_temperature(
     """
     base = max(1.0 - math.log1p(frames / annealing_num_steps), 0.0)
     return min(max(base**exponent, minimum), 1.0)
+
+
+def inverse_log_temperature(
+    frames: int, round_frames: int, *, initial: float, minimum: float
+) -> float:
+    r"""The reference code's temperature without an annealing schedule: ``τ = clamp(c / ln(r + 2), τ_min, 1)``.
+
+    ``r = ⌊k / round_frames⌋`` is the number of whole training rounds done after ``k`` frames,
+    ``c = initial`` (the reference code's ``initial_temperature``) and ``τ_min = minimum`` (its
+    ``min_epsilon``). This is what a settings file without ``annealing_schedule`` ran, for example
+    the paper's CACLA baseline on the particle world (``initial_temperature: 1.25``, rounds of
+    10 episodes of 100 steps): ``τ`` is 1 for two rounds and reaches its floor of 0.35 after 34.
+
+    Args:
+        frames (int): ``k``, frames seen so far (``>= 0``).
+        round_frames (int): frames per round (``> 0``).
+
+    Keyword Args:
+        initial (float): ``c`` (``> 0``).
+        minimum (float): ``τ_min``, in ``[0, 1]``.
+
+    Examples:
+        >>> from torchrl_mbae.modules.schedules import inverse_log_temperature
+        >>> inverse_log_temperature(1_999, 1_000, initial=1.25, minimum=0.35)  # round 1: 1.25 / ln 3 > 1
+        1.0
+        >>> round(inverse_log_temperature(2_000, 1_000, initial=1.25, minimum=0.35), 4)  # 1.25 / ln 4
+        0.9017
+        >>> inverse_log_temperature(34_000, 1_000, initial=1.25, minimum=0.35)
+        0.35
+    """
+    rounds = frames // round_frames
+    return min(max(initial / math.log(rounds + 2), minimum), 1.0)

@@ -9,7 +9,7 @@ from torchrl.data.tensor_specs import Bounded, Composite, TensorSpec
 from torchrl.envs.utils import exploration_type, ExplorationType
 
 from torchrl_mbae.modules._checks import action_composite, check_interval, check_positive, check_positive_int
-from torchrl_mbae.modules.schedules import log_temperature
+from torchrl_mbae.modules.schedules import inverse_log_temperature, log_temperature, TEMPERATURE_SCHEDULES
 
 __all__ = ["TemperatureGateModule"]
 
@@ -20,11 +20,14 @@ class TemperatureGateModule(TensorDictModuleBase):
     Placed after a stochastic actor that writes its sample under ``action_key`` and its
     mean under ``loc_key`` (e.g. :func:`~torchrl_mbae.modules.make_gaussian_actor`), it
     keeps the sample for each row with probability ``τ`` and replaces it by the mean
-    otherwise, as the reference code of MBAE did. ``τ`` follows
+    otherwise, as the reference code of MBAE did. With ``schedule="log"`` ``τ`` follows
     :func:`~torchrl_mbae.modules.schedules.log_temperature`,
     ``τ(k) = clamp((1 - log(1 + k / K))^c, τ_min, 1)`` with ``k`` the frames passed to
     :meth:`step`, the same schedule as :class:`~torchrl_mbae.modules.MBAEExploration`'s
-    ``schedule="temperature"``.
+    ``schedule="temperature"``. With ``schedule="inverse_log"`` it follows
+    :func:`~torchrl_mbae.modules.schedules.inverse_log_temperature`,
+    ``τ = clamp(initial_temperature / ln(⌊k / round_frames⌋ + 2), τ_min, 1)``, what the
+    reference code ran when a settings file named no schedule (its CACLA baseline's).
 
     Every call writes ``tensordict[exploratory_key]``, a bool of shape ``[*batch, 1]``:
     True where the row explores (keeps the sample). It reaches the replay buffer, so a
@@ -50,9 +53,13 @@ class TemperatureGateModule(TensorDictModuleBase):
         spec (TensorSpec, optional): the action spec; a
             :class:`~torchrl.data.Bounded` spec bounds the mean on the rows that take it.
             Defaults to ``None``.
-        annealing_num_steps (int): ``K``, in frames. Defaults to ``100_000``.
-        temperature_exponent (float): ``c`` (the reference code's
+        schedule (str): ``"log"`` or ``"inverse_log"``. Defaults to ``"log"``.
+        annealing_num_steps (int): ``K``, in frames (``"log"``). Defaults to ``100_000``.
+        temperature_exponent (float): ``c`` (``"log"``; the reference code's
             ``initial_temperature``). Defaults to ``3.0``.
+        initial_temperature (float): the numerator (``"inverse_log"``; the reference
+            code's ``initial_temperature``). Defaults to ``1.25``.
+        round_frames (int): frames per round (``"inverse_log"``). Defaults to ``1000``.
         temperature_min (float): ``τ_min`` (the reference code's ``min_epsilon``).
             Defaults to ``0.25``.
         action_key (NestedKey): Defaults to ``"action"``.
@@ -95,15 +102,22 @@ class TemperatureGateModule(TensorDictModuleBase):
         self,
         *,
         spec: TensorSpec | None = None,
+        schedule: str = "log",
         annealing_num_steps: int = 100_000,
         temperature_exponent: float = 3.0,
+        initial_temperature: float = 1.25,
+        round_frames: int = 1000,
         temperature_min: float = 0.25,
         action_key: NestedKey = "action",
         loc_key: NestedKey = "loc",
         exploratory_key: NestedKey = "exploratory",
     ) -> None:
+        if schedule not in TEMPERATURE_SCHEDULES:
+            raise ValueError(f"schedule={schedule!r}: expected one of {', '.join(TEMPERATURE_SCHEDULES)}")
         annealing_num_steps = check_positive_int("annealing_num_steps", annealing_num_steps)
+        round_frames = check_positive_int("round_frames", round_frames)
         check_positive("temperature_exponent", temperature_exponent)
+        check_positive("initial_temperature", initial_temperature)
         check_interval("temperature_min", temperature_min, 0.0, 1.0)
         self.action_key = action_key
         self.loc_key = loc_key
@@ -111,8 +125,11 @@ class TemperatureGateModule(TensorDictModuleBase):
         self.in_keys = [action_key, loc_key]
         self.out_keys = [action_key, exploratory_key]
         super().__init__()
+        self.schedule = schedule
         self.annealing_num_steps = annealing_num_steps
         self.temperature_exponent = temperature_exponent
+        self.initial_temperature = initial_temperature
+        self.round_frames = round_frames
         self.temperature_min = temperature_min
         self.register_buffer("frames", torch.zeros((), dtype=torch.long))
         self.register_buffer("temperature", torch.ones(()))
@@ -139,14 +156,17 @@ class TemperatureGateModule(TensorDictModuleBase):
         self._set_temperature()
 
     def _set_temperature(self) -> None:
-        self.temperature.fill_(
-            log_temperature(
-                int(self.frames),
-                self.annealing_num_steps,
-                exponent=self.temperature_exponent,
+        if self.schedule == "log":
+            tau = log_temperature(
+                int(self.frames), self.annealing_num_steps, exponent=self.temperature_exponent,
                 minimum=self.temperature_min,
             )
-        )
+        else:
+            tau = inverse_log_temperature(
+                int(self.frames), self.round_frames, initial=self.initial_temperature,
+                minimum=self.temperature_min,
+            )
+        self.temperature.fill_(tau)
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get(self.action_key)

@@ -20,6 +20,7 @@ from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 
 from torchrl_mbae.modules.actor import MEAN_OUTPUTS
 from torchrl_mbae.modules.mbae import MBAEExploration
+from torchrl_mbae.modules.schedules import TEMPERATURE_SCHEDULES
 from torchrl_mbae.objectives.cacla import CACLALoss
 from torchrl_mbae.pipeline.builders import LEARNERS
 from torchrl_mbae.pipeline.builders.common import ACTIVATIONS, EXPLORATION_GATES, TARGET_UPDATES
@@ -213,13 +214,19 @@ class ExplorationConfig:
     """When the actor explores. ``always``: every collected action is the policy's Gaussian sample.
     ``temperature``: with probability τ the sample, otherwise the policy mean (the reference code;
     TemperatureGateModule, which writes the bool ``exploratory`` into the replay buffer), with
-    τ = clamp((1 - log(1 + k/K))^c, τ_min, 1) after k frames."""
+    τ = clamp((1 - log(1 + k/K))^c, τ_min, 1) after k frames (``schedule=log``), or
+    τ = clamp(initial_temperature / ln(⌊k / round_frames⌋ + 2), τ_min, 1) (``schedule=inverse_log``,
+    what the reference code ran when a settings file named no schedule)."""
 
     gate: str = key("always", OneOf(EXPLORATION_GATES))
+    schedule: str = key("log", OneOf(TEMPERATURE_SCHEDULES))
     temperature_exponent: float = key(3.0, POSITIVE)
     temperature_min: float = key(0.35, UNIT)
-    # K, in frames (null: the whole run)
+    # K, in frames (null: the whole run); log only
     annealing_num_steps: Optional[int] = key(None, POSITIVE_INT, optional=True)
+    # inverse_log only: the numerator, and the frames of one of the reference code's training rounds
+    initial_temperature: float = key(1.25, POSITIVE)
+    round_frames: int = key(1000, POSITIVE_INT)
 
 
 @dataclass

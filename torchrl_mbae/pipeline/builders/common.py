@@ -95,8 +95,11 @@ def make_exploration_gate(cfg: DictConfig, action_spec: TensorSpec) -> Temperatu
         return None
     return TemperatureGateModule(
         spec=action_spec,
+        schedule=explore.schedule,
         annealing_num_steps=explore.annealing_num_steps or cfg.collector.total_frames,
         temperature_exponent=explore.temperature_exponent,
+        initial_temperature=explore.initial_temperature,
+        round_frames=explore.round_frames,
         temperature_min=explore.temperature_min,
     )
 
