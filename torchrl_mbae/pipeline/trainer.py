@@ -35,6 +35,7 @@ from torchrl_mbae.pipeline.env import make_env, observation_norm_stats
 from torchrl_mbae.pipeline.evaluate import evaluate
 from torchrl_mbae.pipeline.guard import DivergenceError, DivergenceGuard
 from torchrl_mbae.pipeline.logger import make_logger
+from torchrl_mbae.pipeline.provenance import record_provenance
 from torchrl_mbae.pipeline.schema import TrainConfig
 from torchrl_mbae.pipeline.stop import StopSignals
 from torchrl_mbae.pipeline.transition_log import TransitionLog
@@ -434,6 +435,8 @@ class Trainer:
         raises :class:`DivergenceError` and writes nothing: the last checkpoint stays the last good one.
         """
         with self._stop:
+            # which code computes the frames from here on (provenance.json; the report trusts only recorded code)
+            record_provenance(self.run_dir, start_frame=self.frames, resumed_from=self.cfg.resume)
             if self._robot_port is not None:
                 if self.frames == 0:
                     self.evaluate()
