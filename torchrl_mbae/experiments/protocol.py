@@ -1,0 +1,275 @@
+"""Equal tuning, then held-out seeds: every arm gets the same written-down search, and the report sees fresh seeds.
+
+A protocol file (YAML) names the arms (what is compared), the settings (the search each arm gets), the
+tuning seeds and the held-out seeds::
+
+    name: particle10d
+    common: [collector.total_frames=300000]       # every run
+    arms:                                          # what differs between the arms, and only that
+      cacla: [mbae.enabled=false]
+      cacla_models: [mbae.enabled=true, mbae.p=0]
+      cacla_mbae: [mbae.enabled=true]
+    settings:                                      # the search: the same for every arm
+      defaults: [~env_algo]
+      reference_mbae: [~env_algo, +experiment=particle10d_reference]
+    tuning_seeds: [0, 1, 2]
+    heldout_seeds: [100, 101, 102]
+    last_k: 3                                      # evals averaged into a run's final score
+    early_up_to: 100000                            # the report's learning-speed score: mean eval up to here
+
+Each arm runs every setting on the tuning seeds. Its setting is then the one with the highest IQM of
+the tuning runs' final scores (with 3 seeds, their mean), and the arm runs it once more on the held-out
+seeds, which no selection has seen. Runs live in ``<runs>/<setting>/<arm>/seed_<s>``, each a one-job
+Hydra multirun, so running the protocol again skips the finished runs and resumes the others from their
+checkpoints. Every finished run's eval curve and ``provenance.json`` are copied to
+``<out>/tuning/<setting>/curves/`` or ``<out>/heldout/curves/`` (``<arm>_seed<s>.csv`` and
+``<arm>_seed<s>.provenance.json``), and with ``--commit`` committed at once, so that a wiped machine
+loses no finished run. ``<out>/selection.json`` records each arm's tuning scores and its pick.
+
+Usage (from the checkout that is to run, with its venv)::
+
+    python -m torchrl_mbae.experiments.protocol docs/results/particle10d_protocol/protocol.yaml \\
+        --runs /work/sweeps/particle10d_protocol --jobs 2 --commit
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import scipy.stats
+import yaml
+
+from torchrl_mbae.experiments.statistics import final_scores, read_curve_csv, stack_runs
+from torchrl_mbae.pipeline.provenance import PROVENANCE_NAME
+
+__all__ = ["Protocol", "Job", "load_protocol", "select_settings", "pending_jobs", "main"]
+
+_CURVE = Path("logs") / "scalars" / "eval" / "reward.csv"
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """A protocol file's content (see the module docstring)."""
+
+    name: str
+    common: tuple[str, ...]
+    arms: dict[str, tuple[str, ...]]
+    settings: dict[str, tuple[str, ...]]
+    tuning_seeds: tuple[int, ...]
+    heldout_seeds: tuple[int, ...]
+    last_k: int = 3
+    early_up_to: int | None = None
+
+
+@dataclass(frozen=True)
+class Job:
+    """One run: an arm at a setting on a seed, for tuning or held out."""
+
+    arm: str
+    setting: str
+    seed: int
+    heldout: bool
+
+    def run_dir(self, runs: Path) -> Path:
+        return runs / self.setting / self.arm / f"seed_{self.seed}"
+
+    def curves_dir(self, out: Path) -> Path:
+        return out / "heldout" / "curves" if self.heldout else out / "tuning" / self.setting / "curves"
+
+
+def load_protocol(path: str | Path) -> Protocol:
+    """Reads and checks a protocol file; a bad one raises ``ValueError`` naming the key.
+
+    Examples:
+        >>> import tempfile
+        >>> path = Path(tempfile.mkdtemp()) / "protocol.yaml"
+        >>> _ = path.write_text("name: t\\narms: {a: [mbae.enabled=false]}\\nsettings: {s: []}\\n"
+        ...                     "tuning_seeds: [0]\\nheldout_seeds: [0]\\n")
+        >>> load_protocol(path)
+        Traceback (most recent call last):
+        ...
+        ValueError: ...: heldout_seeds [0] overlap tuning_seeds [0]: held-out seeds must be fresh
+    """
+    data = yaml.safe_load(Path(path).read_text())
+    for key in ("name", "arms", "settings", "tuning_seeds", "heldout_seeds"):
+        if key not in data:
+            raise ValueError(f"{path}: no {key!r}: a protocol names {key}")
+    overlap = sorted(set(data["tuning_seeds"]) & set(data["heldout_seeds"]))
+    if overlap:
+        raise ValueError(f"{path}: heldout_seeds {overlap} overlap tuning_seeds {overlap}: held-out seeds must be fresh")
+    for group in ("arms", "settings"):
+        for name in data[group]:
+            if "/" in name or not name:
+                raise ValueError(f"{path}: {group} name {name!r}: must be a non-empty name without '/'")
+    return Protocol(
+        name=data["name"],
+        common=tuple(data.get("common", [])),
+        arms={arm: tuple(overrides) for arm, overrides in data["arms"].items()},
+        settings={setting: tuple(overrides or []) for setting, overrides in data["settings"].items()},
+        tuning_seeds=tuple(data["tuning_seeds"]),
+        heldout_seeds=tuple(data["heldout_seeds"]),
+        last_k=int(data.get("last_k", 3)),
+        early_up_to=data.get("early_up_to"),
+    )
+
+
+def select_settings(protocol: Protocol, out: Path) -> dict[str, dict]:
+    """Each arm whose tuning runs have all landed in ``out``: its settings' tuning IQMs and the best one.
+
+    The score of a setting is the IQM of its tuning runs' final scores (the mean of each run's last
+    ``last_k`` evals); the highest wins, ties going to the setting listed first.
+    """
+    selection = {}
+    for arm in protocol.arms:
+        scores = {}
+        for setting in protocol.settings:
+            paths = [out / "tuning" / setting / "curves" / f"{arm}_seed{seed}.csv" for seed in protocol.tuning_seeds]
+            if not all(path.is_file() for path in paths):
+                break
+            _, returns = stack_runs({seed: read_curve_csv(path) for seed, path in zip(protocol.tuning_seeds, paths)})
+            # the IQM as rliable's aggregate_iqm computes it (with 3 seeds, the mean)
+            scores[setting] = float(scipy.stats.trim_mean(final_scores(returns, last_k=protocol.last_k), 0.25))
+        else:
+            best = max(scores, key=scores.get)
+            selection[arm] = {"setting": best, "tuning_iqm": scores, "tuning_seeds": list(protocol.tuning_seeds)}
+    return selection
+
+
+def pending_jobs(protocol: Protocol, out: Path, selection: dict[str, dict]) -> list[Job]:
+    """The runs whose curves have not landed, in order: each arm's tuning runs, then its held-out runs once
+    its setting is selected."""
+    jobs = []
+    for arm in protocol.arms:
+        for setting in protocol.settings:
+            jobs += [Job(arm, setting, seed, heldout=False) for seed in protocol.tuning_seeds]
+        if arm in selection:
+            jobs += [Job(arm, selection[arm]["setting"], seed, heldout=True) for seed in protocol.heldout_seeds]
+    return [job for job in jobs if not (job.curves_dir(out) / f"{job.arm}_seed{job.seed}.csv").is_file()]
+
+
+def _command(protocol: Protocol, job: Job, runs: Path) -> list[str]:
+    arm_dir = runs / job.setting / job.arm
+    return [sys.executable, "-m", "torchrl_mbae.train", "-m", *protocol.common, *protocol.settings[job.setting],
+            *protocol.arms[job.arm], f"seed={job.seed}", "progress_bar=false", f"hydra.sweep.dir={arm_dir}",
+            "hydra.sweep.subdir=seed_${seed}"]
+
+
+def _commit(paths: list[Path], message: str) -> None:
+    """Commits ``paths`` alone (other staged changes stay staged), retrying while git's index is locked."""
+    repo = paths[0].parent
+    for attempt in range(20):
+        added = subprocess.run(["git", "-C", str(repo), "add", "--", *map(str, paths)], capture_output=True, text=True)
+        committed = added.returncode == 0 and subprocess.run(
+            ["git", "-C", str(repo), "commit", "-q", "-m", message, "--", *map(str, paths)], capture_output=True,
+            text=True).returncode == 0
+        if committed:
+            return
+        time.sleep(3)
+    print(f"could not commit {', '.join(map(str, paths))}: commit them by hand", file=sys.stderr)
+
+
+class _Runner:
+    """Runs the pending jobs on ``jobs`` workers, taking each time the first job that is ready."""
+
+    def __init__(self, protocol: Protocol, out: Path, runs: Path, *, jobs: int, commit: bool) -> None:
+        self.protocol, self.out, self.runs, self.commit = protocol, out, runs, commit
+        self.workers = jobs
+        self.lock = threading.Lock()
+        self.taken: set[Job] = set()
+        self.running = 0
+        self.failed: list[Job] = []
+
+    def _next_job(self) -> Job | None:
+        """The first pending job no worker has taken; waits while a running job may make more ready (its
+        arm's held-out runs), and returns ``None`` once none is left."""
+        while True:
+            with self.lock:
+                selection = self._update_selection()
+                for job in pending_jobs(self.protocol, self.out, selection):
+                    if job not in self.taken:
+                        self.taken.add(job)
+                        self.running += 1
+                        return job
+                if self.running == 0:
+                    return None
+            time.sleep(10)
+
+    def _update_selection(self) -> dict[str, dict]:
+        selection = select_settings(self.protocol, self.out)
+        path = self.out / "selection.json"
+        text = json.dumps(selection, indent=2, sort_keys=True) + "\n"
+        if selection and (not path.is_file() or path.read_text() != text):
+            path.write_text(text)
+            if self.commit:
+                _commit([path], f"{self.protocol.name}: the tuning selection of {', '.join(sorted(selection))}")
+        return selection
+
+    def _land(self, job: Job) -> None:
+        run_dir = job.run_dir(self.runs)
+        curves = job.curves_dir(self.out)
+        curves.mkdir(parents=True, exist_ok=True)
+        stem = f"{job.arm}_seed{job.seed}"
+        landed = [curves / f"{stem}.provenance.json", curves / f"{stem}.csv"]
+        shutil.copy(run_dir / PROVENANCE_NAME, landed[0])
+        # the curve last: a curve file marks the run as landed
+        shutil.copy(run_dir / _CURVE, landed[1])
+        if self.commit:
+            kind = "held-out" if job.heldout else "tuning"
+            with self.lock:
+                _commit(landed, f"{self.protocol.name}: {job.arm} at {job.setting}, {kind} seed {job.seed} (curve)")
+
+    def _work(self) -> None:
+        while (job := self._next_job()) is not None:
+            print(f"[protocol] start {job}", flush=True)
+            result = subprocess.run(_command(self.protocol, job, self.runs))
+            if result.returncode == 0 and (job.run_dir(self.runs) / _CURVE).is_file():
+                self._land(job)
+                print(f"[protocol] landed {job}", flush=True)
+            else:
+                print(f"[protocol] failed {job} (exit {result.returncode})", flush=True)
+                with self.lock:
+                    self.failed.append(job)
+            with self.lock:
+                self.running -= 1
+
+    def run(self) -> list[Job]:
+        threads = [threading.Thread(target=self._work) for _ in range(self.workers)]
+        for thread in threads:
+            thread.start()
+            # staggered, so that the workers' first jobs do not compete for the same moment of setup
+            time.sleep(5)
+        for thread in threads:
+            thread.join()
+        self._update_selection()
+        return self.failed
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("protocol", type=Path, help="the protocol file; its folder receives the curves")
+    parser.add_argument("--runs", type=Path, required=True, help="where the run directories go")
+    parser.add_argument("--jobs", type=int, default=1, help="runs at a time")
+    parser.add_argument("--commit", action="store_true", help="git-commit each landed curve at once")
+    parser.add_argument("--dry-run", action="store_true", help="print the pending runs and start none")
+    args = parser.parse_args(argv)
+    protocol = load_protocol(args.protocol)
+    out = args.protocol.resolve().parent
+    if args.dry_run:
+        for job in pending_jobs(protocol, out, select_settings(protocol, out)):
+            print(" ".join(_command(protocol, job, args.runs)))
+        return 0
+    failed = _Runner(protocol, out, args.runs, jobs=args.jobs, commit=args.commit).run()
+    for job in failed:
+        print(f"failed: {job}", file=sys.stderr)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
