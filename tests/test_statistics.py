@@ -18,6 +18,7 @@ from torchrl_mbae.experiments.statistics import (
     read_multirun,
     stack_runs,
     summarize,
+    verdict,
 )
 
 FRAMES = np.arange(0, 1001, 100)
@@ -196,3 +197,42 @@ def test_cli_plots_a_positive_scalar_on_a_log_axis(tmp_path, monkeypatch):
                       "--log-y", "--plot", str(tmp_path / "mse.png")])
     assert labels == ["held-out MSE (mean, 95 % t-interval over seeds)"] and scales == ["log"]
     assert (tmp_path / "mse.png").is_file()
+
+
+def _curves(finals: dict[str, list[float]]) -> dict:
+    """Flat curves at each run's final score, two evals each."""
+    return {arm: {seed: (np.array([0, 10]), np.array([score, score])) for seed, score in enumerate(scores)}
+            for arm, scores in finals.items()}
+
+
+@pytest.mark.parametrize("shift, expected", [
+    # every run of x above every run of y
+    (20.0, ("holds", "does not hold (the other way)")),
+    # P(x > y) = 0.68 on 10 runs each: the CI spans 0.5
+    (2.0, ("inconclusive, points for", "inconclusive, points against")),
+])
+def test_the_verdict_rule_is_symmetric(shift, expected):
+    base = np.arange(10.0)
+    other = base + shift
+    forward = summarize(_curves({"x": list(other), "y": list(base)}), baseline="y", last_k=1, reps=2000)
+    backward = summarize(_curves({"x": list(other), "y": list(base)}), baseline="x", last_k=1, reps=2000)
+    assert (forward["arms"]["x"]["verdict"], backward["arms"]["y"]["verdict"]) == expected
+    # the same evidence read from the other side: P and its CI mirror about 0.5
+    p, low, high = forward["arms"]["x"]["probability_of_improvement"]
+    q, q_low, q_high = backward["arms"]["y"]["probability_of_improvement"]
+    assert p + q == pytest.approx(1.0)
+    assert low + q_high == pytest.approx(1.0, abs=0.02) and high + q_low == pytest.approx(1.0, abs=0.02)
+
+
+def test_a_baseline_at_random_actions_level_is_not_tested():
+    finals = {"x": [5.0, 6.0, 7.0, 8.0], "y": [-3.0, -2.5, -2.0, -1.5]}
+    learning = summarize(_curves(finals), baseline="y", last_k=1, random_return=-10.0, reps=500)
+    assert learning["baseline_learns"] and learning["arms"]["x"]["verdict"] == "holds"
+    not_learning = summarize(_curves(finals), baseline="y", last_k=1, random_return=-1.0, reps=500)
+    assert not not_learning["baseline_learns"]
+    assert not_learning["arms"]["x"]["verdict"] == "not tested: the baseline does not learn"
+
+
+def test_verdict_rejects_a_point_outside_its_interval():
+    with pytest.raises(ValueError, match=r"probability=\(0.9, 0.1, 0.4\): expected \(P, low, high\)"):
+        verdict((0.9, 0.1, 0.4))

@@ -84,6 +84,8 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--thresholds", type=float, nargs="*", default=[], help="returns to time the mean curves to")
     parser.add_argument("--early-up-to", type=int, default=None,
                         help="also score each run by its mean eval up to this frame (learning speed, per run)")
+    parser.add_argument("--random-return", type=float, default=None,
+                        help="random actions' return: a baseline that ends at or below it makes its comparisons 'not tested'")
     parser.add_argument("--reps", type=int, default=10_000, help="bootstrap replications")
     parser.add_argument("--bootstrap-seed", type=int, default=0)
     parser.add_argument("--reference", type=float, default=None, help="a horizontal reference return on the plot")
@@ -102,7 +104,7 @@ def main(argv: list[str] | None = None) -> dict:
         curves = read_multirun(args.multirun, ignore_keys=tuple(args.ignore_key or ["seed"]),
                                arm_keys=args.arm_key, seed_key=args.seed_key)
     summary = summarize(curves, baseline=args.baseline, last_k=args.last_k, thresholds=args.thresholds,
-                        early_up_to=args.early_up_to, reps=args.reps, seed=args.bootstrap_seed)
+                        early_up_to=args.early_up_to, random_return=args.random_return, reps=args.reps, seed=args.bootstrap_seed)
     table = markdown_table(summary)
     if args.plot is not None:
         plot(curves, args.plot, title=args.title or (args.curves or args.multirun).name,

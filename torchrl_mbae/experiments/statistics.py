@@ -24,6 +24,9 @@ The statistics follow Agarwal et al. (2021), "Deep RL at the edge of the statist
   arm and a run ``Y`` of the baseline, from their final scores (ties count half), with a 95 %
   stratified-bootstrap CI (``metrics.probability_of_improvement``): an interval that excludes 0.5 says
   which arm ends better more robustly than two overlapping IQM intervals can;
+* **verdict** on "the arm is better than the baseline": one symmetric rule on that CI (:func:`verdict`):
+  holds above 0.5, does not hold below it, inconclusive (with its direction) across it, and not tested
+  against a baseline that ends at or below random actions;
 * **frames to a return**: the first eval frame at which the arm's mean curve is at least the return;
   the speed-up of an arm is the frames the baseline arm needs to reach its own final return divided
   by the frames the arm needs to reach it.
@@ -243,6 +246,43 @@ def probability_of_improvement_with_ci(
     return float(points["pair"]), float(low), float(high)
 
 
+def verdict(probability: Sequence[float], *, baseline_learns: bool = True) -> str:
+    """The one verdict rule on the claim "the arm is better than the baseline", from ``P(X > Y)`` and its CI.
+
+    Symmetric in the two arms: swapping them turns "holds" into "does not hold" and back.
+
+    * ``"holds"``: the CI's lower bound is above 0.5;
+    * ``"does not hold (the other way)"``: its upper bound is below 0.5;
+    * ``"inconclusive, points for"`` / ``"… against"`` / ``"… neither way"``: otherwise, with the direction
+      of the point estimate;
+    * ``"not tested: the baseline does not learn"``: when ``baseline_learns`` is false (a baseline that
+      ends at or below random actions), whatever ``P`` says.
+
+    Args:
+        probability: ``(P, CI low, CI high)``, as :func:`probability_of_improvement_with_ci` returns.
+
+    Keyword Args:
+        baseline_learns (bool): whether the baseline ends above random actions. Defaults to ``True``.
+
+    Examples:
+        >>> verdict((0.9, 0.6, 1.0)), verdict((0.1, 0.0, 0.4)), verdict((0.64, 0.24, 1.0))
+        ('holds', 'does not hold (the other way)', 'inconclusive, points for')
+        >>> verdict((0.24, 0.0, 0.64)), verdict((0.5, 0.2, 0.8)), verdict((1.0, 1.0, 1.0), baseline_learns=False)
+        ('inconclusive, points against', 'inconclusive, points neither way', 'not tested: the baseline does not learn')
+    """
+    point, low, high = (float(value) for value in probability)
+    if not low <= point <= high:
+        raise ValueError(f"probability={tuple(probability)}: expected (P, low, high) with low <= P <= high")
+    if not baseline_learns:
+        return "not tested: the baseline does not learn"
+    if low > 0.5:
+        return "holds"
+    if high < 0.5:
+        return "does not hold (the other way)"
+    direction = "for" if point > 0.5 else "against" if point < 0.5 else "neither way"
+    return f"inconclusive, points {direction}"
+
+
 def frames_to_reach(frames: np.ndarray, returns: np.ndarray, threshold: float) -> int | None:
     """The first eval frame at which ``returns`` is at least ``threshold`` (``None``: never).
 
@@ -261,13 +301,16 @@ def summarize(
     last_k: int = 3,
     thresholds: Sequence[float] = (),
     early_up_to: int | None = None,
+    random_return: float | None = None,
     reps: int = 10_000,
     seed: int = 0,
 ) -> dict:
     """Per arm: runs, final-score IQM with its 95 % CI, the probability that a run of the arm ends
-    better than a run of the baseline (with its 95 % CI), frames to each threshold and to the baseline
-    arm's final return (the mean over its runs of their final scores), and the speed-up over the baseline;
-    with ``early_up_to``, the early scores' IQM and probability of improvement too.
+    better than a run of the baseline (with its 95 % CI) and its :func:`verdict`, frames to each threshold
+    and to the baseline arm's final return (the mean over its runs of their final scores), and the speed-up
+    over the baseline; with ``early_up_to``, the early scores' IQM, probability of improvement and verdict
+    too. With ``random_return`` (random actions' return), a baseline whose final IQM is at or below it does
+    not learn, and its comparisons are "not tested".
     """
     if baseline not in curves:
         raise ValueError(f"baseline {baseline!r} is not among the arms {sorted(curves)}")
@@ -279,12 +322,14 @@ def summarize(
         early = {arm: early_scores(frames, returns, up_to=early_up_to) for arm, (frames, returns) in stacked.items()}
         early_iqms = iqm_with_ci(early, reps=reps, seed=seed)
     baseline_final = float(scores[baseline].mean())
+    baseline_learns = random_return is None or iqms[baseline][0] > random_return
     base_frames, base_returns = stacked[baseline]
     baseline_frames = frames_to_reach(base_frames, base_returns.mean(0), baseline_final)
     arms = {}
     for arm, (frames, returns) in stacked.items():
         mean = returns.mean(0)
         to_baseline = frames_to_reach(frames, mean, baseline_final)
+        improvement = probability_of_improvement_with_ci(scores[arm], scores[baseline], reps=reps, seed=seed)
         arms[arm] = {
             "seeds": sorted(curves[arm], key=str),
             "last_frame": int(frames[-1]),
@@ -292,21 +337,20 @@ def summarize(
             "final_iqm": iqms[arm][0],
             "final_iqm_ci": list(iqms[arm][1:]),
             "final_mean": float(scores[arm].mean()),
-            "probability_of_improvement": list(
-                probability_of_improvement_with_ci(scores[arm], scores[baseline], reps=reps, seed=seed)
-            ),
+            "probability_of_improvement": list(improvement),
+            "verdict": verdict(improvement, baseline_learns=baseline_learns),
             "frames_to_threshold": {f"{t:g}": frames_to_reach(frames, mean, t) for t in thresholds},
             "frames_to_baseline_final": to_baseline,
             "speedup": baseline_frames / to_baseline if baseline_frames is not None and to_baseline else None,
         }
         if early is not None:
+            early_improvement = probability_of_improvement_with_ci(early[arm], early[baseline], reps=reps, seed=seed)
             arms[arm].update({
                 "early_scores": early[arm].tolist(),
                 "early_iqm": early_iqms[arm][0],
                 "early_iqm_ci": list(early_iqms[arm][1:]),
-                "early_probability_of_improvement": list(
-                    probability_of_improvement_with_ci(early[arm], early[baseline], reps=reps, seed=seed)
-                ),
+                "early_probability_of_improvement": list(early_improvement),
+                "early_verdict": verdict(early_improvement, baseline_learns=baseline_learns),
             })
     return {
         "baseline": baseline,
@@ -314,6 +358,8 @@ def summarize(
         "baseline_frames_to_own_final": baseline_frames,
         "last_k": last_k,
         "early_up_to": early_up_to,
+        "random_return": random_return,
+        "baseline_learns": baseline_learns,
         "bootstrap": {"reps": reps, "seed": seed, "confidence": 0.95},
         "curve_band": "Student-t 95 % interval of the mean over seeds",
         "arms": arms,
@@ -326,9 +372,9 @@ def markdown_table(summary: dict) -> str:
     Examples:
         >>> runs = {0: (np.array([0, 10]), np.array([-2.0, 0.0])), 1: (np.array([0, 10]), np.array([-4.0, 2.0]))}
         >>> print(markdown_table(summarize({"a": runs}, baseline="a", last_k=1, thresholds=[-1], reps=100)))
-        | arm | seeds | final IQM [95 % CI] (last 1 evals) | frames to -1 | frames to a's final (1.0) | speed-up | P(final > a's) [95 % CI] |
-        |---|---|---|---|---|---|---|
-        | a | 2 | 1.0 [0.0, 2.0] | 10 | 10 | 1.00 | 0.50 [0.00, 1.00] |
+        | arm | seeds | final IQM [95 % CI] (last 1 evals) | frames to -1 | frames to a's final (1.0) | speed-up | P(final > a's) [95 % CI] | verdict (final) |
+        |---|---|---|---|---|---|---|---|
+        | a | 2 | 1.0 [0.0, 2.0] | 10 | 10 | 1.00 | 0.50 [0.00, 1.00] | — |
     """
 
     def frames(value: int | None) -> str:
@@ -343,10 +389,12 @@ def markdown_table(summary: dict) -> str:
         f"frames to {summary['baseline']}'s final ({summary['baseline_final_return']:.1f})",
         "speed-up",
         f"P(final > {summary['baseline']}'s) [95 % CI]",
+        "verdict (final)",
     ]
     early_up_to = summary.get("early_up_to")
     if early_up_to is not None:
-        header += [f"early IQM [95 % CI] (mean eval to {early_up_to:,})", f"P(early > {summary['baseline']}'s) [95 % CI]"]
+        header += [f"early IQM [95 % CI] (mean eval to {early_up_to:,})", f"P(early > {summary['baseline']}'s) [95 % CI]",
+                   "verdict (early)"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for arm, row in sorted(summary["arms"].items()):
         low, high = row["final_iqm_ci"]
@@ -358,10 +406,12 @@ def markdown_table(summary: dict) -> str:
             frames(row["frames_to_baseline_final"]),
             "—" if row["speedup"] is None else f"{row['speedup']:.2f}",
             "{:.2f} [{:.2f}, {:.2f}]".format(*row["probability_of_improvement"]),
+            "—" if arm == summary["baseline"] else row["verdict"],
         ]
         if early_up_to is not None:
             low, high = row["early_iqm_ci"]
             cells += [f"{row['early_iqm']:.1f} [{low:.1f}, {high:.1f}]",
-                      "{:.2f} [{:.2f}, {:.2f}]".format(*row["early_probability_of_improvement"])]
+                      "{:.2f} [{:.2f}, {:.2f}]".format(*row["early_probability_of_improvement"]),
+                      "—" if arm == summary["baseline"] else row["early_verdict"]]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
