@@ -43,10 +43,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import scipy.stats
 import yaml
 
-from torchrl_mbae.experiments.statistics import final_scores, read_curve_csv, stack_runs
+from torchrl_mbae.experiments.statistics import final_scores, iqm, read_curve_csv, stack_runs
 from torchrl_mbae.pipeline.provenance import PROVENANCE_NAME
 
 __all__ = ["Protocol", "Job", "load_protocol", "select_settings", "pending_jobs", "main"]
@@ -134,8 +133,7 @@ def select_settings(protocol: Protocol, out: Path) -> dict[str, dict]:
             if not all(path.is_file() for path in paths):
                 break
             _, returns = stack_runs({seed: read_curve_csv(path) for seed, path in zip(protocol.tuning_seeds, paths)})
-            # the IQM as rliable's aggregate_iqm computes it (with 3 seeds, the mean)
-            scores[setting] = float(scipy.stats.trim_mean(final_scores(returns, last_k=protocol.last_k), 0.25))
+            scores[setting] = iqm(final_scores(returns, last_k=protocol.last_k))
         else:
             best = max(scores, key=scores.get)
             selection[arm] = {"setting": best, "tuning_iqm": scores, "tuning_seeds": list(protocol.tuning_seeds)}

@@ -204,6 +204,17 @@ def _stratified_bootstrap(score_dict: Mapping[str, object], metric, *, reps: int
         np.random.set_state(global_state)
 
 
+def iqm(scores: np.ndarray) -> float:
+    """The interquartile mean of per-run scores, as rliable's ``aggregate_iqm``: the mean after
+    ``floor(n / 4)`` runs are cut from each end (with 3 runs, the plain mean).
+
+    Examples:
+        >>> iqm(np.array([0.0, 1.0, 2.0, 3.0, 100.0])), iqm(np.array([1.0, 2.0, 6.0]))
+        (2.0, 3.0)
+    """
+    return float(scipy.stats.trim_mean(np.asarray(scores, dtype=float), 0.25))
+
+
 def iqm_with_ci(
     scores: Mapping[str, np.ndarray], *, reps: int = 10_000, confidence: float = 0.95, seed: int = 0
 ) -> dict[str, tuple[float, float, float]]:

@@ -1,0 +1,112 @@
+"""The results report: three arms from held-out curves, refusals of unrecorded code, the marked blocks."""
+import json
+
+import numpy as np
+import pytest
+
+from torchrl_mbae.experiments import report
+
+COMMIT = "a" * 40
+FRAMES = np.arange(0, 3001, 500)
+# the arms' final levels: MBAE far above the models-only arm, which equals CACLA
+LEVELS = {"cacla": 0.0, "cacla_models": 0.0, "cacla_mbae": 50.0}
+
+PROTOCOL = """name: toy
+arms:
+  cacla: [mbae.enabled=false]
+  cacla_models: [mbae.enabled=true, mbae.p=0]
+  cacla_mbae: [mbae.enabled=true]
+settings:
+  first: []
+  second: [algo.gamma=0.8]
+tuning_seeds: [0, 1, 2]
+heldout_seeds: [100, 101, 102, 103, 104, 105]
+last_k: 2
+early_up_to: 1000
+"""
+DOCUMENT = """# Results
+<!-- report:summary -->
+<!-- /report:summary -->
+hand-written text stays
+<!-- report:toy -->
+<!-- /report:toy -->
+"""
+
+
+def _write_run(curves, arm, seed, level, *, commit=COMMIT, dirty=False, record=True):
+    curves.mkdir(parents=True, exist_ok=True)
+    returns = level * FRAMES / FRAMES[-1] + np.random.default_rng(seed).normal(0.0, 1.0, FRAMES.size)
+    (curves / f"{arm}_seed{seed}.csv").write_text("".join(f"{f},{r}\n" for f, r in zip(FRAMES, returns)))
+    record_path = curves / f"{arm}_seed{seed}.provenance.json"
+    record_path.unlink(missing_ok=True)
+    if record:
+        segment = {"start_frame": 0, "commit": commit, "dirty": dirty}
+        record_path.write_text(json.dumps({"segments": [segment]}))
+
+
+@pytest.fixture
+def toy(tmp_path):
+    """A report file, its document, and a protocol folder with every tuning and held-out run landed."""
+    out = tmp_path / "results" / "toy_protocol"
+    out.mkdir(parents=True)
+    (out / "protocol.yaml").write_text(PROTOCOL)
+    for arm, level in LEVELS.items():
+        for setting, shift in (("first", 0.0), ("second", -5.0)):
+            for seed in (0, 1, 2):
+                _write_run(out / "tuning" / setting / "curves", arm, seed, level + shift)
+        for seed in range(100, 106):
+            _write_run(out / "heldout" / "curves", arm, seed, level)
+    (out / "selection.json").write_text(json.dumps({arm: {"setting": "first"} for arm in LEVELS}))
+    (tmp_path / "results.md").write_text(DOCUMENT)
+    report_file = tmp_path / "results" / "report.yaml"
+    report_file.write_text(f"document: ../results.md\nsections:\n  toy:\n    title: Toy\n"
+                           f"    protocol: toy_protocol/protocol.yaml\n    commit: {COMMIT[:12]}\n"
+                           f"    reference_frames: 6000\n    random_return: -100.0\n")
+    return report_file
+
+
+def test_the_report_gives_three_arms_and_symmetric_verdicts(toy):
+    assert report.main([str(toy), "--reps", "500"]) == 0
+    text = (toy.parent.parent / "results.md").read_text()
+    assert "hand-written text stays" in text
+    summary = json.loads((toy.parent / "toy_protocol" / "report.json").read_text())
+    verdicts = {c["name"]: c["final_verdict"] for c in summary["comparisons"]}
+    assert verdicts["the nudge"] == "holds" and verdicts["the whole method"] == "holds"
+    assert verdicts["the models and DYNA"].startswith("inconclusive")
+    # the summary row: the budget as a share of the reference's, and both headline verdicts
+    row = next(line for line in text.splitlines() if line.startswith("| [Toy]"))
+    assert "3k (50% of the reference's)" in row and row.count("**holds**") == 2
+    assert (toy.parent / "toy_protocol" / "learning_curves.png").is_file()
+    # the search table marks each arm's pick
+    assert "| `second` | `algo.gamma=0.8` |" in text and "**" in text.split("| `first` |")[1].splitlines()[0]
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"commit": "b" * 40}, "ran bbbbbbbbbbbb, the section states aaaaaaaaaaaa: it is not reported"),
+    ({"dirty": True}, "names no single commit on a clean tree: it is not reported"),
+    ({"record": False}, "the code it ran is unknown, so it is not reported"),
+])
+def test_a_run_of_unrecorded_or_other_code_is_refused(toy, capsys, change, message):
+    _write_run(toy.parent / "toy_protocol" / "heldout" / "curves", "cacla", 103, 0.0, **change)
+    document = toy.parent.parent / "results.md"
+    assert report.main([str(toy), "--reps", "200"]) == 1
+    error = capsys.readouterr().err
+    assert error.startswith("report: ") and "cacla_seed103.csv" in error and message in error
+    assert len(error.strip().splitlines()) == 1
+    # nothing was rewritten
+    assert document.read_text() == DOCUMENT
+
+
+def test_missing_held_out_seeds_are_reported_as_running(toy):
+    (toy.parent / "toy_protocol" / "heldout" / "curves" / "cacla_mbae_seed105.csv").unlink()
+    assert report.main([str(toy), "--reps", "200"]) == 0
+    text = (toy.parent.parent / "results.md").read_text()
+    assert "running: held-out seeds landed cacla 6, cacla_models 6, cacla_mbae 5 of 6" in text
+    assert "No held-out statistic is reported until every arm has every seed" in text
+    assert "holds" not in text
+
+
+def test_a_document_without_the_block_is_one_line(toy, capsys):
+    (toy.parent.parent / "results.md").write_text("# Results\n")
+    assert report.main([str(toy), "--reps", "200"]) == 1
+    assert capsys.readouterr().err.strip() == "report: no block <!-- report:toy --> ... <!-- /report:toy --> in the document"

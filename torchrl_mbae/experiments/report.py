@@ -1,0 +1,293 @@
+"""The results report, regenerated from the committed curves: ``python -m torchrl_mbae.experiments.report``.
+
+A report file (``docs/results/report.yaml``) lists the sections, each a task run under a protocol
+(:mod:`torchrl_mbae.experiments.protocol`) from one stated commit::
+
+    document: ../results.md            # the page whose marked blocks the report rewrites
+    sections:
+      particle10d:
+        title: 10-D particle world
+        protocol: particle10d_protocol/protocol.yaml
+        commit: c5a4ca9...             # every reported run must have run this commit, on a clean tree
+        reference_frames: 500000       # the reference code's own budget
+        random_return: -182.4          # random actions: a baseline at or below it makes "not tested"
+        reference: {return: -3.7, label: proportional controller}
+
+For each section it reads the held-out curves and the tuning selection, checks every run's
+``provenance.json`` (a run with no record, a dirty tree, mixed code or another commit is refused with
+one line naming it), computes the three arms' IQMs and the three comparisons' probabilities of
+improvement with :func:`~torchrl_mbae.experiments.statistics.verdict`, draws the held-out curves, and
+rewrites the blocks between ``<!-- report:<section> -->`` and ``<!-- /report:<section> -->`` and the
+summary table between ``<!-- report:summary -->`` and ``<!-- /report:summary -->`` in the document.
+Everything outside the blocks is left as it is.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from torchrl_mbae.experiments.plot_curves import plot
+from torchrl_mbae.experiments.protocol import Protocol, load_protocol
+from torchrl_mbae.experiments.statistics import (
+    early_scores,
+    final_scores,
+    iqm,
+    iqm_with_ci,
+    mean_curve_ci,
+    probability_of_improvement_with_ci,
+    read_curve_csv,
+    stack_runs,
+    verdict,
+)
+from torchrl_mbae.pipeline.provenance import run_commit
+
+__all__ = ["ReportError", "COMPARISONS", "section_report", "replace_block", "main"]
+
+#: What each comparison isolates: (name, arm, baseline).
+COMPARISONS = (
+    ("the nudge", "cacla_mbae", "cacla_models"),
+    ("the whole method", "cacla_mbae", "cacla"),
+    ("the models and DYNA", "cacla_models", "cacla"),
+)
+ARMS = ("cacla", "cacla_models", "cacla_mbae")
+DEFAULT_REPORT = Path("docs") / "results" / "report.yaml"
+
+
+class ReportError(ValueError):
+    """A report that cannot be made as stated: a refused run, a missing block."""
+
+
+@dataclass(frozen=True)
+class _Section:
+    name: str
+    title: str
+    protocol_path: Path
+    commit: str
+    reference_frames: int | None
+    random_return: float | None
+    reference: dict | None
+
+
+def _checked_run(curve: Path, commit: str) -> tuple[np.ndarray, np.ndarray]:
+    """The curve, if its provenance says that it ran ``commit`` on a clean tree; else :class:`ReportError`."""
+    record = curve.with_name(curve.name.removesuffix(".csv") + ".provenance.json")
+    if not record.is_file():
+        raise ReportError(f"{curve}: no {record.name} beside it: the code it ran is unknown, so it is not reported")
+    ran = run_commit(json.loads(record.read_text())["segments"])
+    if ran is None:
+        raise ReportError(f"{curve}: {record.name} names no single commit on a clean tree: it is not reported")
+    if not (ran.startswith(commit) or commit.startswith(ran)):
+        raise ReportError(f"{curve}: ran {ran[:12]}, the section states {commit[:12]}: it is not reported")
+    return read_curve_csv(curve)
+
+
+def _landed(curves_dir: Path, arm: str, seeds: tuple[int, ...], commit: str) -> dict[int, tuple]:
+    runs = {}
+    for seed in seeds:
+        path = curves_dir / f"{arm}_seed{seed}.csv"
+        if path.is_file():
+            runs[seed] = _checked_run(path, commit)
+    return runs
+
+
+def _interval(values: tuple[float, float, float], digits: int = 1) -> str:
+    point, low, high = values
+    return f"{point:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
+
+
+def section_report(section: _Section, protocol: Protocol, out: Path, *, reps: int = 10_000) -> dict:
+    """The statistics of one section, every run checked; writes ``report.json`` and the picture into ``out``."""
+    tuning = {}
+    for setting in protocol.settings:
+        for arm in protocol.arms:
+            runs = _landed(out / "tuning" / setting / "curves", arm, protocol.tuning_seeds, section.commit)
+            if runs:
+                _, returns = stack_runs(runs)
+                tuning.setdefault(setting, {})[arm] = {
+                    "seeds": len(runs), "iqm": iqm(final_scores(returns, last_k=protocol.last_k))}
+    selection_path = out / "selection.json"
+    selection = json.loads(selection_path.read_text()) if selection_path.is_file() else {}
+    heldout = {arm: _landed(out / "heldout" / "curves", arm, protocol.heldout_seeds, section.commit)
+               for arm in protocol.arms}
+    complete = all(len(heldout[arm]) == len(protocol.heldout_seeds) for arm in protocol.arms)
+    report = {
+        "title": section.title, "commit": section.commit, "protocol": protocol.name,
+        "frames": None, "reference_frames": section.reference_frames,
+        "heldout_seeds": list(protocol.heldout_seeds), "landed": {arm: sorted(heldout[arm]) for arm in heldout},
+        "complete": complete, "selection": selection, "tuning": tuning, "arms": {}, "comparisons": [],
+    }
+    if not complete:
+        return report
+    stacked = {arm: stack_runs(runs) for arm, runs in heldout.items()}
+    frames = next(iter(stacked.values()))[0]
+    report["frames"] = int(frames[-1])
+    finals = {arm: final_scores(returns, last_k=protocol.last_k) for arm, (_, returns) in stacked.items()}
+    early = {arm: early_scores(f, returns, up_to=protocol.early_up_to) for arm, (f, returns) in stacked.items()}
+    final_iqms, early_iqms = iqm_with_ci(finals, reps=reps), iqm_with_ci(early, reps=reps)
+    for arm, (arm_frames, returns) in stacked.items():
+        # still rising: each run's final score against its score two thirds of the way in, mean and t-interval
+        middle = np.searchsorted(arm_frames, arm_frames[-1] * 2 // 3, side="right")
+        earlier = returns[:, max(middle - protocol.last_k, 0):middle].mean(1)
+        rise_mean, rise_low, rise_high = mean_curve_ci((finals[arm] - earlier).reshape(-1, 1))
+        report["arms"][arm] = {
+            "final_scores": finals[arm].tolist(), "final_iqm": list(final_iqms[arm]),
+            "early_scores": early[arm].tolist(), "early_iqm": list(early_iqms[arm]),
+            "rise": [float(rise_mean[0]), float(rise_low[0]), float(rise_high[0])],
+            "rise_from_frame": int(arm_frames[middle - 1]),
+        }
+    for name, arm, baseline in COMPARISONS:
+        if arm not in finals or baseline not in finals:
+            continue
+        learns = section.random_return is None or final_iqms[baseline][0] > section.random_return
+        final_p = probability_of_improvement_with_ci(finals[arm], finals[baseline], reps=reps)
+        early_p = probability_of_improvement_with_ci(early[arm], early[baseline], reps=reps)
+        report["comparisons"].append({
+            "name": name, "arm": arm, "baseline": baseline, "baseline_learns": learns,
+            "final_p": list(final_p), "final_verdict": verdict(final_p, baseline_learns=learns),
+            "early_p": list(early_p), "early_verdict": verdict(early_p, baseline_learns=learns),
+        })
+    reference = section.reference or {}
+    plot(heldout, out / "learning_curves.png", title=f"{section.title}: held-out seeds, each arm at its tuned setting",
+         reference=reference.get("return"), reference_label=reference.get("label", "reference"))
+    return report
+
+
+def _budget(report: dict) -> str:
+    if report["frames"] is None:
+        return "—"
+    text = f"{report['frames'] // 1000}k"
+    if report["reference_frames"]:
+        text += f" ({report['frames'] / report['reference_frames']:.0%} of the reference's)"
+    return text
+
+
+def summary_rows(name: str, report: dict) -> list[str]:
+    """The summary table's row for a section: the three arms' IQMs and the two headline comparisons."""
+    link = f"[{report['title']}](#{name})"
+    if not report["complete"]:
+        landed = ", ".join(f"{arm} {len(seeds)}" for arm, seeds in report["landed"].items())
+        return [f"| {link} | running: held-out seeds landed {landed} of {len(report['heldout_seeds'])} |"
+                + " |" * 6]
+    cells = [link, _budget(report), str(len(report["heldout_seeds"]))]
+    cells += [_interval(report["arms"][arm]["final_iqm"]) for arm in ARMS]
+    for comparison in report["comparisons"][:2]:
+        cells.append(f"{_interval(comparison['final_p'], 2)}: **{comparison['final_verdict']}**")
+    return ["| " + " | ".join(cells) + " |"]
+
+
+SUMMARY_HEADER = [
+    "| task | budget | held-out seeds | IQM `cacla` | IQM `cacla_models` | IQM `cacla_mbae` "
+    "| the nudge: P(`cacla_mbae` > `cacla_models`) | the whole method: P(`cacla_mbae` > `cacla`) |",
+    "|---|---|---|---|---|---|---|---|",
+]
+
+
+def section_markdown(report: dict, protocol: Protocol, folder: str) -> str:
+    """The generated part of a task's section: the search and the pick, the held-out table, the comparisons.
+
+    ``folder``: the protocol's folder, relative to the document, for the links.
+    """
+    lines = [f"Code: every run below ran commit `{report['commit'][:12]}` on a clean checkout (its "
+             f"`provenance.json`, checked by the report). Protocol: [`{folder}/protocol.yaml`]({folder}/protocol.yaml); "
+             f"raw curves: `{folder}/tuning/*/curves/`, `{folder}/heldout/curves/`.", ""]
+    lines += ["**The search** (final-score IQM on tuning seeds "
+              f"{', '.join(map(str, protocol.tuning_seeds))}; the pick in bold):", "",
+              "| setting | overrides | " + " | ".join(f"`{arm}`" for arm in protocol.arms) + " |",
+              "|---|---|" + "---|" * len(protocol.arms)]
+    for setting, overrides in protocol.settings.items():
+        cells = [f"`{setting}`", " ".join(f"`{o}`" for o in overrides) or "—"]
+        for arm in protocol.arms:
+            entry = report["tuning"].get(setting, {}).get(arm)
+            text = "—" if entry is None else f"{entry['iqm']:.1f}" + (
+                "" if entry["seeds"] == len(protocol.tuning_seeds) else f" ({entry['seeds']} seeds)")
+            if report["selection"].get(arm, {}).get("setting") == setting:
+                text = f"**{text}**"
+            cells.append(text)
+        lines.append("| " + " | ".join(cells) + " |")
+    lines.append("")
+    if not report["complete"]:
+        landed = "; ".join(f"`{arm}`: {seeds or 'none'}" for arm, seeds in report["landed"].items())
+        lines += [f"**Held-out seeds** {protocol.heldout_seeds[0]}–{protocol.heldout_seeds[-1]}: still running "
+                  f"(landed: {landed}). No held-out statistic is reported until every arm has every seed.", ""]
+        return "\n".join(lines)
+    lines += [f"**Held-out seeds** {protocol.heldout_seeds[0]}–{protocol.heldout_seeds[-1]}, {_budget(report)} "
+              f"(final score: the mean of the last {protocol.last_k} evaluations; early score: the mean evaluation "
+              f"up to {protocol.early_up_to:,} frames):", "",
+              "| arm | setting | final IQM [95 % CI] | early IQM [95 % CI] | final − score at "
+              f"{next(iter(report['arms'].values()))['rise_from_frame']:,} frames (mean [95 % t-CI]) |",
+              "|---|---|---|---|---|"]
+    for arm in protocol.arms:
+        row = report["arms"][arm]
+        lines.append(f"| `{arm}` | `{report['selection'][arm]['setting']}` | {_interval(row['final_iqm'])} "
+                     f"| {_interval(row['early_iqm'])} | {_interval(row['rise'])} |")
+    lines += ["", "| comparison | P(final better) [95 % CI] | verdict | P(early better) [95 % CI] | verdict |",
+              "|---|---|---|---|---|"]
+    for comparison in report["comparisons"]:
+        lines.append(f"| {comparison['name']}: `{comparison['arm']}` against `{comparison['baseline']}` "
+                     f"| {_interval(comparison['final_p'], 2)} | **{comparison['final_verdict']}** "
+                     f"| {_interval(comparison['early_p'], 2)} | **{comparison['early_verdict']}** |")
+    lines += ["", f"![{report['title']}]({folder}/learning_curves.png)", ""]
+    return "\n".join(lines)
+
+
+def replace_block(text: str, name: str, content: str) -> str:
+    """``text`` with the block between ``<!-- report:name -->`` and ``<!-- /report:name -->`` set to ``content``.
+
+    Examples:
+        >>> replace_block("a\\n<!-- report:x -->\\nold\\n<!-- /report:x -->\\nb", "x", "new")
+        'a\\n<!-- report:x -->\\nnew\\n<!-- /report:x -->\\nb'
+    """
+    pattern = re.compile(rf"(<!-- report:{re.escape(name)} -->\n).*?(<!-- /report:{re.escape(name)} -->)", re.S)
+    if not pattern.search(text):
+        raise ReportError(f"no block <!-- report:{name} --> ... <!-- /report:{name} --> in the document")
+    return pattern.sub(lambda match: match[1] + content.strip("\n") + "\n" + match[2], text, count=1)
+
+
+def _sections(report_path: Path) -> tuple[Path, list[_Section]]:
+    data = yaml.safe_load(report_path.read_text())
+    base = report_path.parent
+    sections = [
+        _Section(name=name, title=entry["title"], protocol_path=base / entry["protocol"], commit=str(entry["commit"]),
+                 reference_frames=entry.get("reference_frames"), random_return=entry.get("random_return"),
+                 reference=entry.get("reference"))
+        for name, entry in data["sections"].items()
+    ]
+    return base / data["document"], sections
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("report", type=Path, nargs="?", default=DEFAULT_REPORT, help="the report file")
+    parser.add_argument("--reps", type=int, default=10_000, help="bootstrap replications")
+    args = parser.parse_args(argv)
+    try:
+        document, sections = _sections(args.report)
+        text = document.read_text()
+        rows = []
+        for section in sections:
+            protocol = load_protocol(section.protocol_path)
+            out = section.protocol_path.parent
+            report = section_report(section, protocol, out, reps=args.reps)
+            (out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
+            folder = os.path.relpath(out, document.parent)
+            text = replace_block(text, section.name, section_markdown(report, protocol, folder))
+            rows += summary_rows(section.name, report)
+        text = replace_block(text, "summary", "\n".join([*SUMMARY_HEADER, *rows]))
+    except (ReportError, ValueError, OSError) as error:
+        print(f"report: {error}", file=sys.stderr)
+        return 1
+    document.write_text(text)
+    print(f"wrote {document} ({len(sections)} sections)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
