@@ -110,3 +110,12 @@ def test_a_document_without_the_block_is_one_line(toy, capsys):
     (toy.parent.parent / "results.md").write_text("# Results\n")
     assert report.main([str(toy), "--reps", "200"]) == 1
     assert capsys.readouterr().err.strip() == "report: no block <!-- report:toy --> ... <!-- /report:toy --> in the document"
+
+
+def test_a_section_not_run_yet_shows_its_search_and_command(toy):
+    toy.write_text(toy.read_text().replace(f"commit: {COMMIT[:12]}", "commit: null"))
+    assert report.main([str(toy), "--reps", "200"]) == 0
+    text = (toy.parent.parent / "results.md").read_text()
+    assert "| [Toy](#toy) | not run yet under the protocol |" in text
+    assert "`second` (`algo.gamma=0.8`)" in text
+    assert "python -m torchrl_mbae.experiments.protocol docs/results/toy_protocol/protocol.yaml" in text

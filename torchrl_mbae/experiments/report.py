@@ -9,6 +9,7 @@ A report file (``docs/results/report.yaml``) lists the sections, each a task run
         title: 10-D particle world
         protocol: particle10d_protocol/protocol.yaml
         commit: c5a4ca9...             # every reported run must have run this commit, on a clean tree
+                                       # (null: not run yet; the section then shows its search and command)
         reference_frames: 500000       # the reference code's own budget
         random_return: -182.4          # random actions: a baseline at or below it makes "not tested"
         reference: {return: -3.7, label: proportional controller}
@@ -70,7 +71,7 @@ class _Section:
     name: str
     title: str
     protocol_path: Path
-    commit: str
+    commit: str | None
     reference_frames: int | None
     random_return: float | None
     reference: dict | None
@@ -105,6 +106,9 @@ def _interval(values: tuple[float, float, float], digits: int = 1) -> str:
 
 def section_report(section: _Section, protocol: Protocol, out: Path, *, reps: int = 10_000) -> dict:
     """The statistics of one section, every run checked; writes ``report.json`` and the picture into ``out``."""
+    if section.commit is None:
+        return {"title": section.title, "commit": None, "protocol": protocol.name, "complete": False,
+                "heldout_seeds": list(protocol.heldout_seeds), "reference_frames": section.reference_frames}
     tuning = {}
     for setting in protocol.settings:
         for arm in protocol.arms:
@@ -172,6 +176,8 @@ def _budget(report: dict) -> str:
 def summary_rows(name: str, report: dict) -> list[str]:
     """The summary table's row for a section: the three arms' IQMs and the two headline comparisons."""
     link = f"[{report['title']}](#{name})"
+    if report["commit"] is None:
+        return [f"| {link} | not run yet under the protocol |" + " |" * 6]
     if not report["complete"]:
         landed = ", ".join(f"{arm} {len(seeds)}" for arm, seeds in report["landed"].items())
         return [f"| {link} | running: held-out seeds landed {landed} of {len(report['heldout_seeds'])} |"
@@ -195,9 +201,19 @@ def section_markdown(report: dict, protocol: Protocol, folder: str) -> str:
 
     ``folder``: the protocol's folder, relative to the document, for the links.
     """
+    command = (f"python -m torchrl_mbae.experiments.protocol docs/{folder}/protocol.yaml --runs <runs> --jobs 2 "
+               "--commit")
+    if report["commit"] is None:
+        searched = "; ".join(f"`{setting}` ({' '.join(f'`{o}`' for o in overrides) or 'no overrides'})"
+                             for setting, overrides in protocol.settings.items())
+        return (f"Not run yet under the protocol [`{folder}/protocol.yaml`]({folder}/protocol.yaml): "
+                f"{len(protocol.arms)} arms, each searched over {searched} on tuning seeds "
+                f"{', '.join(map(str, protocol.tuning_seeds))}, then {len(protocol.heldout_seeds)} held-out seeds. "
+                f"It runs with `{command}`.\n")
     lines = [f"Code: every run below ran commit `{report['commit'][:12]}` on a clean checkout (its "
              f"`provenance.json`, checked by the report). Protocol: [`{folder}/protocol.yaml`]({folder}/protocol.yaml); "
-             f"raw curves: `{folder}/tuning/*/curves/`, `{folder}/heldout/curves/`.", ""]
+             f"raw curves: `{folder}/tuning/*/curves/`, `{folder}/heldout/curves/`. The runs resume and "
+             f"finish with `{command}`.", ""]
     lines += ["**The search** (final-score IQM on tuning seeds "
               f"{', '.join(map(str, protocol.tuning_seeds))}; the pick in bold):", "",
               "| setting | overrides | " + " | ".join(f"`{arm}`" for arm in protocol.arms) + " |",
@@ -255,7 +271,8 @@ def _sections(report_path: Path) -> tuple[Path, list[_Section]]:
     data = yaml.safe_load(report_path.read_text())
     base = report_path.parent
     sections = [
-        _Section(name=name, title=entry["title"], protocol_path=base / entry["protocol"], commit=str(entry["commit"]),
+        _Section(name=name, title=entry["title"], protocol_path=base / entry["protocol"],
+                 commit=None if entry.get("commit") is None else str(entry["commit"]),
                  reference_frames=entry.get("reference_frames"), random_return=entry.get("random_return"),
                  reference=entry.get("reference"))
         for name, entry in data["sections"].items()
