@@ -292,3 +292,25 @@ def test_reference_scheme_in_a_collector_reaches_the_replay_buffer():
     # the greedy rows executed the policy mean
     greedy = ~policy_batch["exploratory"].squeeze(-1)
     torch.testing.assert_close(policy_batch["action"][greedy], policy_batch["loc"][greedy].clamp(-1, 1))
+
+
+def test_inverse_log_schedule_follows_the_reference_rounds():
+    gate = TemperatureGateModule(schedule="inverse_log", initial_temperature=1.25, round_frames=1000,
+                                 temperature_min=0.35)
+    taus = []
+    for _ in range(40):
+        taus.append(float(gate.temperature))
+        gate.step(1000)
+    # 1 for rounds 0 and 1 (1.25 / ln 3 > 1), then 1.25 / ln(r + 2), at the floor from round 34
+    assert taus[:2] == [1.0, 1.0]
+    assert taus[2] == pytest.approx(1.25 / math.log(4))
+    assert all(a >= b for a, b in zip(taus, taus[1:]))
+    assert taus[33] > 0.35 and taus[34:] == [pytest.approx(0.35)] * 6
+    # within a round it does not move
+    gate.step(999)
+    assert float(gate.temperature) == pytest.approx(0.35)
+
+
+def test_unknown_schedule_is_one_line():
+    with pytest.raises(ValueError, match=r"^schedule='cosine': expected one of log, inverse_log$"):
+        TemperatureGateModule(schedule="cosine")
