@@ -94,7 +94,7 @@ def load_protocol(path: str | Path) -> Protocol:
         >>> load_protocol(path)
         Traceback (most recent call last):
         ...
-        ValueError: ...: heldout_seeds [0] overlap tuning_seeds [0]: held-out seeds must be fresh
+        ValueError: ...: heldout_seeds and tuning_seeds share [0]: held-out seeds must be fresh
     """
     data = yaml.safe_load(Path(path).read_text())
     for key in ("name", "arms", "settings", "tuning_seeds", "heldout_seeds"):
@@ -102,7 +102,7 @@ def load_protocol(path: str | Path) -> Protocol:
             raise ValueError(f"{path}: no {key!r}: a protocol names {key}")
     overlap = sorted(set(data["tuning_seeds"]) & set(data["heldout_seeds"]))
     if overlap:
-        raise ValueError(f"{path}: heldout_seeds {overlap} overlap tuning_seeds {overlap}: held-out seeds must be fresh")
+        raise ValueError(f"{path}: heldout_seeds and tuning_seeds share {overlap}: held-out seeds must be fresh")
     for group in ("arms", "settings"):
         for name in data[group]:
             if "/" in name or not name:
