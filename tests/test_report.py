@@ -59,7 +59,8 @@ def toy(tmp_path):
     (out / "selection.json").write_text(json.dumps({arm: {"setting": "first"} for arm in LEVELS}))
     (tmp_path / "results.md").write_text(DOCUMENT)
     report_file = tmp_path / "results" / "report.yaml"
-    report_file.write_text(f"document: ../results.md\nsections:\n  toy:\n    title: Toy\n"
+    (tmp_path / "README.md").write_text("# Toy\n<!-- report:headline -->\n<!-- /report:headline -->\n")
+    report_file.write_text(f"document: ../results.md\nheadline: ../README.md\nsections:\n  toy:\n    title: Toy\n"
                            f"    protocol: toy_protocol/protocol.yaml\n    commit: {COMMIT[:12]}\n"
                            f"    reference_frames: 6000\n    random_return: -100.0\n")
     return report_file
@@ -77,6 +78,8 @@ def test_the_report_gives_three_arms_and_symmetric_verdicts(toy):
     row = next(line for line in text.splitlines() if line.startswith("| [Toy]"))
     assert "3k (50% of the reference's)" in row and row.count("**holds**") == 2
     assert (toy.parent / "toy_protocol" / "learning_curves.png").is_file()
+    readme = (toy.parent.parent / "README.md").read_text()
+    assert "- Toy (3k (50% of the reference's), 6 held-out seeds, each arm at its own tuned setting): the nudge **holds**" in readme
     # the search table marks each arm's pick
     assert "| `second` | `algo.gamma=0.8` |" in text and "**" in text.split("| `first` |")[1].splitlines()[0]
 
@@ -104,6 +107,8 @@ def test_missing_held_out_seeds_are_reported_as_running(toy):
     assert "running: held-out seeds landed cacla 6, cacla_models 6, cacla_mbae 5 of 6" in text
     assert "No held-out statistic is reported until every arm has every seed" in text
     assert "holds" not in text
+    assert "- Toy: the three-arm comparison is still running (5 of 6 held-out seeds landed in every arm)." in (
+        toy.parent.parent / "README.md").read_text()
 
 
 def test_a_document_without_the_block_is_one_line(toy, capsys):

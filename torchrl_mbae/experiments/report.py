@@ -4,6 +4,7 @@ A report file (``docs/results/report.yaml``) lists the sections, each a task run
 (:mod:`torchrl_mbae.experiments.protocol`) from one stated commit::
 
     document: ../results.md            # the page whose marked blocks the report rewrites
+    headline: ../../README.md          # optional: a page whose <!-- report:headline --> block gets one line a task
     sections:
       particle10d:
         title: 10-D particle world
@@ -19,8 +20,8 @@ For each section it reads the held-out curves and the tuning selection, checks e
 one line naming it), computes the three arms' IQMs and the three comparisons' probabilities of
 improvement with :func:`~torchrl_mbae.experiments.statistics.verdict`, draws the held-out curves, and
 rewrites the blocks between ``<!-- report:<section> -->`` and ``<!-- /report:<section> -->`` and the
-summary table between ``<!-- report:summary -->`` and ``<!-- /report:summary -->`` in the document.
-Everything outside the blocks is left as it is.
+summary table between ``<!-- report:summary -->`` and ``<!-- /report:summary -->`` in the document,
+and the one-line-a-task ``headline`` block of the README. Everything outside the blocks is left as it is.
 """
 from __future__ import annotations
 
@@ -189,6 +190,22 @@ def summary_rows(name: str, report: dict) -> list[str]:
     return ["| " + " | ".join(cells) + " |"]
 
 
+def headline(report: dict) -> str | None:
+    """One line for the README: the best-tuned arms' comparison on a task, or that it is still running."""
+    if report["commit"] is None:
+        return None
+    if not report["complete"]:
+        landed = min(len(seeds) for seeds in report["landed"].values())
+        return (f"- {report['title']}: the three-arm comparison is still running ({landed} of "
+                f"{len(report['heldout_seeds'])} held-out seeds landed in every arm).")
+    iqms = ", ".join(f"`{arm}` {_interval(report['arms'][arm]['final_iqm'])}" for arm in ARMS)
+    nudge, method = report["comparisons"][:2]
+    return (f"- {report['title']} ({_budget(report)}, {len(report['heldout_seeds'])} held-out seeds, each arm at "
+            f"its own tuned setting): the nudge **{nudge['final_verdict']}** (P {_interval(nudge['final_p'], 2)}), "
+            f"the whole method **{method['final_verdict']}** (P {_interval(method['final_p'], 2)}); "
+            f"final IQM {iqms}.")
+
+
 SUMMARY_HEADER = [
     "| task | budget | held-out seeds | IQM `cacla` | IQM `cacla_models` | IQM `cacla_mbae` "
     "| the nudge: P(`cacla_mbae` > `cacla_models`) | the whole method: P(`cacla_mbae` > `cacla`) |",
@@ -267,7 +284,7 @@ def replace_block(text: str, name: str, content: str) -> str:
     return pattern.sub(lambda match: match[1] + content.strip("\n") + "\n" + match[2], text, count=1)
 
 
-def _sections(report_path: Path) -> tuple[Path, list[_Section]]:
+def _sections(report_path: Path) -> tuple[Path, Path | None, list[_Section]]:
     data = yaml.safe_load(report_path.read_text())
     base = report_path.parent
     sections = [
@@ -277,7 +294,8 @@ def _sections(report_path: Path) -> tuple[Path, list[_Section]]:
                  reference=entry.get("reference"))
         for name, entry in data["sections"].items()
     ]
-    return base / data["document"], sections
+    readme = base / data["headline"] if data.get("headline") else None
+    return base / data["document"], readme, sections
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -286,9 +304,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--reps", type=int, default=10_000, help="bootstrap replications")
     args = parser.parse_args(argv)
     try:
-        document, sections = _sections(args.report)
+        document, readme, sections = _sections(args.report)
         text = document.read_text()
-        rows = []
+        readme_text = readme.read_text() if readme is not None else None
+        rows, headlines = [], []
         for section in sections:
             protocol = load_protocol(section.protocol_path)
             out = section.protocol_path.parent
@@ -297,12 +316,17 @@ def main(argv: list[str] | None = None) -> int:
             folder = os.path.relpath(out, document.parent)
             text = replace_block(text, section.name, section_markdown(report, protocol, folder))
             rows += summary_rows(section.name, report)
+            headlines += [line for line in [headline(report)] if line is not None]
         text = replace_block(text, "summary", "\n".join([*SUMMARY_HEADER, *rows]))
+        if readme_text is not None:
+            readme_text = replace_block(readme_text, "headline", "\n".join(headlines))
     except (ReportError, ValueError, OSError) as error:
         print(f"report: {error}", file=sys.stderr)
         return 1
     document.write_text(text)
-    print(f"wrote {document} ({len(sections)} sections)")
+    if readme is not None:
+        readme.write_text(readme_text)
+    print(f"wrote {document} ({len(sections)} sections)" + (f" and {readme}'s headline" if readme else ""))
     return 0
 
 
