@@ -240,7 +240,7 @@ def section_markdown(report: dict, protocol: Protocol, folder: str) -> str:
         for arm in protocol.arms:
             entry = report["tuning"].get(setting, {}).get(arm)
             text = "—" if entry is None else f"{entry['iqm']:.1f}" + (
-                "" if entry["seeds"] == len(protocol.tuning_seeds) else f" ({entry['seeds']} seeds)")
+                "" if entry["seeds"] == len(protocol.tuning_seeds) else f" ({entry['seeds']} of {len(protocol.tuning_seeds)} seeds)")
             if report["selection"].get(arm, {}).get("setting") == setting:
                 text = f"**{text}**"
             cells.append(text)
@@ -326,7 +326,8 @@ def main(argv: list[str] | None = None) -> int:
     document.write_text(text)
     if readme is not None:
         readme.write_text(readme_text)
-    print(f"wrote {document} ({len(sections)} sections)" + (f" and {readme}'s headline" if readme else ""))
+    print(f"wrote {os.path.relpath(document)} ({len(sections)} sections)"
+          + (f" and the headline of {os.path.relpath(readme)}" if readme else ""))
     return 0
 
 
