@@ -1,0 +1,25 @@
+# The 2D biped, three arms, each tuned by the same search and reported on held-out seeds:
+# python -m torchrl_mbae.experiments.protocol docs/results/biped2d_protocol/protocol.yaml --runs <runs> --jobs 2
+# Written before any of its runs. Its collector.total_frames wins over each preset's own; the
+# presets' annealing lengths stay their files'. The budget, 300k frames, is 12 % of the reference MBAE
+# file's 1,000 rounds of 5 episodes of 512 steps (2.56M frames) and 12 % of its CACLA file's 1,000
+# rounds of 10 episodes of 256 steps, also 2.56M.
+name: biped2d
+common: [collector.total_frames=300000, eval.every_frames=25000]
+# the arms differ in these keys alone: the models and DYNA (mbae.enabled), and the nudge (mbae.p > 0)
+arms:
+  cacla: [mbae.enabled=false]
+  cacla_models: [mbae.enabled=true, mbae.p=0]
+  cacla_mbae: [mbae.enabled=true]
+# the search, the same for every arm: the env's defaults, the reference code's CACLA file
+# (A_CACLA_PD.json) and its MBAE file (SMBAE_GAN.json); the MBAE arm keeps each setting's own p
+settings:
+  defaults: ['~env_algo', 'env=biped2d']
+  reference_cacla: ['~env_algo', '+experiment=biped2d_reference_cacla']
+  reference_mbae: ['~env_algo', '+experiment=biped2d_reference']
+tuning_seeds: [0, 1, 2]
+heldout_seeds: [100, 101, 102, 103, 104, 105, 106, 107, 108, 109]
+# a run's final score: the mean of its last 3 evaluations (250k-300k frames)
+last_k: 3
+# learning speed: a run's mean evaluation up to this frame (the area under its curve), fixed in advance
+early_up_to: 100000

@@ -1,0 +1,25 @@
+# Membrane move-to-target, three arms, each tuned by the same search and reported on held-out seeds:
+# python -m torchrl_mbae.experiments.protocol docs/results/membrane_target_protocol/protocol.yaml --runs <runs> --jobs 2
+# Written before any of its runs. Its collector.total_frames wins over each preset's own; the
+# presets' annealing lengths stay their files'. The budget, 300k frames, is 47 % of the reference MBAE
+# file's 500 rounds of 5 episodes of 256 steps (640k frames) and 47 % of its CACLA file's, the same
+# 640k.
+name: membrane_target
+common: [collector.total_frames=300000, eval.every_frames=25000]
+# the arms differ in these keys alone: the models and DYNA (mbae.enabled), and the nudge (mbae.p > 0)
+arms:
+  cacla: [mbae.enabled=false]
+  cacla_models: [mbae.enabled=true, mbae.p=0]
+  cacla_mbae: [mbae.enabled=true]
+# the search, the same for every arm: the env's defaults, the reference code's CACLA file
+# (MoveToTarget.json) and its MBAE file (SMBAE_GAN.json); the MBAE arm keeps each setting's own p
+settings:
+  defaults: ['~env_algo', 'env=membrane_target']
+  reference_cacla: ['~env_algo', '+experiment=membrane_target_reference_cacla']
+  reference_mbae: ['~env_algo', '+experiment=membrane_target_reference']
+tuning_seeds: [0, 1, 2]
+heldout_seeds: [100, 101, 102, 103, 104, 105, 106, 107, 108, 109]
+# a run's final score: the mean of its last 3 evaluations (250k-300k frames)
+last_k: 3
+# learning speed: a run's mean evaluation up to this frame (the area under its curve), fixed in advance
+early_up_to: 100000
