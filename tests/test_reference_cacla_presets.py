@@ -22,7 +22,7 @@ EXPECTED = {
         "exploration.schedule": "inverse_log", "exploration.initial_temperature": 1.25,
         "exploration.round_frames": 1000, "exploration.temperature_min": 0.35, "mbae.p": 0.2,
         "mbae.schedule": "linear", "mbae.action_lr_init": 0.2, "mbae.action_lr_end": 0.2, "mbae.step_scale": "range",
-        "world_model.lr": 1.0e-4,
+        "world_model.lr": 1.0e-4, "world_model.reward_lr": 1.0e-4, "algo.exploratory_only": True,
     },
     "biped2d": {
         "env.name": "biped2d", "algo.gamma": 0.95, "algo.target_update_interval": 500, "algo.weighting": "none",

@@ -14,8 +14,9 @@ algo:
   target_update_interval: 100  # steps_until_target_network_update
   # A_CACLA.trainActor weights the δ > 0 rows by δ / (1 − γ) (dont_use_advantage: false)
   weighting: td
-  # only_use_exp_actions_for_poli_updates is not set: the greedy rows train the actor too
-  exploratory_only: false
+  # only_use_exp_actions_for_poli_updates is not set, but A_CACLA.trainActor never reads it (its test sits
+  # in a string literal): the greedy rows never train the actor, whatever a file says
+  exploratory_only: true
 exploration:
   gate: temperature            # with probability τ the Gaussian sample, else the policy mean
   # annealing_schedule is not set: τ = initial_temperature / ln(round + 2), one round = 10 epochs of one
@@ -42,6 +43,7 @@ world_model:
   # train_gan and use_stochastic_forward_dynamics are not set: a deterministic forward model
   type: mse
   lr: 1.0e-4                   # fd_learning_rate
+  reward_lr: 1.0e-4            # fd_learning_rate: the reference trains its reward network at the same rate
 dyna:
   lr: 1.0e-4                   # learning_rate
 replay_buffer:
