@@ -66,7 +66,7 @@ EXPECTED = {
 DIFFERS = {
     "particle10d": ["algo.target_update_interval", "exploration.schedule", "mbae.p", "mbae.schedule",
                     "mbae.action_lr_init", "mbae.step_scale", "world_model.lr"],
-    "biped2d": ["algo.weighting", "exploration.schedule", "exploration.initial_temperature",
+    "biped2d": ["exploration.schedule", "exploration.initial_temperature",
                 "exploration.round_frames", "world_model.type"],
     # the two HalfCheetah files differ only in keys this schema maps alike (docs/results/halfcheetah_protocol)
     "halfcheetah": [],

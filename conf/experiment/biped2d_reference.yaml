@@ -13,6 +13,8 @@ algo:
   gamma: 0.95                  # discount_factor
   std: 0.15                    # exploration_rate, the Gaussian std per action half-range
   target_update_interval: 500  # steps_until_target_network_update
+  # dont_use_advantage: true: A_CACLA.trainActor gives every δ > 0 row the weight 1, not δ (the scheme's td)
+  weighting: none
 exploration:
   temperature_exponent: 2.5    # initial_temperature
   temperature_min: 0.25        # min_epsilon

@@ -4,8 +4,8 @@
 # composes this file first and then sets its own file's values (γ, the std, τ's schedule, p, the
 # networks, ...). Not meant to be used alone: it sets no env and no schedule lengths.
 algo:
-  # A_CACLA.trainActor weights the δ > 0 rows by δ / (1 − γ) (dont_use_advantage: false); its
-  # normalize_advantage: true is never read, so it stays off
+  # A_CACLA.trainActor weights the δ > 0 rows by δ / (1 − γ) where a file has dont_use_advantage: false
+  # (every MBAE file but the biped's); its normalize_advantage: true is never read, so it stays off
   weighting: td
   exploratory_only: true       # only_use_exp_actions_for_poli_updates
   target_update: hard          # steps_until_target_network_update (the interval is per env)
