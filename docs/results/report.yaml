@@ -1,0 +1,38 @@
+# The sections of docs/results.md that `python -m torchrl_mbae.experiments.report` regenerates from the
+# committed curves. Each names its protocol file and the commit every one of its runs must have run on a
+# clean checkout (null: not run yet). Budgets are in frames.
+document: ../results.md
+headline: ../../README.md
+sections:
+  particle10d:
+    title: 10-D particle world
+    protocol: particle10d_protocol/protocol.yaml
+    commit: 7c1c115159655eeecced3585a0f9b968e7a0a1b2
+    reference_frames: 500000          # the reference MBAE file's 500 rounds of 1,000 frames
+    random_return: -182.4             # docs/results/particle_reference.json, 200 episodes
+    reference: {return: -3.7, label: proportional controller}
+  biped2d:
+    title: 2D biped imitation
+    protocol: biped2d_protocol/protocol.yaml
+    commit: null
+    reference_frames: 2560000
+  halfcheetah:
+    title: HalfCheetah-v5
+    protocol: halfcheetah_protocol/protocol.yaml
+    commit: null
+    reference_frames: 2560000
+  membrane_target:
+    title: Membrane move-to-target
+    protocol: membrane_target_protocol/protocol.yaml
+    commit: null
+    reference_frames: 640000
+  reacher:
+    title: Reacher-v5
+    protocol: reacher_protocol/protocol.yaml
+    commit: null
+    reference_frames: 1280000
+  membrane_stack:
+    title: Membrane stack
+    protocol: membrane_stack_protocol/protocol.yaml
+    commit: null
+    reference_frames: 1280000
