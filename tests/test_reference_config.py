@@ -1,4 +1,4 @@
-"""The config keys of the reference scheme (issue 9) and the particle10d_reference preset."""
+"""The config keys of the reference scheme and the particle10d_reference preset."""
 import functools
 
 import pytest

@@ -1,4 +1,4 @@
-"""Training that fails loudly and loses nothing (issue 15): the divergence guard, safe loading,
+"""Training that fails loudly and loses nothing: the divergence guard, safe loading,
 stop signals and the update credit, resume's config check and its bit-for-bit guarantee, clear
 errors for bad checkpoints, devices and serial ports, and the protocol's overlong-piece error."""
 import logging

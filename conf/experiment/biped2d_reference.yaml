@@ -2,8 +2,8 @@
 # The reference code's CACLA + MBAE settings on the 2D biped:
 #   python train.py +experiment=biped2d_reference   (mbae.enabled=false: its CACLA arm, which differs in MBAE alone)
 # Facts from FracturedPlane/SMBAE settings/biped2dImitation/CACLA/SMBAE_GAN.json (docs/reference/biped2d_settings.md); each comment names
-# the original key. reference_mbae_scheme.yaml holds the values every MBAE file shares (issue 9's
-# scheme). The original ran the authors' own simulator (80-D state, 7-D action, 512-step episodes),
+# the original key. reference_mbae_scheme.yaml holds the values every MBAE
+# file shares. The original ran the authors' own simulator (80-D state, 7-D action, 512-step episodes),
 # so the episode length and action bounds stay this env's.
 defaults:
   - reference_mbae_scheme

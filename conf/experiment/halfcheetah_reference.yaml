@@ -2,10 +2,10 @@
 # The reference code's CACLA + MBAE settings on HalfCheetah:
 #   python train.py +experiment=halfcheetah_reference   (mbae.enabled=false: its CACLA arm, which differs in MBAE alone)
 # Facts from FracturedPlane/SMBAE settings/openAIGym/HalfCheeta2D/CACLA/SMBAE_GAN.json (docs/reference/halfcheetah_settings.md); each comment names
-# the original key. reference_mbae_scheme.yaml holds the values every MBAE file shares (issue 9's
-# scheme). The original ran Roboschool's HalfCheetah-v1 (512-step episodes); this env keeps
+# the original key. reference_mbae_scheme.yaml holds the values every MBAE
+# file shares. The original ran Roboschool's HalfCheetah-v1 (512-step episodes); this env keeps
 # Gymnasium's limits. num_mbae_steps is 8 there, iterated gradient steps from the same action;
-# one step here (iterating is issue 13's action optimisation).
+# one step here (iterating it is the action optimisation of docs/learners.md).
 defaults:
   - reference_mbae_scheme
   - override /env: halfcheetah

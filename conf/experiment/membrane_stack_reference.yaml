@@ -2,8 +2,8 @@
 # The reference code's CACLA + MBAE settings on the Membrane stack task:
 #   python train.py +experiment=membrane_stack_reference   (mbae.enabled=false: its CACLA arm, which differs in MBAE alone)
 # Facts from FracturedPlane/SMBAE settings/openAIGym/Membrane/Stack/CACLA/SMBAE_GAN_Worked.json (docs/reference/membrane_stack_settings.md); each comment names
-# the original key. reference_mbae_scheme.yaml holds the values every MBAE file shares (issue 9's
-# scheme). The original ran robotic-drl's Box2D task, which envs/membrane/ models.
+# the original key. reference_mbae_scheme.yaml holds the values every MBAE
+# file shares. The original ran robotic-drl's Box2D task, which envs/membrane/ models.
 defaults:
   - reference_mbae_scheme
   - override /env: membrane_stack

@@ -2,8 +2,8 @@
 # The reference code's CACLA + MBAE settings on Reacher:
 #   python train.py +experiment=reacher_reference   (mbae.enabled=false: its CACLA arm, which differs in MBAE alone)
 # Facts from FracturedPlane/SMBAE settings/openAIGym/Reacher2D/CACLA/SMBAE_GAN.json (docs/reference/reacher_settings.md); each comment names
-# the original key. reference_mbae_scheme.yaml holds the values every MBAE file shares (issue 9's
-# scheme). The original ran Roboschool's Reacher-v1 (256-step episodes); this env keeps
+# the original key. reference_mbae_scheme.yaml holds the values every MBAE
+# file shares. The original ran Roboschool's Reacher-v1 (256-step episodes); this env keeps
 # Gymnasium's 50.
 defaults:
   - reference_mbae_scheme

@@ -1,5 +1,5 @@
 # @package _global_
-# The reference code's CACLA + MBAE scheme (issue 9), shared by every <env>_reference preset: the
+# The reference code's CACLA + MBAE scheme, shared by every <env>_reference preset: the
 # choices that are the same in all of FracturedPlane/SMBAE's MBAE settings files. Each preset
 # composes this file first and then sets its own file's values (γ, the std, τ's schedule, p, the
 # networks, ...). Not meant to be used alone: it sets no env and no schedule lengths.
