@@ -19,7 +19,7 @@ from gymnasium.spaces import Box
 MODEL_PATH = Path(__file__).with_name("biped2d.xml")
 REFERENCE_PATH = Path(__file__).parent / "data" / "biped2d_reference.npz"
 
-#: Weights of the reward terms (the MBAE issue's pose / velocity / torque / root height split).
+#: Weights of the reward terms (the paper's pose / velocity / torque / root height split).
 REWARD_WEIGHTS = {"pose": 0.7, "velocity": 0.2, "torque": 0.05, "height": 0.05}
 #: The k of each term exp(-k * error^2). Pose and velocity use DeepMimic's joint-rotation (2) and
 #: joint-velocity (0.1) scales; height uses DeepMimic's centre-of-mass scale (10, error in metres);

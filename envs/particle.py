@@ -1,4 +1,4 @@
-"""N-dimensional particle navigation, the paper's scalability benchmark (DESIGN.md §6).
+"""N-dimensional particle navigation, the paper's scalability benchmark (docs/design.md, "Environments").
 
 A particle moves in the box ``[-bound, bound]^N`` towards a target. The whole batch is stepped in a
 handful of tensor operations, so thousands of environments run as one.

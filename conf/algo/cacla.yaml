@@ -1,2 +1,2 @@
-# CACLA (van Hasselt & Wiering): the schema's algo defaults are the paper's reference code's (DESIGN.md §5)
+# CACLA (van Hasselt & Wiering): the schema's algo defaults are the paper's reference code's (docs/design.md, "Learning")
 name: cacla

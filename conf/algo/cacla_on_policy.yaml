@@ -4,7 +4,7 @@
 # ON-POLICY (num_epochs full-batch steps per collected batch; the replay buffer only feeds the world model).
 # Exploration: the Gaussian policy's own sample, then MBAE on top of it (mbae.enabled).
 # MBAE's value: the critic V(s').
-# Defaults: the CACLA ones (the reference code's, DESIGN.md §5), with PPO's GAE λ and batch.
+# Defaults: the CACLA ones (the reference code's, docs/design.md, "Learning"), with PPO's GAE λ and batch.
 algo:
   name: cacla_on_policy
   gae_lambda: 0.95

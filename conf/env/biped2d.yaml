@@ -22,7 +22,7 @@ algo:
   # measured: it shortens open-loop reference tracking by ~11% (docs/environments.md)
   std: 0.2
 network:
-  # as for the other 6-actuator locomotion tasks: SAC's sizes, benchmarked in DESIGN.md §7
+  # as for the other 6-actuator locomotion tasks: SAC's sizes, benchmarked in docs/design.md, "Platform facts"
   actor_hidden: [256, 256]
   value_hidden: [256, 256]
 collector:

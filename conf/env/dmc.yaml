@@ -24,7 +24,7 @@ algo:
   # the pipeline's CACLA default (conf/algo/cacla.yaml), as a fraction of the action half-range
   std: 0.2
 network:
-  # as for halfcheetah: SAC's sizes, benchmarked in DESIGN.md §7
+  # as for halfcheetah: SAC's sizes, benchmarked in docs/design.md, "Platform facts"
   actor_hidden: [256, 256]
   value_hidden: [256, 256]
 collector:

@@ -1,7 +1,7 @@
 # @package _global_
 # Gymnasium HalfCheetah-v5 (MuJoCo), one of the paper's Gym benchmarks (paper §Results, "Gym and
 # Membrane Robot Examples"). 17-D observation, 6-D action in [-1, 1].
-# The paper and DESIGN.md give no per-env hyperparameters; where each value comes from is noted
+# The paper gives no per-env hyperparameters; where each value comes from is noted
 # beside it and tabulated in docs/environments.md.
 env:
   name: halfcheetah
@@ -22,7 +22,7 @@ algo:
   # the pipeline's CACLA default (conf/algo/cacla.yaml), as a fraction of the action half-range
   std: 0.2
 network:
-  # the hidden sizes SAC used on every MuJoCo task, and that DESIGN.md §7 benchmarks
+  # the hidden sizes SAC used on every MuJoCo task, and that docs/design.md, "Platform facts" benchmarks
   actor_hidden: [256, 256]
   value_hidden: [256, 256]
 collector:

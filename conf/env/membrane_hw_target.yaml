@@ -1,5 +1,5 @@
 # @package _global_
-# Membrane robot hardware, move-to-target (DESIGN.md §6, docs/hardware.md): the spaces of
+# Membrane robot hardware, move-to-target (docs/design.md, "Environments", docs/hardware.md): the spaces of
 # membrane_target, so that a policy trained there transfers:
 #   python train.py env=membrane_hw_target env.port=/dev/serial/by-id/... init_from=<sim run dir>
 # env.port=emulator starts the device emulator (MuJoCo behind a pseudo-terminal) for a dry run.

@@ -1,5 +1,5 @@
 # @package _global_
-# Membrane robot, stack one box on the other (MuJoCo; DESIGN.md §6, docs/membrane.md).
+# Membrane robot, stack one box on the other (MuJoCo; docs/design.md, "Environments", docs/membrane.md).
 # 20-D observation (with the boxes' face angles), 5-D action; terminates when stacked at rest.
 env:
   name: membrane_stack

@@ -1,5 +1,5 @@
 # @package _global_
-# Membrane robot, move-to-target (MuJoCo; DESIGN.md §6, docs/membrane.md): juggle a light ball
+# Membrane robot, move-to-target (MuJoCo; docs/design.md, "Environments", docs/membrane.md): juggle a light ball
 # to a random target with five velocity-commanded pins. 16-D observation, 5-D action.
 env:
   name: membrane_target

@@ -1,5 +1,5 @@
 # @package _global_
-# N-D particle navigation (DESIGN.md §6), the paper's 10-D scalability benchmark.
+# N-D particle navigation (docs/design.md, "Environments"), the paper's 10-D scalability benchmark.
 env:
   name: particle
   backend: particle

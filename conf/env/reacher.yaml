@@ -1,7 +1,7 @@
 # @package _global_
 # Gymnasium Reacher-v5 (MuJoCo), one of the paper's Gym benchmarks (paper §Results, "Gym and
 # Membrane Robot Examples"): bring a two-link arm's tip to a random target. 10-D observation,
-# 2-D action in [-1, 1]. The paper and DESIGN.md give no per-env hyperparameters; where each
+# 2-D action in [-1, 1]. The paper gives no per-env hyperparameters; where each
 # value comes from is noted beside it and tabulated in docs/environments.md.
 env:
   name: reacher

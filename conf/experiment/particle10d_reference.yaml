@@ -1,10 +1,9 @@
 # @package _global_
 # The reference code's CACLA + MBAE settings on the 10-D particle world:
-# `python train.py +experiment=particle10d_reference`. Its CACLA arm is the same file with
-# `mbae.enabled=false`, so the two arms differ in MBAE alone (the paper's own CACLA file differed in
-# more; docs/results.md). Each value names the key of FracturedPlane/SMBAE's
+# `python train.py +experiment=particle10d_reference` (the paper's own CACLA file, which differs in more
+# than MBAE, is particle10d_reference_cacla.yaml). Each value names the key of FracturedPlane/SMBAE's
 # settings/particleSim/CACLA/10D/SMBAE_GAN_10D.json it comes from (all of them:
-# shared/reference/particle10d_settings.md); reference_mbae_scheme.yaml holds the values every
+# docs/reference/particle10d_settings.md); reference_mbae_scheme.yaml holds the values every
 # MBAE file shares. Keys not set here keep the defaults (env: particle, 10-D, hidden position;
 # world_model: gan; one update per 8 frames, the reference's sim_action_per_training_update: 8).
 defaults:

@@ -48,7 +48,7 @@ def main(total_frames: int = 3_200, updates_per_batch: int = 80, lr: float = 1e-
     )
     qvalue = make_qvalue_network(obs_dim, action_dim, hidden_sizes=(64, 64))
     td3 = TD3Loss(actor, qvalue, action_spec=action_spec, num_qvalue_nets=2, policy_noise=0.2, noise_clip=0.5)
-    # the reference code's discount on the particle world (DESIGN.md §5); TorchRL's sota TD3 uses 0.99
+    # the reference code's discount on the particle world (docs/design.md, "Learning"); TorchRL's sota TD3 uses 0.99
     td3.make_value_estimator(gamma=0.8)
     target_update = SoftUpdate(td3, eps=0.995)
     world_model = DeterministicDynamicsModel(DenseNetMLP(obs_dim + action_dim, obs_dim, num_cells=(64, 64)))

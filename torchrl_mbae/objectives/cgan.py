@@ -30,13 +30,13 @@ class ConditionalGANLoss(LossModule):
     reward as the real target; that was a bug.) The MSE is averaged over the
     observation's dimensions, the scores over their (single) dimension.
 
-    Which term λ weights: DESIGN.md states the generator loss as
+    Which term λ weights: docs/design.md states the generator loss as
     ``MSE + λ·adversarial`` with λ ≈ 0.1 (what the reference code amounts to);
     pix2pix writes it as ``adversarial + λ'·MSE``. The two are the same
     objective up to an overall factor when ``λ' = 1/λ``, and Adam is
     insensitive to such a factor. This class exposes both weights,
     ``mse_coeff`` (``c_mse``, default 1) and ``adversarial_coeff`` (``c_adv``,
-    default 0.1), which gives DESIGN.md's form.
+    default 0.1), which gives that form.
 
     Gradients are separated so the two losses can go to two optimizers (or be
     summed): ``loss_generator`` reaches only the generator's parameters (the

@@ -173,7 +173,7 @@ class EnvConfig:
 
 @dataclass
 class AlgoConfig:
-    """The learner (``conf/algo/<name>.yaml``). CACLA's values are the paper's reference code's (DESIGN.md §5)."""
+    """The learner (``conf/algo/<name>.yaml``). CACLA's values are the paper's reference code's (docs/design.md, "Learning")."""
 
     name: str = key("cacla", OneOf(tuple(LEARNERS)))
     gamma: float = key(0.99, UNIT)
@@ -231,7 +231,7 @@ class ExplorationConfig:
 
 @dataclass
 class MBAEConfig:
-    """Model-Based Action Exploration (DESIGN.md §4): with probability ``p``, the policy's action is
+    """Model-Based Action Exploration (docs/design.md, "MBAE, precisely"): with probability ``p``, the policy's action is
     moved along the gradient of V(world_model(s, a)) with respect to a. Ignored when ``enabled`` is false."""
 
     enabled: bool = key(True)
@@ -268,7 +268,7 @@ class MBAEConfig:
 
 @dataclass
 class WorldModelConfig:
-    """The world model MBAE differentiates (DESIGN.md §5); read only with ``mbae.enabled``.
+    """The world model MBAE differentiates (docs/design.md, "Learning"); read only with ``mbae.enabled``.
 
     ``gan`` is SMBAE's conditional GAN G(s, a, η) with a least-squares discriminator D(s, a, s');
     ``mse`` is s' = s + f(s, a) trained by MSE, which ignores the ``gan``-only keys."""
@@ -299,7 +299,7 @@ class WorldModelConfig:
 
 @dataclass
 class DynaConfig:
-    """DYNA (DESIGN.md §5): an extra critic step on world-model next states, towards the critic's own
+    """DYNA (docs/design.md, "Learning"): an extra critic step on world-model next states, towards the critic's own
     target network; only with ``mbae.enabled``."""
 
     # every `every` agent updates (the reference code: 5); 0 turns it off
