@@ -30,7 +30,7 @@ REWARD_SCALES = {"pose": 2.0, "velocity": 0.1, "torque": 1.0, "height": 10.0}
 class BipedReference:
     """One cycle of a periodic reference motion, as frames at uniform phases.
 
-    The file (written by ``torchrl_mbae.experiments.make_biped_reference``) holds ``phase``
+    The file (written by ``research.make_biped_reference``) holds ``phase``
     (``N + 1`` values from 0 to 1), ``qpos`` and ``qvel`` (one row per phase, in the biped model's
     coordinates) and ``period`` (seconds). Row ``N`` repeats row 0, except that the root has moved
     forward by one stride.

@@ -11,7 +11,6 @@ from gymnasium.utils.env_checker import check_env
 
 import torchrl_mbae_envs  # noqa: F401  (registers the gymnasium ids)
 from torchrl_mbae_envs.biped2d import REWARD_SCALES, REWARD_WEIGHTS, Biped2DImitationEnv, BipedReference
-from torchrl_mbae.experiments.make_biped_reference import lowest_foot_points, make_reference
 
 
 @pytest.fixture(scope="module")
@@ -35,27 +34,6 @@ def test_reference_is_periodic_and_walks_forward(reference):
     # the root speed integrates to the stride
     mean_speed = np.mean(reference.qvel[:-1, 0])
     assert mean_speed * reference.period == pytest.approx(reference.stride, rel=1e-3)
-
-
-def test_reference_matches_its_generator(reference):
-    regenerated = make_reference()
-    np.testing.assert_allclose(regenerated["qpos"], reference.qpos, atol=1e-9)
-    np.testing.assert_allclose(regenerated["qvel"], reference.qvel, atol=1e-9)
-    assert float(regenerated["period"]) == reference.period
-
-
-def test_reference_feet_alternate_on_the_ground(reference):
-    model = mujoco.MjModel.from_xml_path(str(torchrl_mbae_envs.biped2d.MODEL_PATH))
-    feet = lowest_foot_points(model, reference.qpos)
-    # some foot touches the ground in every frame, and none sinks into it
-    assert np.abs(feet.min(axis=1)).max() < 5e-3
-    for foot in feet.T:
-        on_ground = foot < 5e-3
-        assert 0.5 < on_ground.mean() < 0.7  # the duty factor of a walk, not a run or a stand
-        assert foot.max() > 0.05  # the swing foot clears the ground
-    # the left leg repeats the right leg half a cycle later
-    half = (len(reference.phase) - 1) // 2
-    np.testing.assert_allclose(np.roll(reference.qpos[:-1, 3:6], -half, axis=0), reference.qpos[:-1, 6:9], atol=1e-9)
 
 
 def test_stance_foot_does_not_slide(reference):

@@ -2,7 +2,9 @@
 import pytest
 import torch
 
-from torchrl_mbae.experiments.delta_bias import discounted_return, filter_statistics, main
+from research.delta_bias import discounted_return, filter_statistics, main
+
+pytestmark = pytest.mark.research
 
 
 def test_discounted_return_stops_at_the_first_termination():

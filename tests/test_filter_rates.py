@@ -2,7 +2,9 @@ import json
 
 import pytest
 
-from torchrl_mbae.experiments.filter_rates import ROW_KINDS, STATISTICS, filter_rates, main
+from research.filter_rates import ROW_KINDS, STATISTICS, filter_rates, main
+
+pytestmark = pytest.mark.research
 
 
 def _write_run(run_dir, values_by_kind, *, early=5.0):

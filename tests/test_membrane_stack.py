@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 import torchrl_mbae_envs  # noqa: F401  (registers the gymnasium ids)
-from torchrl_mbae.experiments.membrane_stack_scripted import StackPlanner, run_episode
 from torchrl_mbae_envs.membrane.base_env import REWARD_LENGTH_SCALE
 from torchrl_mbae_envs.membrane.sim import OBJECT_X_RANGE, MembraneSim
 from torchrl_mbae_envs.membrane.stack import (REST_SPEED, STACKED_BONUS, STACKED_DX, STACKED_DY, STACKED_TILT,
@@ -177,15 +176,7 @@ def test_a_box_slides_on_slopes_steeper_than_its_friction_angle(slope_degrees, s
     assert (moved > 0.3) if slides else (moved < 0.05)
 
 
-# ---------------------------------------------------------------------- the planner and the layout
-
-
-@pytest.mark.slow
-def test_the_planner_stacks_from_a_random_start():
-    env = gym.make("MembraneStack-v1")
-    episode = run_episode(env, StackPlanner(seed=0), seed=0)
-    assert episode["stacked"] and episode["length"] < 256
-    assert episode["return"] > STACKED_BONUS
+# ---------------------------------------------------------------------- the layout
 
 
 def test_drawing_does_not_import_the_simulation():

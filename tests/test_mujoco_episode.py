@@ -12,21 +12,23 @@ from matplotlib.figure import Figure
 from torchrl.envs import GymEnv, TransformedEnv
 from torchrl.envs.utils import RandomPolicy
 
-from torchrl_mbae.experiments import mujoco_episode
-from torchrl_mbae.experiments.mujoco_episode import (
+from research import mujoco_episode
+from research.mujoco_episode import (
     draw_geoms,
     geom_outline,
     record_episode,
     segment_ends,
     simulator_of,
 )
-from torchrl_mbae.experiments.policy_comparison import terminations_by_start, zero_actions
+from research.policy_comparison import terminations_by_start, zero_actions
 from torchrl_mbae.pipeline.compose import compose_config
 from torchrl_mbae.pipeline.env import make_env
 from torchrl_mbae.pipeline.evaluate import evaluate
 from torchrl_mbae.pipeline.load import load_run
 from torchrl_mbae.pipeline.trainer import Trainer
 from torchrl_mbae_envs.particle import ParticleEnv
+
+pytestmark = pytest.mark.research
 
 # A capsule in a body turned 90 degrees about y, which maps a local (a, b, c) to (c, b, -a): its
 # ends (0, 0, 0) and (0.3, 0.2, 0.4) lie at the body's position plus (0, 0, 0) and (0.4, 0.2, -0.3).

@@ -6,7 +6,7 @@ import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
 
-from torchrl_mbae.experiments.particle_diagnostics import (
+from research.particle_diagnostics import (
     action_jacobian,
     alignment,
     diagnose,
@@ -23,6 +23,8 @@ from torchrl_mbae.pipeline.load import load_run, run_config
 from torchrl_mbae_envs.particle import ParticleEnv
 
 from conftest import train_tiny_2d
+
+pytestmark = pytest.mark.research
 
 
 def test_alignment_of_a_move_toward_the_target_and_away_from_it():

@@ -5,10 +5,12 @@ import numpy as np
 import pytest
 import torch
 
-from torchrl_mbae.experiments.particle_figure import grid_positions, main, plane_fields
+from research.particle_figure import grid_positions, main, plane_fields
 from torchrl_mbae.pipeline.load import load_run
 
 from conftest import train_tiny_2d
+
+pytestmark = pytest.mark.research
 
 def test_grid_covers_the_plane_row_by_row():
     grid = grid_positions(2.0, 5)

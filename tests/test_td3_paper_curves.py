@@ -3,7 +3,9 @@ import numpy as np
 import pytest
 
 from torchrl_mbae.experiments.statistics import read_curves_dir
-from torchrl_mbae.experiments.td3_paper_curves import EVAL_EVERY, main
+from research.td3_paper_curves import EVAL_EVERY, main
+
+pytestmark = pytest.mark.research
 
 
 def test_the_paper_curves_round_trip_into_an_arm_cut_at_the_budget(tmp_path):

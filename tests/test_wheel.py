@@ -6,7 +6,12 @@ import subprocess
 import sys
 import sysconfig
 import venv
+import zipfile
 from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.integration
 
 REPO = Path(__file__).resolve().parents[1]
 # what a clone holds besides the sources
@@ -28,6 +33,12 @@ def test_the_installed_wheel_trains_from_any_directory(tmp_path):
     run(sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", tmp_path / "dist", ".",
         cwd=source)
     (wheel,) = (tmp_path / "dist").glob("torchrl_mbae-*.whl")
+    # the library and its analysis tools, without the studies of research/ or the benchmarks
+    packages = {name.split("/")[0] for name in zipfile.ZipFile(wheel).namelist() if "/" in name}
+    assert {"torchrl_mbae", "torchrl_mbae_envs"} <= packages and not packages & {"research", "benchmarks", "tests"}
+    tools = {Path(name).stem for name in zipfile.ZipFile(wheel).namelist()
+             if name.startswith("torchrl_mbae/experiments/")}
+    assert tools == {"__init__", "plot_curves", "protocol", "report", "scalar_curves", "statistics", "sweep"}
 
     # a fresh venv that sees this one's packages (torch, torchrl, ...) but not its editable install
     environment = tmp_path / "venv"

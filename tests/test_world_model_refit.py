@@ -6,8 +6,8 @@ import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
 
-from torchrl_mbae.experiments.particle_diagnostics import diagnose, jacobian_cosine, refused_moves
-from torchrl_mbae.experiments.world_model_refit import (
+from research.particle_diagnostics import diagnose, jacobian_cosine, refused_moves
+from research.world_model_refit import (
     WORLD_MODEL_MEASURES,
     main,
     refit_world_model,
@@ -17,6 +17,8 @@ from torchrl_mbae.experiments.world_model_refit import (
 from torchrl_mbae.pipeline.compose import compose_config
 
 from conftest import train_tiny_2d
+
+pytestmark = pytest.mark.research
 
 torch.set_num_threads(1)
 

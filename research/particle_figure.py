@@ -17,7 +17,7 @@ left blank.
 
 Usage::
 
-    python -m torchrl_mbae.experiments.particle_figure --run outputs/particle2d \\
+    python -m research.particle_figure --run outputs/particle2d \\
         --out docs/img/particle2d_fig2.png
 """
 from __future__ import annotations
@@ -30,7 +30,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from torchrl_mbae.experiments.particle_states import observation_norm, place, step
+from research.particle_states import observation_norm, place, step
 from torchrl_mbae.pipeline.load import load_run
 
 __all__ = ["grid_positions", "plane_fields", "policy_path", "main"]

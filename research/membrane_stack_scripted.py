@@ -9,7 +9,7 @@ reachable from the task's random starts within an episode, and how.
 The script runs it on episodes of the gymnasium env, prints the stacking share, writes the
 numbers to a JSON file and a strip of state-drawn frames of one stacked episode to a PNG::
 
-    python -m torchrl_mbae.experiments.membrane_stack_scripted --episodes 10 \\
+    python -m research.membrane_stack_scripted --episodes 10 \\
         --out docs/img/membrane_stack_scripted.png --json docs/img/membrane_stack_scripted.json
 """
 from __future__ import annotations
@@ -159,7 +159,7 @@ def main(argv: list[str] | None = None) -> dict:
         episodes.append(episode)
         print(json.dumps(episode), flush=True)
     share = sum(e["stacked"] for e in episodes) / len(episodes)
-    result = {"command": "python -m torchrl_mbae.experiments.membrane_stack_scripted " + " ".join(argv or []),
+    result = {"command": "python -m research.membrane_stack_scripted " + " ".join(argv or []),
               "planner": {"knots": planner.knots, "hold": planner.hold, "population": planner.population,
                           "elites": planner.elites, "iterations": planner.iterations},
               "stacked_share": share, "strip_seed": strip_seed, "picture": str(args.out), "episodes": episodes}

@@ -5,14 +5,14 @@ with MBAE logs, per update, the share of positive ``δ`` among the batch's rows 
 (``cacla/positive_td_fraction_{mbae,gaussian,greedy}``) and their mean ``δ``
 (``cacla/td_error_mean_*``). This averages them over the updates after ``--from-frames`` in
 every run given, and prints a table of the mean over runs with its range. It is the cheap
-counterpart, on any env, of :mod:`~torchrl_mbae.experiments.delta_bias` (which needs an env that
+counterpart, on any env, of :mod:`~research.delta_bias` (which needs an env that
 can be placed at a state, to tell whether an accepted action was really better): MBAE's actions
 are chosen to raise ``V(f(s, a))``, so they should pass the filter more often than Gaussian ones.
 Whether that is justified, this cannot tell.
 
 Usage::
 
-    python -m torchrl_mbae.experiments.filter_rates <run dir> [<run dir> ...] --json out.json
+    python -m research.filter_rates <run dir> [<run dir> ...] --json out.json
 """
 from __future__ import annotations
 

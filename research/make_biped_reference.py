@@ -19,7 +19,7 @@ leave kinks), and every velocity is the exact derivative of the filtered curves.
 ``num_frames + 1`` frames at uniform phases in [0, 1]; the last frame is the first one advanced by
 one stride, so the cycle closes exactly.
 
-In a clone, ``python -m torchrl_mbae.experiments.make_biped_reference --output
+In a clone, ``python -m research.make_biped_reference --output
 envs/data/biped2d_reference.npz --img-dir docs/img`` rewrites the data file and the pictures
 ``biped2d_reference_*.png``.
 """
@@ -33,7 +33,7 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from torchrl_mbae_envs.biped2d import MODEL_PATH, REFERENCE_PATH, Biped2DImitationEnv, BipedReference
-from torchrl_mbae.experiments.mujoco_episode import segment_ends
+from research.mujoco_episode import segment_ends
 
 GAIT_PERIOD_S = 1.0  # a cadence of 120 steps per minute, normal for adults
 STRIDE_M = 1.0  # two steps; 1 m/s, a slow adult walk
@@ -236,7 +236,7 @@ def make_reference(*, num_frames: int = 200, harmonics: int = 16, grid: int = 20
         "period": np.array(GAIT_PERIOD_S),
         "joint_names": np.array([model.joint(j).name for j in range(model.njnt)]),
         "source": np.array("Hand-authored pelvis and foot trajectories with two-link inverse "
-                           "kinematics; see torchrl_mbae/experiments/make_biped_reference.py."),
+                           "kinematics; see research/make_biped_reference.py."),
     }
 
 

@@ -9,7 +9,7 @@ up to a frame budget, so that :mod:`~torchrl_mbae.experiments.plot_curves` treat
 Usage::
 
     git clone https://github.com/sfujim/TD3 /tmp/TD3   # or any copy of its learning_curves/ folder
-    python -m torchrl_mbae.experiments.td3_paper_curves /tmp/TD3/learning_curves/HalfCheetah \\
+    python -m research.td3_paper_curves /tmp/TD3/learning_curves/HalfCheetah \\
         --up-to 100000 --out docs/results/td3_halfcheetah/curves
 """
 from __future__ import annotations

@@ -7,14 +7,14 @@ that refuse it, so a model fitted to a replay whose large actions were mostly re
 actions do little, at accepted moves too. This refits the world model from scratch, as the run built it
 (``world_model.*``, its batch size and its optimiser), on the run's last replay buffer: once on every row
 and once on the rows whose move was accepted. Each refit model then stands in for the run's own in
-:func:`~torchrl_mbae.experiments.particle_diagnostics.diagnose`, whose ``cos_world_model_*`` and
+:func:`~research.particle_diagnostics.diagnose`, whose ``cos_world_model_*`` and
 ``cos_mbae_delta`` measures it reports, beside the run's own model's.
 
 It also reports the replay's refused share by the action's mean ``|a|``.
 
 Usage::
 
-    python -m torchrl_mbae.experiments.world_model_refit <runs>/td3_particle_seed0_again/td3_mbae_gan/seed_0 \\
+    python -m research.world_model_refit <runs>/td3_particle_seed0_again/td3_mbae_gan/seed_0 \\
         --updates 20000 --seeds 0 1 2 --out docs/results/td3_particle/world_model_refit.json
 """
 from __future__ import annotations
@@ -29,7 +29,7 @@ from omegaconf import DictConfig
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
-from torchrl_mbae.experiments.particle_diagnostics import diagnose, refused_moves
+from research.particle_diagnostics import diagnose, refused_moves
 from torchrl_mbae.pipeline.builders.common import make_replay_buffer
 from torchrl_mbae.pipeline.builders.mbae import make_world_model
 from torchrl_mbae.pipeline.checkpoint import load_checkpoint

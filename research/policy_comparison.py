@@ -1,7 +1,7 @@
 """A run's trained policy against uniformly random and zero actions over the same episodes, and a picture of one.
 
-The shared part of :mod:`~torchrl_mbae.experiments.membrane_episode` and
-:mod:`~torchrl_mbae.experiments.mujoco_episode`: each brings its own way of picturing an episode (a
+The shared part of :mod:`~research.membrane_episode` and
+:mod:`~research.mujoco_episode`: each brings its own way of picturing an episode (a
 ``PictureWriter``) and this module does the rest. It loads a ``train.py`` run with
 :func:`torchrl_mbae.pipeline.load.load_run`, evaluates the deterministic trained policy, uniformly
 random actions and zero actions over the same episodes (the pipeline's

@@ -24,7 +24,7 @@ Gaussian rows'.
 
 Usage::
 
-    python -m torchrl_mbae.experiments.delta_bias --run outputs/particle10d/cacla_mbae/seed_0 \\
+    python -m research.delta_bias --run outputs/particle10d/cacla_mbae/seed_0 \\
         --out docs/results/particle10d_reference/delta_bias.json
 """
 from __future__ import annotations
@@ -37,7 +37,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from torchrl_mbae.experiments.particle_states import place, step
+from research.particle_states import place, step
 from torchrl_mbae.pipeline.builders.common import make_reward_scaling
 from torchrl_mbae.pipeline.load import load_run
 

@@ -6,7 +6,7 @@ above. Evaluated like the pipeline evaluates (``torchrl_mbae.pipeline.evaluate``
 
 Usage::
 
-    python -m torchrl_mbae.experiments.particle_reference_returns --out docs/results/particle_reference.json
+    python -m research.particle_reference_returns --out docs/results/particle_reference.json
 """
 from __future__ import annotations
 

@@ -2,14 +2,14 @@
 
 Loads a ``train.py`` run with :func:`torchrl_mbae.pipeline.load.load_run`, evaluates the
 deterministic policy, uniformly random actions and zero actions over the same episodes (the
-pipeline's evaluation, same seeds; :func:`~torchrl_mbae.experiments.policy_comparison.compare_with_baselines`),
+pipeline's evaluation, same seeds; :func:`~research.policy_comparison.compare_with_baselines`),
 prints them, and writes a PNG strip of state-drawn frames (every ``--every``-th step of one
 deterministic episode). Writes the numbers to a JSON file beside the PNG. ``terminated`` in them
 is the share of episodes that ended by termination: in the stack task, stacked.
 
 Usage::
 
-    python -m torchrl_mbae.experiments.membrane_episode <run dir> --out docs/img/membrane_target_trained.png
+    python -m research.membrane_episode <run dir> --out docs/img/membrane_target_trained.png
 """
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ import torch
 from omegaconf import DictConfig
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from torchrl_mbae.experiments.policy_comparison import add_comparison_arguments, compare_with_baselines
+from research.policy_comparison import add_comparison_arguments, compare_with_baselines
 
 
 def episode_strip(env, policy, *, every: int, steps: int, width: int = 240, height: int = 300) -> np.ndarray:

@@ -37,7 +37,7 @@ For each run directory (loaded with :func:`torchrl_mbae.pipeline.load.load_run`)
 
 Usage::
 
-    python -m torchrl_mbae.experiments.particle_diagnostics outputs/sweeps/particle10d/*/seed_0 \\
+    python -m research.particle_diagnostics outputs/sweeps/particle10d/*/seed_0 \\
         --out docs/results/particle10d/diagnostics.json
 """
 from __future__ import annotations

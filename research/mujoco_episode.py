@@ -1,10 +1,10 @@
 """A trained policy on a MuJoCo task against random and zero actions, and a picture strip of one episode.
 
-The MuJoCo counterpart of :mod:`~torchrl_mbae.experiments.membrane_episode`, for ``env=halfcheetah``
+The MuJoCo counterpart of :mod:`~research.membrane_episode`, for ``env=halfcheetah``
 (HalfCheetah-v5), ``env=reacher`` (Reacher-v5), ``env=biped2d`` (Biped2DImitation-v0) and ``env=dmc``
 (dm_control) runs. The numbers (the deterministic trained policy, uniformly random actions and zero
 actions over the same episodes) come from
-:func:`~torchrl_mbae.experiments.policy_comparison.compare_with_baselines`, which prints them and
+:func:`~research.policy_comparison.compare_with_baselines`, which prints them and
 writes them to a JSON file beside the PNG.
 
 The picture needs no OpenGL: every ``--every``-th step of one deterministic episode, up to
@@ -15,7 +15,7 @@ line; the Reacher (and dm_control's other tasks in the ground plane) is seen fro
 
 Usage::
 
-    python -m torchrl_mbae.experiments.mujoco_episode <run dir> --out docs/img/halfcheetah_trained.png [--episodes 10] [--every 25] [--seed 3] [--frames 8]
+    python -m research.mujoco_episode <run dir> --out docs/img/halfcheetah_trained.png [--episodes 10] [--every 25] [--seed 3] [--frames 8]
 """
 from __future__ import annotations
 
@@ -37,7 +37,7 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import EnvBase, TransformedEnv
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from torchrl_mbae.experiments.policy_comparison import add_comparison_arguments, compare_with_baselines
+from research.policy_comparison import add_comparison_arguments, compare_with_baselines
 
 __all__ = ["PLANES", "Simulator", "draw_geoms", "draw_strip", "geom_colour", "geom_outline", "is_visible",
            "record_episode", "segment_ends", "simulator_of", "view_plane", "write_episode_strip"]
