@@ -53,6 +53,7 @@ from torchrl_mbae.pipeline.builders.common import make_adam
 from torchrl_mbae.pipeline.compose import compose_config
 from torchrl_mbae.pipeline.env import make_env
 from torchrl_mbae.pipeline.loss_step import LossStep
+from torchrl_mbae.pipeline.threads import keep_num_threads
 from torchrl_mbae.pipeline.trainer import Trainer
 
 PARTS = ("policy", "pipeline", "collector", "update")
@@ -85,11 +86,11 @@ def collector_rates(env, policy, *, frames: int, frames_per_batch: int, num_thre
         (['cpu', 'wall'], True)
     """
     # a previous collector closed the env, and TorchRL's SerialEnv.close raised the thread count
-    torch.set_num_threads(num_threads)
-    collector = Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=frames,
-                          exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False)
-    seconds = timed(lambda: [None for _ in collector])
-    collector.shutdown()
+    with keep_num_threads(num_threads):
+        collector = Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=frames,
+                              exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False)
+        seconds = timed(lambda: [None for _ in collector])
+        collector.shutdown()
     return {clock: frames / value for clock, value in seconds.items()}
 
 

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import pytest
 
+from torchrl_mbae.pipeline.threads import keep_num_threads
+
 REPO = Path(__file__).resolve().parents[1]
 # a small, fast 10-D particle run: 3 batches of 500 frames, the first of random actions; the
 # pipeline tests change single keys with short_run(...)
@@ -24,6 +26,13 @@ SHORT_RUN = {
     "env.obs_norm_init_steps": 200,
     "progress_bar": "false",
 }
+
+
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    """Every test at one torch thread, as the trainer runs, whatever an earlier test's TorchRL shutdown left."""
+    with keep_num_threads(1):
+        yield
 
 
 def short_run(changes: dict[str, object] | None = None) -> list[str]:

@@ -10,8 +10,6 @@ from torchrl.envs import TransformedEnv
 from torchrl_mbae.transforms import bounds_to_loc_scale, observation_norm_from_bounds, reward_scaling_from_bounds
 from torchrl_mbae_envs.particle import ParticleEnv
 
-torch.set_num_threads(1)
-
 
 def test_loc_scale_maps_the_bounds_to_minus_one_and_one():
     low, high = torch.tensor([-8.0, 0.0, 2.0]), torch.tensor([8.0, 1.0, 10.0])

@@ -21,8 +21,6 @@ from torchrl.modules import ProbabilisticActor
 
 from torchrl_mbae.modules import MBAEExploration
 
-torch.set_num_threads(1)
-
 
 class LinearWorld(nn.Module):
     """s' = s + a W^T, W = I initially: a parameter so gradient leaks can be seen."""

@@ -21,8 +21,6 @@ from torchrl_mbae.modules import (
 )
 from torchrl_mbae.modules.value import make_value_network
 
-torch.set_num_threads(1)
-
 DIM, NOISE_DIM = 4, 3
 
 

@@ -10,8 +10,6 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from torchrl_mbae.modules import GaussianHead, make_gaussian_actor, make_value_network
 
-torch.set_num_threads(1)
-
 SPEC = Bounded(-1.0, 1.0, shape=(10,))
 
 

@@ -20,8 +20,6 @@ from torchrl_mbae.modules import (
     make_gaussian_actor,
 )
 
-torch.set_num_threads(1)
-
 DIM = 4
 
 

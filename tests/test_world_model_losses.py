@@ -24,8 +24,6 @@ from torchrl_mbae.objectives import (
     WorldModelLoss,
 )
 
-torch.set_num_threads(1)
-
 # DynaValueLoss has target parameters; most tests here attach no updater on purpose.
 pytestmark = pytest.mark.filterwarnings("ignore:No target network updater:UserWarning")
 

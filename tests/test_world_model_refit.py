@@ -20,8 +20,6 @@ from conftest import train_tiny_2d
 
 pytestmark = pytest.mark.research
 
-torch.set_num_threads(1)
-
 
 def test_refused_share_by_action_bins_the_rows_by_their_mean_abs_action():
     observation = torch.zeros(4, 2)

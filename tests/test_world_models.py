@@ -16,8 +16,6 @@ from torchrl_mbae.modules import (
     RewardModel,
 )
 
-torch.set_num_threads(1)
-
 
 def test_densenet_layer_widths_grow_by_concatenation():
     net = DenseNetMLP(7, 2, num_cells=(16, 8, 4))

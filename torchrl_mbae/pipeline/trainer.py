@@ -38,6 +38,7 @@ from torchrl_mbae.pipeline.logger import make_logger
 from torchrl_mbae.pipeline.provenance import record_provenance
 from torchrl_mbae.pipeline.schema import TrainConfig
 from torchrl_mbae.pipeline.stop import StopSignals
+from torchrl_mbae.pipeline.threads import keep_num_threads
 from torchrl_mbae.pipeline.transition_log import TransitionLog
 
 __all__ = ["Trainer", "train", "RESUME_MAY_CHANGE"]
@@ -449,7 +450,8 @@ class Trainer:
                 return self._train(self._collector)
             finally:
                 if self._collector is not None:
-                    self._collector.shutdown()
+                    with keep_num_threads(self.cfg.num_threads):
+                        self._collector.shutdown()
                 self._collector = None
 
     def _release_robot(self) -> None:
@@ -465,10 +467,10 @@ class Trainer:
     def _take_back_robot(self) -> None:
         """Stops the collector's worker, which lets go of the robot, and opens the eval env on it again."""
         if self._collector is not None:
-            self._collector.shutdown()
+            # TorchRL's shutdown raises the thread count by the number of workers: the evaluation keeps num_threads
+            with keep_num_threads(self.cfg.num_threads):
+                self._collector.shutdown()
             self._collector = None
-        # TorchRL's shutdown raises the thread count by the number of workers: the evaluation keeps num_threads
-        torch.set_num_threads(self.cfg.num_threads)
         self.eval_env = self._make_eval_env()
 
     def _train(self, collector: BaseCollector | None) -> dict[str, Any]:
@@ -509,11 +511,10 @@ class Trainer:
                 if self._stop.requested:
                     break
                 collect_start = time.perf_counter()
-                data = next(batches, None)
                 # the collector closes its env as it yields the last batch, and TorchRL's batched env then
-                # raises the process's thread count by its number of workers: the last updates and the last
-                # evaluation keep num_threads (two threads on a busy 2-core machine make small ops ~10x slower)
-                torch.set_num_threads(cfg.num_threads)
+                # raises the process's thread count: the last updates and the last evaluation keep num_threads
+                with keep_num_threads(cfg.num_threads):
+                    data = next(batches, None)
                 if data is None:
                     break
                 consistent = False
