@@ -2,7 +2,7 @@
 
 (a) ``policy``: one policy call at batch 64 under ``torch.no_grad()`` (as a collector makes it),
     the Gaussian actor alone against the actor followed by MBAE (cGAN world model, ``p = 0.25``,
-    the pipeline's sizes and step scale); with ``--compile`` also MBAE built with ``compile=True``.
+    the pipeline's sizes and step scale); with ``--compile`` also MBAE built with ``use_compile=True``.
 (b) ``pipeline``: the training pipeline's frames/s on the 10-D particle world, the default MBAE
     run against the CACLA-only run (``mbae=off``), at the default update ratio, in alternating
     rounds; ``--pipeline-override`` adds overrides to the MBAE arm (e.g. ``mbae.compile=true``).
@@ -135,7 +135,7 @@ def policy_call(*, batch: int, compile: bool, repeats: int, number: int) -> dict
     data = TensorDict({"observation": torch.randn(batch, dim)}, [batch])
     result: dict = {}
     if compile:
-        compiled = TensorDictSequential(actor, MBAEExploration(world_model, value, compile=True, **options))
+        compiled = TensorDictSequential(actor, MBAEExploration(world_model, value, use_compile=True, **options))
         start = time.perf_counter()
         with torch.no_grad():
             # the chosen rows vary in number: a few calls compile the shapes the timing will see
@@ -255,7 +255,7 @@ def update_step(*, repeats: int, number: int) -> dict:
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", nargs="+", choices=PARTS, default=list(PARTS))
-    parser.add_argument("--compile", action="store_true", help="(a), (c): also time MBAE(compile=True)")
+    parser.add_argument("--compile", action="store_true", help="(a), (c): also time MBAE(use_compile=True)")
     parser.add_argument("--batch", type=int, default=64)
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--number", type=int, default=200, help="calls per timed run in (a) and (d)")

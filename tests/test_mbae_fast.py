@@ -1,4 +1,4 @@
-"""MBAE's fast paths (tensors instead of TensorDicts, and ``compile=True``) against a reference.
+"""MBAE's fast paths (tensors instead of TensorDicts, and ``use_compile=True``) against a reference.
 
 The reference is MBAE's original computation, written out here: every network runs on a
 TensorDict and the gradient comes from :func:`torch.autograd.grad`. With the same seed it draws
@@ -19,6 +19,7 @@ from torchrl_mbae.modules import (
     MBAEExploration,
     RewardModel,
 )
+from torchrl_mbae.modules.action_delta import normalized_gradient
 from torchrl_mbae.modules.value import make_value_network
 
 DIM, NOISE_DIM = 4, 3
@@ -56,7 +57,7 @@ def reference_delta(mbae: MBAEExploration, observation, action, step_scale):
     gradient = gradient / repeats
     finite = objective.reshape(repeats, num_rows, -1).isfinite().all(-1).all(0)
     finite = finite & gradient.isfinite().all(-1)
-    delta = mbae.action_lr * mbae._normalized(gradient)
+    delta = mbae.action_lr * normalized_gradient(gradient, mbae.normalize)
     if mbae.random_length:
         delta = delta * torch.randn(num_rows).abs().unsqueeze(-1)
     delta = delta * step_scale
@@ -159,7 +160,7 @@ def test_compiled_path_matches_the_eager_path(fresh_compile_cache, options):
         options["reward_model"] = reward_model.eval()
     spec = Bounded(-1.0, 1.0, (DIM,))
     eager = MBAEExploration(world_model, value, spec=spec, **options)
-    compiled = MBAEExploration(world_model, value, spec=spec, compile=True, **options)
+    compiled = MBAEExploration(world_model, value, spec=spec, use_compile=True, **options)
     # a multiple of the padding bucket, so that both draw the same noise for the same rows
     observation, action, scale = make_inputs(16)
     for mbae in (eager, compiled):
@@ -178,7 +179,7 @@ def test_compiled_padding_changes_no_real_row(fresh_compile_cache):
     options = {"spec": Bounded(-1.0, 1.0, (DIM,)), "random_length": False}
     observation, action, scale = make_inputs(13)
     eager = MBAEExploration(world_model, value, **options).action_delta(observation, action)
-    compiled = MBAEExploration(world_model, value, compile=True, **options)
+    compiled = MBAEExploration(world_model, value, use_compile=True, **options)
     torch.testing.assert_close(compiled.action_delta(observation, action), eager, rtol=1e-4, atol=1e-5)
 
 
@@ -193,7 +194,7 @@ def test_compiled_forward_sets_the_same_rows_and_actions_as_the_eager_one(fresh_
     options = {"spec": Bounded(-1.0, 1.0, (DIM,)), "p": 0.4, "random_length": False,
                "policy_scale_key": "scale", "action_lr_init": 2.0}
     eager = MBAEExploration(world_model.eval(), value, **options)
-    compiled = MBAEExploration(world_model, value, compile=True, **options)
+    compiled = MBAEExploration(world_model, value, use_compile=True, **options)
     num_rows = batch_shape[0] * batch_shape[-1] if len(batch_shape) > 1 else batch_shape[0]
     observation, action, scale = (x.reshape(*batch_shape, DIM) for x in make_inputs(num_rows))
     data = TensorDict({"observation": observation, "action": action, "scale": scale}, list(batch_shape))
@@ -219,7 +220,7 @@ def test_compiled_forward_under_no_grad_leaves_no_gradients_and_skips_nonfinite_
         lambda s: torch.where(s[..., :1] > 0, torch.nan, -s.pow(2).sum(-1, keepdim=True)),
         in_keys=["observation"], out_keys=["state_value"],
     )
-    mbae = MBAEExploration(world_model, value, p=1.0, spec=Bounded(-1.0, 1.0, (DIM,)), compile=True)
+    mbae = MBAEExploration(world_model, value, p=1.0, spec=Bounded(-1.0, 1.0, (DIM,)), use_compile=True)
     observation, action, _ = make_inputs(16)
     data = TensorDict({"observation": observation, "action": action}, [16])
     with torch.no_grad():

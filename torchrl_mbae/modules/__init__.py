@@ -1,6 +1,7 @@
 """TensorDict modules: actors, value networks, world models, the MBAE exploration module and what
 puts it under other learners (a value from Q, the behaviour log-prob, action optimisation)."""
 
+from torchrl_mbae.modules.action_delta import action_delta
 from torchrl_mbae.modules.action_optimization import ActionOptimization
 from torchrl_mbae.modules.actor import GaussianHead, make_gaussian_actor
 from torchrl_mbae.modules.behaviour_log_prob import BehaviourLogProb
@@ -27,6 +28,7 @@ __all__ = [
     "PolicyStateValue",
     "RewardModel",
     "TemperatureGateModule",
+    "action_delta",
     "log_temperature",
     "make_gaussian_actor",
     "make_qvalue_network",

@@ -1,13 +1,9 @@
 """Model-Based Action Exploration (MBAE) as a TorchRL exploration module."""
 from __future__ import annotations
 
-import functools
-
-from collections.abc import Callable, Mapping
-
 import torch
-from tensordict import TensorDict, TensorDictBase
-from tensordict.nn import TensorDictModule, TensorDictModuleBase
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
 from tensordict.utils import NestedKey
 from torchrl.data.tensor_specs import Bounded, Composite, TensorSpec, Unbounded
 from torchrl.envs.utils import exploration_type, ExplorationType
@@ -20,16 +16,13 @@ from torchrl_mbae.modules._checks import (
     check_positive,
     check_positive_int,
 )
-from torchrl_mbae.modules.dynamics import DeterministicDynamicsModel
+from torchrl_mbae.modules.action_delta import action_delta, compiled_action_delta, NORMALIZATIONS
 from torchrl_mbae.modules.schedules import log_temperature
 
 __all__ = ["MBAEExploration"]
 
-_NORMALIZATIONS = ("std", "l2", "none")
 _STARTS = ("sample", "mean")
 _SCHEDULES = ("linear", "temperature")
-# with compile=True, the chosen rows are padded to a multiple of this
-_ROW_BUCKET = 8
 
 
 class MBAEExploration(TensorDictModuleBase):
@@ -57,14 +50,14 @@ class MBAEExploration(TensorDictModuleBase):
     unchanged. In every case ``tensordict[mbae_key]`` is written as a bool of
     shape ``[*batch, 1]``, True where MBAE set the action.
 
-    The gradient is taken with respect to a detached copy of the action only
-    (:func:`torch.autograd.grad` inside :func:`torch.enable_grad`; with
-    ``compile=True``, :func:`torch.func.grad`), so the module works in a
-    collector (which calls the policy under :func:`torch.no_grad`), leaves no
+    ``Δ`` is :func:`~torchrl_mbae.modules.action_delta.action_delta`: the gradient is
+    taken with respect to a detached copy of the action only, so the module works in
+    a collector (which calls the policy under :func:`torch.no_grad`), leaves no
     ``.grad`` on any parameter and keeps no graph. Only the chosen samples are
-    evaluated, in one vectorised pass; the batch may have any shape
-    (the action's last dimension is its only event dimension). Replaced actions
-    are constants: they carry no gradient back to the policy.
+    evaluated, in one vectorised pass; the batch may have any shape (the action's
+    last dimension is its only event dimension). Replaced actions are constants:
+    they carry no gradient back to the policy. docs/mbae.md gives the edge cases
+    (a zero gradient, a 1-D action, non-finite values) and the reference scheme.
 
     The world model, value network and reward model are evaluated in whatever
     mode they are in; nothing is switched to eval. In train mode the world
@@ -75,21 +68,8 @@ class MBAEExploration(TensorDictModuleBase):
     ``policy.parameters()`` of a policy holding this module includes theirs;
     build optimizers from the networks themselves.
 
-    Edge cases:
-
-    * ``g = 0`` exactly (e.g. an untrained, flat model): the normalised gradient
-      is taken as 0, so ``Δ = 0``. The sample still counts as set by MBAE (its
-      action is the start point, projected) and ``num_zero_delta`` is
-      incremented.
-    * ``normalize="std"`` divides by the per-sample population standard
-      deviation of ``g``'s elements. Where that is zero up to rounding (always
-      so for a 1-D action, or when all elements of ``g`` are equal) it divides
-      by the root mean square of ``g`` instead, so a 1-D action moves by
-      ``±action_lr`` (the same as ``"l2"``) and a ``g`` with equal elements by
-      ``±action_lr`` per element.
-    * A non-finite value, reward, gradient, delta or resulting action leaves the
-      sample's action unchanged and its mask False, and increments
-      ``num_nonfinite``. MBAE never writes a non-finite action.
+    A non-finite value anywhere leaves the sample's action unchanged and its mask
+    False, and increments ``num_nonfinite``: MBAE never writes a non-finite action.
 
     Args:
         world_model (TensorDictModuleBase): reads ``observation_key`` and
@@ -158,21 +138,12 @@ class MBAEExploration(TensorDictModuleBase):
             (``mask_key="exploratory"``) this makes ``p`` the share of the
             *exploring* actions that MBAE sets, as in the reference code.
             Defaults to ``None`` (every sample can be chosen).
-        compile (bool): run the exploring step after the row draw (gathering
-            the chosen rows, the gradient through the networks, ``Δ``, the
-            statistics, setting the rows and the projection) as one graph
-            compiled with :func:`torch.compile` around :func:`torch.func.grad`,
-            with inductor's C++ wrapper, whose per-kernel call costs less than
-            its Python one at these sizes. The chosen rows are padded to a
-            multiple of 8 with unchosen ones, which are computed and left unset,
-            and each padded size compiles once per process on its first call
-            (tens of seconds on a CPU; the inductor cache,
-            ``TORCHINDUCTOR_CACHE_DIR``, makes later processes faster).
-            Compiled random draws (model noise, dropout, ``|N(0, 1)|``) differ
-            from eager ones, so results agree in distribution, not number for
-            number. Every padded size and every module instance is one more
-            compiled variant; past ``torch._dynamo.config.recompile_limit`` of
-            them, dynamo warns and runs the rest eagerly. Defaults to ``False``.
+        use_compile (bool): compute ``Δ`` as one graph compiled by :func:`torch.compile`
+            (:func:`~torchrl_mbae.modules.action_delta.compiled_action_delta`): each
+            padded row count compiles once per process at its first call (tens of
+            seconds on a CPU; ``TORCHINDUCTOR_CACHE_DIR`` keeps the result). Compiled
+            random draws differ from eager ones, so results agree in distribution.
+            Defaults to ``False``.
 
     Attributes:
         frames (Tensor): buffer, frames passed to :meth:`step` so far.
@@ -216,7 +187,7 @@ class MBAEExploration(TensorDictModuleBase):
     """
 
     # the allowed ``normalize``, ``start_from`` and ``schedule``; the pipeline's config schema reads them
-    NORMALIZATIONS = _NORMALIZATIONS
+    NORMALIZATIONS = NORMALIZATIONS
     START_FROM = _STARTS
     SCHEDULES = _SCHEDULES
 
@@ -245,9 +216,9 @@ class MBAEExploration(TensorDictModuleBase):
         temperature_exponent: float = 3.0,
         temperature_min: float = 0.25,
         mask_key: NestedKey | None = None,
-        compile: bool = False,
+        use_compile: bool = False,
     ) -> None:
-        check_choice("normalize", normalize, _NORMALIZATIONS)
+        check_choice("normalize", normalize, NORMALIZATIONS)
         check_choice("start_from", start_from, _STARTS)
         check_choice("schedule", schedule, _SCHEDULES)
         check_interval("p", p, 0.0, 1.0)
@@ -291,7 +262,7 @@ class MBAEExploration(TensorDictModuleBase):
         self.schedule = schedule
         self.temperature_exponent = temperature_exponent
         self.temperature_min = temperature_min
-        self.compile = compile
+        self.use_compile = use_compile
 
         self.register_buffer("frames", torch.zeros((), dtype=torch.long))
         self.register_buffer("action_lr", torch.tensor(float(action_lr_init)))
@@ -385,79 +356,45 @@ class MBAEExploration(TensorDictModuleBase):
                     "entry; put the module that writes it (e.g. TemperatureGateModule) first."
                 )
             chosen &= mask.reshape(num_total)
-        chosen_count = chosen.sum()
-        num_chosen = int(chosen_count)
-        if num_chosen == 0:
+        # the chosen rows, in batch order
+        rows = chosen.nonzero().squeeze(-1)
+        if rows.numel() == 0:
             self.last_changed_fraction.zero_()
             self.last_mean_delta_norm.zero_()
             return action, chosen.reshape(batch_shape)
 
-        def flat(key: NestedKey) -> torch.Tensor:
+        def chosen_rows(key: NestedKey) -> torch.Tensor:
             value = tensordict.get(key)
-            return value.reshape(num_total, *value.shape[len(batch_shape) :])
+            return value.reshape(num_total, *value.shape[len(batch_shape) :])[rows].detach()
 
-        observation = flat(self.observation_key).detach()
-        start = (flat(self.loc_key) if self.start_from == "mean" else flat_action).detach()
-        bounds = self._bounds(action)
-        if bounds is not None:
-            bounds = tuple(bound.reshape(num_total, -1) for bound in bounds)
+        observation = chosen_rows(self.observation_key)
+        start = chosen_rows(self.loc_key) if self.start_from == "mean" else flat_action[rows].detach()
+        bounds = self._bounds(flat_action)
         if self.policy_scale_key is not None:
-            step_scale = flat(self.policy_scale_key).detach()
+            step_scale = chosen_rows(self.policy_scale_key)
         else:
-            step_scale = None if bounds is None else (bounds[1] - bounds[0]) / 2
-        if self.compile:
-            # one graph per padded number of rows (see _delta); padding takes unchosen rows, masked out
-            num_rows = min(_padded_rows(num_chosen), num_total)
-            with torch.no_grad():
-                changed, proposal = _compiled(MBAEExploration._explore_rows)(
-                    self, chosen, chosen_count, num_rows, observation.contiguous(), start.contiguous(),
-                    None if step_scale is None else step_scale.contiguous(), bounds, flat_action.detach(),
-                )
-        else:
-            changed, proposal = self._explore_rows(
-                chosen, chosen_count, num_chosen, observation, start, step_scale, bounds, flat_action.detach()
-            )
-        # only the rows MBAE set are taken from the proposal, so the others keep the actor's graph
-        flat_action = torch.where(changed.unsqueeze(-1), proposal, flat_action)
-        return flat_action.reshape(action.shape), changed.reshape(batch_shape)
-
-    def _explore_rows(
-        self,
-        chosen: torch.Tensor,
-        chosen_count: torch.Tensor,
-        num_rows: int,
-        observation: torch.Tensor,
-        start: torch.Tensor,
-        step_scale: torch.Tensor | None,
-        bounds: tuple[torch.Tensor, torch.Tensor] | None,
-        action: torch.Tensor,
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Which rows MBAE sets, and the action with them set and projected, for flat inputs.
-
-        ``Δ`` is computed for ``num_rows`` rows, the chosen ones first in batch order; rows past
-        ``chosen_count`` (a tensor, so that the count does not pick the graph) are padding and stay unset. Static shapes throughout, so that it compiles
-        into one graph per ``num_rows``. Updates the statistics buffers.
-        """
-        rows = torch.argsort(chosen.logical_not().to(torch.uint8), stable=True)[:num_rows]
-        valid = torch.arange(num_rows, device=chosen.device) < chosen_count
-        start = start[rows]
-        delta = self._eager_delta(observation[rows], start, None if step_scale is None else step_scale[rows])
+            step_scale = None if bounds is None else ((bounds[1] - bounds[0]) / 2)[rows]
+        delta = self._delta(observation, start, step_scale)
         new_action = start + delta
         # a non-finite delta makes the sum non-finite too: one test covers both
-        kept = valid & new_action.isfinite().all(-1)
+        kept = new_action.isfinite().all(-1)
         num_kept = kept.sum()
-        self.num_nonfinite.add_(valid.sum() - num_kept)
+        self.num_nonfinite.add_(rows.numel() - num_kept)
         self.num_zero_delta.add_((kept & (delta == 0).all(-1)).sum())
-        self.last_changed_fraction.copy_(num_kept / action.shape[0])
+        self.last_changed_fraction.copy_(num_kept / num_total)
         # the mean norm over the kept rows, 0 if none was kept
         kept_norm = torch.where(kept, delta.norm(dim=-1), 0.0)
         self.last_mean_delta_norm.copy_(kept_norm.sum() / num_kept.clamp(min=1))
         changed = torch.zeros_like(chosen).index_put((rows,), kept)
-        set_rows = torch.where(kept.unsqueeze(-1), new_action.to(action.dtype), action[rows])
-        proposal = action.index_put((rows,), set_rows)
-        # Bounded.project's own clamp, without its bounds test, which costs more at these sizes;
-        # projecting into an Unbounded spec leaves the values as they are
-        return changed, proposal if bounds is None else proposal.clamp(*bounds)
+        unchanged = flat_action.detach()
+        set_rows = torch.where(kept.unsqueeze(-1), new_action.to(action.dtype), unchanged[rows])
+        proposal = unchanged.index_put((rows,), set_rows)
+        # Bounded.project's own clamp, without its bounds test, which costs more at these sizes
+        if bounds is not None:
+            proposal = proposal.clamp(*bounds)
+        # only the rows MBAE set are taken from the proposal, so the others keep the actor's graph
+        flat_action = torch.where(changed.unsqueeze(-1), proposal, flat_action)
+        return flat_action.reshape(action.shape), changed.reshape(batch_shape)
 
     def action_delta(
         self,
@@ -492,121 +429,18 @@ class MBAEExploration(TensorDictModuleBase):
             step_scale = None if bounds is None else (bounds[1] - bounds[0]) / 2
         else:
             step_scale = policy_scale
-        return self._delta(observation, action, step_scale=step_scale)
+        return self._delta(observation, action, step_scale)
 
     def _delta(
-        self,
-        observation: torch.Tensor,
-        action: torch.Tensor,
-        *,
-        step_scale: torch.Tensor | None,
+        self, observation: torch.Tensor, action: torch.Tensor, step_scale: torch.Tensor | None
     ) -> torch.Tensor:
-        if not self.compile:
-            return self._eager_delta(observation, action, step_scale)
-        # The compiled graph has static shapes (dropout under torch.func.grad does not trace with
-        # symbolic ones), so the rows are padded to a multiple of _ROW_BUCKET: a few graphs serve
-        # every number of chosen rows. Rows are independent, so padding changes no real row.
-        num_rows = action.shape[0]
-        padding = _padded_rows(num_rows) - num_rows
-
-        def padded(tensor: torch.Tensor | None, value: float = 0.0) -> torch.Tensor | None:
-            if tensor is None:
-                return tensor
-            if not padding:
-                # a graph is specialised to its inputs' strides: an expanded (stride-0) std would compile again
-                return tensor.contiguous()
-            return torch.cat([tensor, tensor.new_full((padding, *tensor.shape[1:]), value)])
-
-        # no_grad outside the compiled function: its results carry no graph to the parameters
-        with torch.no_grad():
-            delta = _compiled(MBAEExploration._eager_delta)(
-                self, padded(observation), padded(action), padded(step_scale, 1.0)
-            )
-        return delta[:num_rows]
-
-    def _eager_delta(
-        self,
-        observation: torch.Tensor,
-        action: torch.Tensor,
-        step_scale: torch.Tensor | None,
-    ) -> torch.Tensor:
-        gradient, finite = self._action_gradient(observation, action)
-        delta = self.action_lr * self._normalized(gradient)
-        if self.random_length:
-            length = torch.randn(
-                delta.shape[:-1], dtype=delta.dtype, device=delta.device
-            ).abs()
-            delta = delta * length.unsqueeze(-1)
-        if step_scale is not None:
-            delta = delta * step_scale
-        return torch.where(finite.unsqueeze(-1), delta, torch.nan)
-
-    def _objective(self, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        """The value (mixed with the reward) of ``num_samples`` model draws per row, stacked."""
-        repeats, num_rows = self.num_samples, action.shape[0]
-        observation = observation.expand(repeats, *observation.shape).reshape(
-            repeats * num_rows, *observation.shape[1:]
+        delta = compiled_action_delta if self.use_compile else action_delta
+        return delta(
+            self.world_model, self.value_network, observation, action, action_lr=self.action_lr,
+            step_scale=step_scale, reward_model=self.reward_model, gamma=self.gamma, normalize=self.normalize,
+            random_length=self.random_length, num_samples=self.num_samples, observation_key=self.observation_key,
+            action_key=self.action_key,
         )
-        action = action.expand(repeats, *action.shape).reshape(repeats * num_rows, -1)
-        inputs = {self.observation_key: observation, self.action_key: action}
-        next_observation = _first_output(self.world_model, inputs)
-        objective = _first_output(
-            self.value_network, {self.value_network.in_keys[0]: next_observation}
-        )
-        if self.reward_model is not None:
-            reward = _first_output(self.reward_model, inputs)
-            objective = self.gamma * objective + (1.0 - self.gamma) * reward
-        return objective
-
-    def _action_gradient(
-        self, observation: torch.Tensor, action: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        """The action gradient averaged over ``num_samples`` draws, and which rows are finite."""
-
-        if torch.compiler.is_compiling():
-            # traced, the functional gradient lets the forward and the backward fuse into one graph
-
-            def total(action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-                objective = self._objective(observation, action)
-                return objective.sum(), objective
-
-            gradient, objective = torch.func.grad(total, has_aux=True)(action)
-        else:
-            gradient, objective = self._autograd_gradient(observation, action)
-        num_rows = action.shape[0]
-        finite = objective.reshape(self.num_samples, num_rows, -1).isfinite().all(-1).all(0)
-        gradient = gradient / self.num_samples
-        return gradient, finite & gradient.isfinite().all(-1)
-
-    def _autograd_gradient(
-        self, observation: torch.Tensor, action: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        """The gradient of the summed objective and the objective, in eager mode."""
-        with torch.enable_grad():
-            leaf = action.detach().requires_grad_(True)
-            objective = self._objective(observation.detach(), leaf)
-            # rows are independent, so the gradient of the sum is every row's own gradient
-            if objective.requires_grad:
-                (gradient,) = torch.autograd.grad(
-                    objective.sum(), leaf, allow_unused=True, materialize_grads=True
-                )
-            else:
-                gradient = torch.zeros_like(leaf)
-        return gradient, objective.detach()
-
-    def _normalized(self, gradient: torch.Tensor) -> torch.Tensor:
-        if self.normalize == "none":
-            return gradient
-        if self.normalize == "l2":
-            scale = gradient.norm(dim=-1, keepdim=True)
-        else:
-            scale = gradient.std(dim=-1, correction=0, keepdim=True)
-            rms = gradient.pow(2).mean(-1, keepdim=True).sqrt()
-            # The std of equal elements is rounding noise; fall back to the RMS there.
-            tolerance = torch.finfo(gradient.dtype).eps * gradient.shape[-1] * rms
-            scale = torch.where(scale > tolerance, scale, rms)
-        # g = 0 gives scale = 0: the normalised gradient is 0, not NaN.
-        return gradient / torch.where(scale > 0, scale, torch.ones_like(scale))
 
     def _check_spec(self) -> None:
         if self._spec is None:
@@ -635,35 +469,3 @@ class MBAEExploration(TensorDictModuleBase):
                 "MBAEExploration the unbatched action spec."
             ) from error
 
-
-def _padded_rows(num_rows: int) -> int:
-    """``num_rows`` rounded up to a multiple of ``_ROW_BUCKET``: the compiled graphs' row counts."""
-    return -(-num_rows // _ROW_BUCKET) * _ROW_BUCKET
-
-
-@functools.cache
-def _compiled(function: Callable) -> Callable:
-    """``function`` compiled once per process (compiling is lazy: it happens at the first call).
-
-    Static shapes: the caller pads its rows into a few sizes.
-    """
-    return torch.compile(function, dynamic=False, options={"cpp_wrapper": True})
-
-
-def _first_output(
-    module: TensorDictModuleBase, inputs: Mapping[NestedKey, torch.Tensor]
-) -> torch.Tensor:
-    """``module``'s ``out_keys[0]`` computed from ``inputs`` (tensors by key).
-
-    A plain :class:`~tensordict.nn.TensorDictModule` and a
-    :class:`~torchrl_mbae.modules.DeterministicDynamicsModel` are called on the
-    tensors, skipping the TensorDict, whose per-call overhead dominates at
-    MBAE's batch sizes; any other module runs on a TensorDict of ``inputs``.
-    """
-    if type(module).forward is TensorDictModule.forward and module._kwargs is None:
-        output = module._call_module(tuple(inputs[key] for key in module.in_keys))
-        return output[0] if isinstance(output, tuple) else output
-    if isinstance(module, DeterministicDynamicsModel):
-        return module.predict(inputs[module.observation_key], inputs[module.action_key])
-    batch_size = next(iter(inputs.values())).shape[:1]
-    return module(TensorDict(dict(inputs), batch_size=batch_size)).get(module.out_keys[0])

@@ -202,7 +202,7 @@ def make_model_based_parts(
         temperature_min=mbae_cfg.temperature_min,
         # only the rows the exploration gate let explore (the reference's ω of the exploring actions)
         mask_key="exploratory" if mbae_cfg.exploring_only else None,
-        compile=mbae_cfg.compile,
+        use_compile=mbae_cfg.compile,
     )
     modules["mbae"] = exploration
     return ModelBasedParts(
