@@ -33,6 +33,7 @@ from research.particle_diagnostics import diagnose, refused_moves
 from torchrl_mbae.pipeline.builders.common import make_replay_buffer
 from torchrl_mbae.pipeline.builders.mbae import make_world_model
 from torchrl_mbae.pipeline.checkpoint import load_checkpoint
+from torchrl_mbae.pipeline.replay_state import load_replay_state
 from torchrl_mbae.pipeline.config import checkpoint_path
 from torchrl_mbae.pipeline.load import run_config
 
@@ -43,13 +44,14 @@ ACTION_BINS = (0.0, 0.25, 0.5, 0.75, 1.0)
 def replay_rows(run_dir: Path) -> TensorDictBase:
     """Every row of the run's last replay buffer, as its learners see them (rewards scaled)."""
     state = load_checkpoint(checkpoint_path(run_dir))
-    if state["replay_buffer"] is None:
+    if state["transition_log"] is not None:
         raise ValueError(
-            f"{run_dir}: its checkpoint holds no replay buffer (the run kept a transition log at "
+            f"{run_dir}: its checkpoint holds no replay rows (the run kept a transition log at "
             f"{state['transition_log']}); refit needs a run with replay_buffer.transition_log=false"
         )
-    buffer = make_replay_buffer(run_config(run_dir))
-    buffer.load_state_dict(state["replay_buffer"])
+    cfg = run_config(run_dir)
+    buffer = make_replay_buffer(cfg)
+    load_replay_state(buffer, state["replay_buffer"], capacity=cfg.replay_buffer.size)
     return buffer[: len(buffer)]
 
 

@@ -447,7 +447,8 @@ def test_training_on_the_emulator_starts_from_the_simulation_run(sim_run, tmp_pa
     assert [batch.numel() for batch in batches] == [50, 50]
     assert torch.isfinite(torch.cat(batches)["next", "observation"]).all()
     checkpoint = torch.load(tmp_path / "checkpoints" / "last.pt", weights_only=False)
-    assert checkpoint["frames"] == 100 and checkpoint["transition_log"] == str(tmp_path / "transitions")
+    # by its place in the run directory, so that a copied run directory finds its log
+    assert checkpoint["frames"] == 100 and checkpoint["transition_log"] == {"path": "transitions", "batches": 2}
     trainer.eval_env.close()
 
 

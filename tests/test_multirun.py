@@ -64,19 +64,23 @@ def test_an_unfinished_job_resumes_without_duplicate_log_rows(tmp_path):
 
     cfg = continue_run(compose_config(smoke), tmp_path)
     assert cfg.resume == str(tmp_path)
-    assert [int(row.split(",")[0]) for row in reward_csv.read_text().split()] == [0, 200]
     trainer = Trainer(cfg, tmp_path)
     assert trainer.frames == 200
+    # the trainer, resumed in its own directory, drops what was logged after the checkpoint
+    assert [int(row.split(",")[0]) for row in reward_csv.read_text().split()] == [0, 200]
     trainer.train()
     assert eval_steps(tmp_path) == [0, 200, 400]
     assert continue_run(compose_config(smoke), tmp_path) is None
 
 
-def test_a_job_with_a_transition_log_does_not_resume_in_place(tmp_path):
+def test_a_job_with_a_transition_log_resumes_in_place_without_doubling_it(tmp_path):
     smoke = ["+experiment=smoke", "mbae.enabled=false", "replay_buffer.transition_log=true"]
     Trainer(compose_config([*smoke, "collector.total_frames=200"]), tmp_path).train()
-    with pytest.raises(ConfigError, match=r"cannot resume in place with replay_buffer.transition_log=true"):
-        continue_run(compose_config(smoke), tmp_path)
+    cfg = continue_run(compose_config(smoke), tmp_path)
+    assert cfg.resume == str(tmp_path)
+    trainer = Trainer(cfg, tmp_path)
+    trainer.train()
+    assert trainer.transition_log.load(max_frames=10_000).numel() == 400
 
 
 # each launcher starts fresh processes that import torch: about a minute each on 2 shared cores,

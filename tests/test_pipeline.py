@@ -85,10 +85,10 @@ def test_resume_continues_from_the_checkpoint_with_the_replay_buffer(tmp_path):
 def test_a_checkpoint_from_before_a_new_key_resumes_at_its_default(tmp_path):
     run = tmp_path / "run"
     Trainer(compose_config([*SHORT, "mbae=off", "collector.total_frames=500"]), run).train()
-    # a checkpoint written before world_model.batch_size existed
+    # a checkpoint written before world_model.batch_size existed (and before checkpoints had a digest)
     checkpoint = run / "checkpoints" / "last.pt"
     saved = torch.load(checkpoint, weights_only=False)
-    del saved["config"]["world_model"]["batch_size"]
+    del saved["config"]["world_model"]["batch_size"], saved["sha256"]
     torch.save(saved, checkpoint)
     resumed = Trainer(compose_config([*SHORT, "mbae=off", f"resume={run}"]), tmp_path / "resumed")
     assert resumed.frames == 500
@@ -284,7 +284,9 @@ def test_transition_log_makes_every_batch_durable_and_feeds_resume(tmp_path):
     first.train()
     assert len(list((first_dir / "transitions").glob("batch_*.pt"))) == 3
     saved = torch.load(first_dir / "checkpoints" / "last.pt", weights_only=False)
-    assert saved["replay_buffer"] is None
+    # the checkpoint holds the buffer's cursor, not its rows, and the log by its place and batch count
+    assert all(rows.shape[0] == 0 for rows in saved["replay_buffer"]["_storage"]["_storage"].values())
+    assert saved["transition_log"] == {"path": "transitions", "batches": 3}
     resumed = Trainer(
         compose_config([*SHORT, "mbae=off", "replay_buffer.transition_log=true", f"resume={first_dir}"]),
         tmp_path / "second",
@@ -292,8 +294,10 @@ def test_transition_log_makes_every_batch_durable_and_feeds_resume(tmp_path):
     assert len(resumed.replay_buffer) == 1500
     stored = first.replay_buffer.storage.get(torch.arange(1500))
     assert torch.equal(stored["action"], resumed.replay_buffer.storage.get(torch.arange(1500))["action"])
-    # the resumed run's own log starts with what it inherited
-    assert len(list((tmp_path / "second" / "transitions").glob("batch_*.pt"))) == 1
+    # the resumed run's own log starts with the batches it inherited
+    inherited = sorted((tmp_path / "second" / "transitions").glob("batch_*.pt"))
+    assert [path.read_bytes() for path in inherited] == [
+        path.read_bytes() for path in sorted((first_dir / "transitions").glob("batch_*.pt"))]
 
 
 def test_an_exception_in_training_still_writes_the_checkpoint(tmp_path, monkeypatch):

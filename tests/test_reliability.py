@@ -78,9 +78,9 @@ def test_a_run_stopped_mid_update_and_resumed_equals_the_uninterrupted_run_bit_f
     assert (got["frames"], got["updates"]) == (expected["frames"], expected["updates"]) == (2000, 40)
     # every parameter, optimiser moment, RNG state and stored transition is the same
     for state in (expected, got):
-        # the storage past what was written is uninitialised memory
+        # the checkpoint holds the rows written, not the storage's capacity
         storage = state["replay_buffer"]["_storage"]
-        storage["_storage"] = {key: value[: storage["_len"]] for key, value in storage["_storage"].items()}
+        assert all(value.shape[0] == storage["_len"] for value in storage["_storage"].values())
     for part in ("modules", "optimizers", "replay_buffer", "rng", "env_rng", "eval_env_rng", "target_updaters"):
         want, have = all_tensors(expected[part]), all_tensors(got[part])
         assert want.keys() == have.keys(), part
@@ -144,7 +144,7 @@ def test_a_non_finite_state_is_never_written_over_the_last_checkpoint(tmp_path):
     trainer.train()
     with torch.no_grad():
         next(trainer.agent.value.parameters()).fill_(float("nan"))
-    with pytest.raises(DivergenceError, match=r"^value\.module\.0\.weight is non-finite at frame 500"):
+    with pytest.raises(DivergenceError, match=r"^modules\.value\.module\.0\.weight is non-finite at frame 500"):
         trainer.save()
     saved = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
     assert torch.isfinite(saved["modules"]["value"]["module.0.weight"]).all()

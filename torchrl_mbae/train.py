@@ -37,8 +37,10 @@ def _train(cfg: DictConfig) -> None:
             return
     try:
         summary = train(cfg, run_dir)
-    except (ConfigError, CheckpointError) as error:
+    except ConfigError as error:
         sys.exit(f"config error: {error}")
+    except CheckpointError as error:
+        sys.exit(f"checkpoint error: {error}")
     except DivergenceError as error:
         sys.exit(str(error))
     print(json.dumps(summary, indent=2))

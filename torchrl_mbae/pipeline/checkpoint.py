@@ -1,6 +1,8 @@
 """Checkpoint files: one torch file per run, replaced atomically, read back without running code."""
 from __future__ import annotations
 
+import errno
+import hashlib
 import os
 import pickle
 import random
@@ -27,9 +29,11 @@ __all__ = [
     "tensordict_from_state",
     "non_finite_entries",
     "config_changes",
+    "state_digest",
 ]
 
-# numpy's RNG state is a uint32 array; rebuilding one runs no code, so these are allowed on load
+# checkpoints written before the numpy RNG state became a tensor hold a numpy array; rebuilding one runs
+# no code, so these are allowed on load
 _NUMPY_ARRAY_GLOBALS = (np._core.multiarray._reconstruct, np.ndarray, np.dtype, np.dtypes.UInt32DType)
 # what every checkpoint written by the trainer holds; a file without them is not one
 _REQUIRED_KEYS = ("frames", "updates", "update_credit", "modules", "optimizers", "config")
@@ -39,12 +43,56 @@ class CheckpointError(ValueError):
     """A checkpoint (or transition-log) file that cannot be used. The message is one line naming the file."""
 
 
+def state_digest(state: Any) -> str:
+    """The SHA-256 of a checkpoint's content: every tensor's bytes, dtype and shape and every other value, by
+    its place in the nested state; the same content gives the same digest, however it was serialised.
+
+    Examples:
+        >>> import torch
+        >>> state_digest({"w": torch.zeros(2)}) == state_digest({"w": torch.zeros(2)}) != state_digest({"w": torch.ones(2)})
+        True
+    """
+    digest = hashlib.sha256()
+
+    def visit(value: Any, place: str) -> None:
+        digest.update(place.encode())
+        if isinstance(value, torch.Tensor):
+            tensor = value.detach().cpu().contiguous()
+            digest.update(f"tensor {tensor.dtype} {tuple(tensor.shape)}".encode())
+            digest.update(tensor.reshape(-1).view(torch.uint8).numpy().tobytes())
+        elif isinstance(value, np.ndarray):
+            digest.update(f"array {value.dtype} {value.shape}".encode() + np.ascontiguousarray(value).tobytes())
+        elif isinstance(value, Mapping):
+            for key, item in value.items():
+                visit(item, f"{place}.{key}")
+        elif isinstance(value, (list, tuple)):
+            for index, item in enumerate(value):
+                visit(item, f"{place}[{index}]")
+        else:
+            digest.update(repr(value).encode())
+
+    visit(state, "")
+    return digest.hexdigest()
+
+
+def _write_problem(error: BaseException, directory: Path) -> str:
+    """What stopped a write, in a few words: a full disk, a read-only or missing folder, or the error itself."""
+    code = getattr(error, "errno", None)
+    if code == errno.ENOSPC or (code is None and directory.exists() and os.statvfs(directory).f_bavail == 0):
+        return os.strerror(errno.ENOSPC)
+    if isinstance(error, OSError) and error.strerror:
+        return error.strerror
+    return _first_line(str(error))
+
+
 def save_checkpoint(path: str | Path, state: dict[str, Any]) -> Path:
-    """Writes ``state`` to ``path`` through a temporary file, so a crash never leaves half a checkpoint.
+    """Writes ``state`` with its :func:`state_digest` to ``path`` through a temporary file, so a crash never
+    leaves half a checkpoint.
 
     ``state`` holds only what :func:`load_plain_file` reads back: tensors, numbers, strings, lists,
-    tuples and dicts of them, and numpy's RNG state (:func:`rng_state`); :func:`tensordict_state`
-    turns a tensordict into such data.
+    tuples and dicts of them; :func:`tensordict_state` turns a tensordict into such data. A failed write
+    (a full disk, a read-only folder) removes the temporary file, leaves the previous checkpoint as it was
+    and raises a :class:`CheckpointError` of one line.
 
     Examples:
         >>> import tempfile, torch
@@ -53,13 +101,20 @@ def save_checkpoint(path: str | Path, state: dict[str, Any]) -> Path:
         10
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
-    torch.save(state, tmp)
-    # the data reaches the disk before the rename makes it the checkpoint (a power cut keeps the old one)
-    with open(tmp, "rb") as file:
-        os.fsync(file.fileno())
-    os.replace(tmp, path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        torch.save({**state, "sha256": state_digest(state)}, tmp)
+        # the data reaches the disk before the rename makes it the checkpoint (a power cut keeps the old one)
+        with open(tmp, "rb") as file:
+            os.fsync(file.fileno())
+        os.replace(tmp, path)
+    except (OSError, RuntimeError) as error:
+        tmp.unlink(missing_ok=True)
+        raise CheckpointError(
+            f"cannot write checkpoint {path}: {_write_problem(error, path.parent)}; the previous checkpoint, if any, "
+            "is unchanged"
+        ) from None
     return path
 
 
@@ -136,7 +191,13 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     missing = [key for key in _REQUIRED_KEYS if key not in state]
     if missing:
         raise CheckpointError(f"checkpoint {path} is not a training checkpoint: it lacks {', '.join(missing)}")
-    return dict(state)
+    state = dict(state)
+    # checkpoints written before the digest have none to check
+    stored = state.pop("sha256", None)
+    if stored is not None and stored != state_digest(state):
+        raise CheckpointError(f"checkpoint {path} fails its SHA-256 check: it changed after it was written (a damaged "
+                              "disk or copy, or an edit); it was not loaded")
+    return state
 
 
 def load_modules(modules: Mapping[str, torch.nn.Module], state: dict[str, Any], names: Iterable[str]) -> None:
@@ -170,13 +231,17 @@ def rng_state() -> dict[str, Any]:
         >>> np.random.rand() == first
         True
     """
-    return {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()}
+    name, keys, position, has_gauss, cached_gaussian = np.random.get_state()
+    # the numpy state's key array as a tensor, so that a checkpoint is plain tensors and numbers
+    numpy_state = [name, torch.from_numpy(keys.astype(np.int64)), position, has_gauss, cached_gaussian]
+    return {"torch": torch.get_rng_state(), "numpy": numpy_state, "python": random.getstate()}
 
 
 def set_rng_state(state: dict[str, Any]) -> None:
     """Restores what :func:`rng_state` returned."""
     torch.set_rng_state(state["torch"])
-    np.random.set_state(state["numpy"])
+    name, keys, *rest = state["numpy"]
+    np.random.set_state((name, np.asarray(keys, dtype=np.int64).astype(np.uint32), *rest))
     version, internal, gauss_next = state["python"]
     # a weights-only load gives lists where python wrote tuples
     random.setstate((version, tuple(internal), gauss_next))

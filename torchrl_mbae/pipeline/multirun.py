@@ -12,8 +12,7 @@ from pathlib import Path
 from omegaconf import DictConfig
 
 from torchrl_mbae.pipeline.checkpoint import load_plain_file
-from torchrl_mbae.pipeline.config import CHECKPOINT_NAME, ConfigError
-from torchrl_mbae.pipeline.logger import drop_rows_after
+from torchrl_mbae.pipeline.config import CHECKPOINT_NAME
 
 __all__ = ["checkpoint_frames", "continue_run"]
 
@@ -32,8 +31,8 @@ def continue_run(cfg: DictConfig, run_dir: str | Path) -> DictConfig | None:
 
     A directory without a checkpoint starts afresh (``cfg`` as given). One whose checkpoint holds
     ``collector.total_frames`` frames has finished. Otherwise the job resumes from its checkpoint
-    (``resume=<run_dir>``), and the CSV rows logged after the checkpoint are dropped, since training
-    logs them again; with ``replay_buffer.transition_log`` that raises :class:`ConfigError`.
+    (``resume=<run_dir>``), in place: the trainer drops the CSV rows logged after the checkpoint, since
+    training logs them again, and truncates a transition log to the checkpoint's batches.
 
     Examples:
         >>> import tempfile
@@ -46,13 +45,6 @@ def continue_run(cfg: DictConfig, run_dir: str | Path) -> DictConfig | None:
         return cfg
     if frames >= cfg.collector.total_frames:
         return None
-    if cfg.replay_buffer.transition_log:
-        # the resumed run would append the log it inherits to that same log
-        raise ConfigError(
-            f"{run_dir} cannot resume in place with replay_buffer.transition_log=true: "
-            f"resume it into a new run directory (resume={run_dir})"
-        )
-    drop_rows_after(Path(run_dir) / cfg.logger.exp_name, frames)
     resumed = cfg.copy()
     resumed.resume = str(run_dir)
     return resumed

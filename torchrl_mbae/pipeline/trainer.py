@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import functools
+import os
 import time
 from collections import defaultdict, deque
 from pathlib import Path
@@ -34,8 +35,9 @@ from torchrl_mbae.pipeline.config import CHECKPOINT_NAME, ConfigError, checkpoin
 from torchrl_mbae.pipeline.env import make_env, observation_norm_stats
 from torchrl_mbae.pipeline.evaluate import evaluate
 from torchrl_mbae.pipeline.guard import DivergenceError, DivergenceGuard
-from torchrl_mbae.pipeline.logger import make_logger
+from torchrl_mbae.pipeline.logger import drop_rows_after, make_logger
 from torchrl_mbae.pipeline.provenance import record_provenance
+from torchrl_mbae.pipeline.replay_state import load_replay_state, replay_state
 from torchrl_mbae.pipeline.schema import TrainConfig
 from torchrl_mbae.pipeline.stop import StopSignals
 from torchrl_mbae.pipeline.threads import keep_num_threads
@@ -127,6 +129,11 @@ class Trainer:
         self.transition_log = (
             TransitionLog(self.run_dir / "transitions") if cfg.replay_buffer.transition_log else None
         )
+        if self.transition_log is not None and len(self.transition_log) and resume is None:
+            raise ConfigError(
+                f"{self.transition_log.directory} already holds {len(self.transition_log)} batches of an earlier run, "
+                f"which a new run would add to: resume it (resume={self.run_dir}) or choose another hydra.run.dir"
+            )
         self.frames = 0
         # replay updates (every learner's world model; the off-policy learners' own steps too), and an
         # on-policy learner's optimisation steps on its collected batches
@@ -142,8 +149,13 @@ class Trainer:
         self._collector: BaseCollector | None = None
         self._stop = StopSignals()
         self._last_checkpoint: tuple[Path, int] | None = None
+        # a resumed run's env carrier, kept for a checkpoint written without a collector (no frames left)
+        self._resumed_carrier: dict[str, Any] | None = None
         if resume is not None:
             self._load_state(resume)
+            if Path(cfg.resume).resolve() == self.run_dir.resolve():
+                # resumed in its own directory: what it logged after the checkpoint is logged again
+                drop_rows_after(self.run_dir / cfg.logger.exp_name, self.frames)
         elif init is not None:
             # a module the source run did not have (a world model, after a CACLA-only sim run) starts fresh
             available = [name for name in self.agent.transferable if name in init["modules"]]
@@ -181,7 +193,7 @@ class Trainer:
         steps, for an env whose state lives in the tensordict), which lets a resumed run continue
         the very episodes in progress.
         """
-        carrier = None
+        carrier = self._resumed_carrier if self._collector is None else None
         if at_batch_boundary and self._collector_holds_envs and self._env_generator is not None:
             # the collector keeps the envs' current step and its trajectory counter privately
             carrier = {
@@ -202,9 +214,13 @@ class Trainer:
                 for name, step in self.agent.loss_steps.items()
                 if hasattr(step.target_updater, "counter")
             },
-            # with a transition log the data is on disk already; the checkpoint only points at it
-            "replay_buffer": None if self.transition_log else self.replay_buffer.state_dict(),
-            "transition_log": str(self.transition_log.directory) if self.transition_log else None,
+            # with a transition log the rows are on disk already: the checkpoint holds the buffer's cursor and
+            # points at the log, by its place in the run directory (which may be moved) and its batch count
+            "replay_buffer": replay_state(self.replay_buffer, with_rows=self.transition_log is None),
+            "transition_log": None if self.transition_log is None else {
+                "path": os.path.relpath(self.transition_log.directory, self.run_dir),
+                "batches": len(self.transition_log),
+            },
             "obs_stats": observation_norm_stats(self.env),
             "rng": rng_state(),
             "env_rng": self._env_generator.get_state() if self._env_generator is not None else None,
@@ -225,15 +241,10 @@ class Trainer:
             step.optimizer.load_state_dict(state["optimizers"][name])
         for name, counter in state.get("target_updaters", {}).items():
             self.agent.loss_steps[name].target_updater.counter = counter
-        if state["replay_buffer"] is not None:
-            self.replay_buffer.load_state_dict(state["replay_buffer"])
+        if state["transition_log"] is None:
+            load_replay_state(self.replay_buffer, state["replay_buffer"], capacity=self.cfg.replay_buffer.size)
         else:
-            stored = TransitionLog(state["transition_log"]).load(max_frames=self.cfg.replay_buffer.size)
-            if stored is not None:
-                self.replay_buffer.extend(stored[-self.cfg.replay_buffer.size:])
-                if self.transition_log is not None:
-                    # this run's log starts with what it inherited, so resuming from it loses nothing
-                    self.transition_log.append(stored)
+            self._restore_from_log(state)
         self.frames = state["frames"]
         self.updates = state["updates"]
         self.on_policy_steps = state.get("on_policy_steps", 0)  # not in checkpoints before 2026-12-21
@@ -241,7 +252,34 @@ class Trainer:
         self.last_eval_frames = state.get("last_eval_frames", self.frames)
         # building the collector resets the envs and may draw random numbers: these wait for it
         self._pending_runtime = {key: state.get(key) for key in ("rng", "env_rng", "eval_env_rng", "carrier")}
+        self._resumed_carrier = state.get("carrier")
         self._restore_runtime()
+
+    def _restore_from_log(self, state: dict[str, Any]) -> None:
+        """The replay buffer from the transition log of the run resumed, exactly as it was at the checkpoint;
+        this run's log holds the same batches after it (the log's own, truncated, or a copy)."""
+        saved, capacity = state["transition_log"], self.cfg.replay_buffer.size
+        if isinstance(saved, str):
+            # a checkpoint from before the log's place and count were saved: its absolute path, every batch
+            source, batches = TransitionLog.existing(saved), None
+        else:
+            batches = saved["batches"]
+            source = TransitionLog.existing(Path(self.cfg.resume) / saved["path"], batches=batches)
+        if self.transition_log is not None:
+            if self.transition_log.directory.resolve() == source.directory.resolve():
+                # the batches a killed run logged after its checkpoint are collected again
+                self.transition_log.truncate(batches)
+            else:
+                self.transition_log.copy_from(source, batches)
+        rows = source.load(max_frames=capacity, batches=batches)
+        if rows is None:
+            return
+        rows = rows[-capacity:]
+        if isinstance(saved, str) or state["replay_buffer"] is None:
+            self.replay_buffer.extend(rows)
+        else:
+            load_replay_state(self.replay_buffer, state["replay_buffer"], capacity=capacity, log_rows=rows,
+                              rows_before=state["frames"] - rows.numel())
 
     def _restore_runtime(self) -> None:
         """Restores the RNG states, the envs' generators and the collector's carrier of a resumed checkpoint."""
@@ -263,11 +301,12 @@ class Trainer:
         """
         path = self.run_dir / "checkpoints" / CHECKPOINT_NAME
         state = self.state_dict(at_batch_boundary=at_batch_boundary)
-        bad = non_finite_entries(state["modules"]) + non_finite_entries(state["optimizers"])
+        # every float in it: the networks and optimisers, the observation statistics, the replay, the carrier
+        bad = non_finite_entries(state)
         if bad:
             raise DivergenceError(
                 f"{bad[0]} is non-finite at frame {self.frames} (update {self.updates}) "
-                f"({len(bad)} non-finite tensors)"
+                f"({len(bad)} non-finite tensors: {', '.join(bad[:6])}{', ...' if len(bad) > 6 else ''})"
             )
         save_checkpoint(path, state)
         self._last_checkpoint = (path, self.frames)

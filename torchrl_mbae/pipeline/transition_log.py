@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 from pathlib import Path
 
 import torch
@@ -38,9 +39,39 @@ class TransitionLog:
         self.directory.mkdir(parents=True, exist_ok=True)
         self._next_index = len(self.files())
 
+    @classmethod
+    def existing(cls, directory: str | Path, *, batches: int | None = None) -> TransitionLog:
+        """The log in ``directory``, which must exist and hold at least ``batches`` batches (one line if not)."""
+        directory = Path(directory)
+        found = len(sorted(directory.glob("batch_*.pt"))) if directory.is_dir() else 0
+        if not directory.is_dir() or (batches is not None and found < batches):
+            needed = "" if batches is None else f"; the checkpoint needs its first {batches} batches"
+            raise CheckpointError(f"transition log {directory} holds {found} batches{needed}: was the run directory "
+                                  "copied without its transitions/ folder?")
+        return cls(directory)
+
+    def __len__(self) -> int:
+        return self._next_index
+
     def files(self) -> list[Path]:
         """The batch files, oldest first."""
         return sorted(self.directory.glob("batch_*.pt"))
+
+    def truncate(self, batches: int) -> None:
+        """Drops the batches past the first ``batches``, newest first, so that a crash midway leaves a log
+        that is still the first batches of the run (a resume truncates again)."""
+        for path in reversed(self.files()[batches:]):
+            path.unlink()
+        self._next_index = min(self._next_index, batches)
+
+    def copy_from(self, other: TransitionLog, batches: int | None = None) -> None:
+        """Copies the first ``batches`` batches of ``other`` (all of them: ``None``) into this empty log."""
+        if len(self):
+            raise CheckpointError(f"transition log {self.directory} already holds {len(self)} batches: a resumed run "
+                                  f"would add {other.directory}'s to them; resume into another run directory")
+        for path in other.files()[:batches]:
+            shutil.copyfile(path, self.directory / path.name)
+        self._next_index = len(self.files())
 
     def append(self, batch: TensorDictBase) -> Path:
         """Writes ``batch`` (flat, on the CPU) as the next file."""
@@ -51,19 +82,20 @@ class TransitionLog:
         self._next_index += 1
         return path
 
-    def load(self, *, max_frames: int) -> TensorDictBase | None:
-        """The newest whole batches holding at least ``max_frames`` frames, concatenated (``None`` if empty)."""
-        batches: list[TensorDictBase] = []
+    def load(self, *, max_frames: int, batches: int | None = None) -> TensorDictBase | None:
+        """The newest whole batches holding at least ``max_frames`` frames, concatenated (``None`` if empty),
+        among the first ``batches`` (all: ``None``)."""
+        loaded: list[TensorDictBase] = []
         frames = 0
-        for path in reversed(self.files()):
+        for path in reversed(self.files()[:batches]):
             if frames >= max_frames:
                 break
             stored = load_plain_file(path, what="transition-log file")
             if not isinstance(stored, dict) or set(stored) != {"batch_size", "data"}:
                 raise CheckpointError(f"transition-log file {path} is not a batch written by TransitionLog")
             batch = tensordict_from_state(stored)
-            batches.append(batch)
+            loaded.append(batch)
             frames += batch.numel()
-        if not batches:
+        if not loaded:
             return None
-        return torch.cat(batches[::-1])
+        return torch.cat(loaded[::-1])
