@@ -16,9 +16,9 @@ from torchrl_mbae.pipeline.transition_log import TransitionLog
 
 from conftest import short_run
 
-# four 250-frame batches to 1,000 frames, the first two random; a checkpoint every batch
+# 250-frame batches, the first random; a checkpoint every batch
 LOGGED = short_run({
-    "mbae.enabled": "false", "collector.frames_per_batch": 250, "collector.init_random_frames": 500,
+    "mbae.enabled": "false", "collector.frames_per_batch": 250, "collector.init_random_frames": 250,
     "checkpoint.every_frames": 250, "eval.every_frames": 500, "replay_buffer.size": 600,
     "replay_buffer.transition_log": "true",
 })
@@ -97,7 +97,7 @@ def test_a_log_missing_from_a_copied_run_is_one_line(tmp_path):
 def test_non_finite_observation_statistics_never_reach_a_checkpoint(tmp_path):
     # one step of statistics measured (not the reference preset's given bounds): the std of one sample is NaN
     cfg = compose_config(["~env_algo", *short_run({"mbae.enabled": "false", "collector.num_envs": 1,
-                                                   "env.obs_norm_init_steps": 1, "collector.init_random_frames": 1500,
+                                                   "env.obs_norm_init_steps": 1, "collector.init_random_frames": 1500, "collector.total_frames": 2000,
                                                    "eval.every_frames": 0})])
     with pytest.raises(DivergenceError, match=r"is non-finite at frame 500 \(update 0\) \(\d+ non-finite tensors: .*obs_stats\.1"):
         Trainer(cfg, tmp_path).train()

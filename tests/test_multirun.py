@@ -56,7 +56,8 @@ def test_a_sweep_writes_every_curve_then_skips_finished_jobs_and_resumes_extende
 
 
 def test_an_unfinished_job_resumes_without_duplicate_log_rows(tmp_path):
-    smoke = ["+experiment=smoke", "mbae.enabled=false"]
+    # a first leg of one batch, which updates after it
+    smoke = ["+experiment=smoke", "mbae.enabled=false", "collector.init_random_frames=100"]
     Trainer(compose_config([*smoke, "collector.total_frames=200"]), tmp_path).train()
     # as if the job had logged past its last checkpoint before it died
     reward_csv = tmp_path / "logs" / "scalars" / "eval" / "reward.csv"
@@ -74,7 +75,8 @@ def test_an_unfinished_job_resumes_without_duplicate_log_rows(tmp_path):
 
 
 def test_a_job_with_a_transition_log_resumes_in_place_without_doubling_it(tmp_path):
-    smoke = ["+experiment=smoke", "mbae.enabled=false", "replay_buffer.transition_log=true"]
+    smoke = ["+experiment=smoke", "mbae.enabled=false", "replay_buffer.transition_log=true",
+             "collector.init_random_frames=100"]
     Trainer(compose_config([*smoke, "collector.total_frames=200"]), tmp_path).train()
     cfg = continue_run(compose_config(smoke), tmp_path)
     assert cfg.resume == str(tmp_path)

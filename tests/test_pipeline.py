@@ -84,16 +84,17 @@ def test_resume_continues_from_the_checkpoint_with_the_replay_buffer(tmp_path):
 
 def test_a_checkpoint_from_before_a_new_key_resumes_at_its_default(tmp_path):
     run = tmp_path / "run"
-    Trainer(compose_config([*SHORT, "mbae=off", "collector.total_frames=500"]), run).train()
+    first_leg = [*SHORT, "mbae=off", "collector.init_random_frames=250"]
+    Trainer(compose_config([*first_leg, "collector.total_frames=500"]), run).train()
     # a checkpoint written before world_model.batch_size existed (and before checkpoints had a digest)
     checkpoint = run / "checkpoints" / "last.pt"
     saved = torch.load(checkpoint, weights_only=False)
     del saved["config"]["world_model"]["batch_size"], saved["sha256"]
     torch.save(saved, checkpoint)
-    resumed = Trainer(compose_config([*SHORT, "mbae=off", f"resume={run}"]), tmp_path / "resumed")
+    resumed = Trainer(compose_config([*first_leg, f"resume={run}"]), tmp_path / "resumed")
     assert resumed.frames == 500
     with pytest.raises(ConfigError, match=r"differs from the checkpoint's in world_model.batch_size: '<absent>' -> 64"):
-        Trainer(compose_config([*SHORT, "mbae=off", "world_model.batch_size=64", f"resume={run}"]), tmp_path / "other")
+        Trainer(compose_config([*first_leg, "world_model.batch_size=64", f"resume={run}"]), tmp_path / "other")
 
 
 def test_init_from_loads_the_modules_only(tmp_path):

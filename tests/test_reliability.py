@@ -140,7 +140,7 @@ def test_divergence_stops_with_one_line_and_keeps_the_last_good_checkpoint(tmp_p
 
 
 def test_a_non_finite_state_is_never_written_over_the_last_checkpoint(tmp_path):
-    trainer = Trainer(compose_config([*RUN, "mbae=off", "collector.total_frames=500"]), tmp_path)
+    trainer = Trainer(compose_config([*RUN, "mbae=off", "collector.total_frames=500", "collector.init_random_frames=250"]), tmp_path)
     trainer.train()
     with torch.no_grad():
         next(trainer.agent.value.parameters()).fill_(float("nan"))

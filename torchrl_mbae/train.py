@@ -6,12 +6,14 @@ which is resumable (:mod:`torchrl_mbae.pipeline.multirun`, docs/guide.md).
 """
 from __future__ import annotations
 
+import argparse
 import json
 import signal
 import sys
+from pathlib import Path
 
 import hydra
-from hydra._internal.utils import get_args_parser
+import yaml
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig
@@ -43,7 +45,10 @@ def _train(cfg: DictConfig) -> None:
         sys.exit(f"checkpoint error: {error}")
     except DivergenceError as error:
         sys.exit(str(error))
-    print(json.dumps(summary, indent=2))
+    # the run folder keeps the summary at full precision; the terminal gets it rounded
+    (Path(run_dir) / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(json.dumps({key: round(value, 2) if isinstance(value, float) else value for key, value in summary.items()},
+                     indent=2))
     if summary["interrupted"]:
         # a stopped run is not a finished one: shells and schedulers see the signal in the status, and a
         # sweep stops rather than start its next job; running it again resumes here
@@ -55,9 +60,60 @@ def _train(cfg: DictConfig) -> None:
         sys.exit(128 + signal.Signals[summary["stopped_by"]].value)
 
 
+def _arguments() -> argparse.ArgumentParser:
+    """Hydra's command line: its flags (as ``python train.py --hydra-help`` lists them) and the overrides."""
+    parser = argparse.ArgumentParser(add_help=False)
+    for flags in (("--help", "-h"), ("--hydra-help",), ("--version",), ("--resolve",), ("--run", "-r"),
+                  ("--multirun", "-m"), ("--shell-completion", "-sc")):
+        parser.add_argument(*flags, action="store_true")
+    for flags in (("--cfg", "-c"), ("--package", "-p"), ("--config-path", "-cp"), ("--config-name", "-cn"),
+                  ("--config-dir", "-cd"), ("--experimental-rerun",)):
+        parser.add_argument(*flags)
+    parser.add_argument("--info", "-i", nargs="?", const="all")
+    parser.add_argument("overrides", nargs="*")
+    return parser
+
+
+def _key(override: str) -> str:
+    return override.split("=", 1)[0].lstrip("+~")
+
+
+def with_saved_overrides(overrides: list[str]) -> list[str]:
+    """``resume=<run dir>`` alone resumes that run: the overrides it was started with (its
+    ``.hydra/overrides.yaml``) come first, and the command line's own, which win, after them.
+
+    Examples:
+        >>> import tempfile
+        >>> run = Path(tempfile.mkdtemp())
+        >>> (run / ".hydra").mkdir()
+        >>> _ = (run / ".hydra" / "overrides.yaml").write_text("- env=membrane_target\\n- collector.total_frames=1000\\n")
+        >>> with_saved_overrides([f"resume={run}", "collector.total_frames=2000"])[0]
+        'env=membrane_target'
+        >>> len(with_saved_overrides([f"resume={run}", "collector.total_frames=2000"]))
+        3
+    """
+    resume = next((override.split("=", 1)[1] for override in overrides if _key(override) == "resume"), None)
+    if not resume or resume == "null":
+        return overrides
+    run_dir = Path(resume).expanduser()
+    saved_file = (run_dir if run_dir.is_dir() else run_dir.parent.parent) / ".hydra" / "overrides.yaml"
+    if not saved_file.is_file():
+        return overrides
+    given = {_key(override) for override in overrides}
+    # a resume of a resumed run continues the same run: its own resume and init_from do not carry over
+    saved = [override for override in yaml.safe_load(saved_file.read_text()) or []
+             if _key(override) not in given | {"resume", "resume_force", "init_from"}]
+    return [*saved, *overrides]
+
+
 def main() -> None:
     """Checks the config of every job the command line starts, then hands over to Hydra."""
-    args = get_args_parser().parse_args()
+    args, _ = _arguments().parse_known_args()
+    if not (args.multirun or args.help or args.hydra_help or args.info or args.shell_completion):
+        overrides = with_saved_overrides(args.overrides)
+        if overrides != args.overrides:
+            sys.argv = [sys.argv[0], *(arg for arg in sys.argv[1:] if arg not in args.overrides), *overrides]
+            args.overrides = overrides
     if not (args.help or args.hydra_help or args.info or args.shell_completion):
         try:
             check_overrides(args.overrides, multirun=args.multirun)

@@ -10,12 +10,18 @@ from pathlib import Path
 
 from omegaconf import DictConfig
 
-from torchrl_mbae.pipeline.preflight import EMULATOR_PORT
+from torchrl_mbae.pipeline.preflight import EMULATOR_PORT, available_memory, env_kwargs_problem
 from torchrl_mbae.pipeline.schema import check_schema
 
 __all__ = ["ConfigError", "validate_config", "checkpoint_path", "robot_port", "CHECKPOINT_NAME"]
 
 CHECKPOINT_NAME = "last.pt"
+_FLOAT32_MAX = 3.4028234663852886e38
+# the largest seed whose eval seed (seed + 10000) numpy still takes
+_MAX_SEED = 2**32 - 1 - 10_000
+# a replay row holds at least an observation, a next observation, an action, a reward and flags in
+# float32: 64 bytes for the smallest env here (the 2-D particle world)
+_MIN_ROW_BYTES = 64
 
 
 class ConfigError(ValueError):
@@ -63,9 +69,37 @@ def validate_config(cfg: DictConfig) -> None:
     for name, value in gated:
         if value and cfg.exploration.gate != "temperature":
             raise _fail(name, True, f"needs exploration.gate='temperature', not {cfg.exploration.gate!r}")
+    for name, bounds in (("env.state_bounds", env.state_bounds), ("replay_buffer.reward_bounds", cfg.replay_buffer.reward_bounds)):
+        if bounds is not None and max(abs(bound) for bound in bounds) > _FLOAT32_MAX:
+            raise _fail(name, list(bounds), "must lie within ±3.4e38, the range of the float32 tensors it scales")
+    if cfg.replay_buffer.reward_discount_scale and cfg.algo.gamma >= 1.0:
+        raise _fail("algo.gamma", cfg.algo.gamma, "must be below 1 with replay_buffer.reward_discount_scale=true, which "
+                    "scales the rewards by 1 - algo.gamma")
+    if cfg.seed > _MAX_SEED:
+        raise _fail("seed", cfg.seed, f"must be at most {_MAX_SEED} (the eval env's seed is seed + 10000, and "
+                    "numpy's seeds are 32-bit)")
+    if env.backend == "gym" and env.kwargs:
+        problem = env_kwargs_problem(env.id, dict(env.kwargs))
+        if problem is not None:
+            raise _fail(f"env.kwargs", dict(env.kwargs), problem)
     if env.state_bounds is not None and not env.obs_norm:
         raise _fail("env.state_bounds", list(env.state_bounds), "needs env.obs_norm=true (it sets the ObservationNorm)")
     collector = cfg.collector
+    if collector.init_random_frames >= collector.total_frames and cfg.resume is None:
+        raise _fail(
+            "collector.total_frames", collector.total_frames,
+            f"the run would make no update, since its first collector.init_random_frames={collector.init_random_frames} "
+            "frames are random actions: lower collector.init_random_frames or run longer "
+            "(+experiment=smoke learns in a few seconds)",
+        )
+    if collector.frames_per_batch > collector.total_frames:
+        raise _fail("collector.frames_per_batch", collector.frames_per_batch,
+                    f"must not exceed collector.total_frames={collector.total_frames}")
+    memory = available_memory()
+    if memory is not None and cfg.replay_buffer.size * _MIN_ROW_BYTES > memory:
+        raise _fail("replay_buffer.size", cfg.replay_buffer.size,
+                    f"needs at least {cfg.replay_buffer.size * _MIN_ROW_BYTES / 2**30:.1f} GiB of memory (at "
+                    f"{_MIN_ROW_BYTES} bytes a row, the least any env here stores), and {memory / 2**30:.1f} GiB are free")
     if collector.frames_per_batch % collector.num_envs:
         raise _fail(
             "collector.frames_per_batch",

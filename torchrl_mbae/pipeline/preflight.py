@@ -9,12 +9,15 @@ import os
 import re
 import stat
 from pathlib import Path
+from urllib.parse import urlsplit
 
-__all__ = ["EMULATOR_PORT", "device_problem", "serial_port_problem"]
+__all__ = ["EMULATOR_PORT", "device_problem", "serial_port_problem", "available_memory", "env_kwargs_problem"]
 
 _DEVICE = re.compile(r"(cpu|cuda|mps)(:(\d+))?")
 # the serial-port value that starts the device emulator instead (torchrl_mbae_envs.membrane.hardware)
 EMULATOR_PORT = "emulator"
+# pyserial's URL schemes that name a host and a port
+_NETWORK_SCHEMES = ("socket", "rfc2217")
 
 
 def device_problem(device: object) -> str | None:
@@ -64,6 +67,8 @@ def serial_port_problem(port: object) -> str | None:
         True
         >>> serial_port_problem("/dev/ttyNOPE")  # doctest: +ELLIPSIS
         'no such device (serial ports here: ...; or emulator)'
+        >>> serial_port_problem("/dev/null"), serial_port_problem("socket://")
+        ('is a mem device, not a serial port or a pseudo-terminal', 'a socket:// URL needs a host and a port, as socket://<host>:<port>')
     """
     if not isinstance(port, str) or not port:
         return "must be a serial device path, a pyserial URL or emulator"
@@ -76,12 +81,71 @@ def serial_port_problem(port: object) -> str | None:
             serial.serial_for_url(port, do_not_open=True)
         except (ValueError, serial.SerialException) as error:
             return f"pyserial cannot use this URL ({error})"
+        scheme, _, _ = port.partition("://")
+        address = urlsplit(port)
+        if scheme in _NETWORK_SCHEMES and not (address.hostname and address.port):
+            return f"a {scheme}:// URL needs a host and a port, as {scheme}://<host>:<port>"
         return None
     path = Path(port)
     if not path.exists():
         return f"no such device (serial ports here: {_available_ports()}; or {EMULATOR_PORT})"
     if not stat.S_ISCHR(path.stat().st_mode):
         return "is not a character device (a serial port or a pseudo-terminal)"
+    # Linux names each character device's kind in sysfs: a serial port is a tty, /dev/null a mem device
+    # (pseudo-terminals have no entry); the device itself is not opened, which would reset some boards
+    rdev = path.stat().st_rdev
+    subsystem = Path(f"/sys/dev/char/{os.major(rdev)}:{os.minor(rdev)}/subsystem")
+    if subsystem.exists() and subsystem.resolve().name != "tty":
+        return f"is a {subsystem.resolve().name} device, not a serial port or a pseudo-terminal"
     if not os.access(path, os.R_OK | os.W_OK):
         return "is not readable and writable by this user (on Linux, join the dialout group)"
     return None
+
+
+def available_memory() -> int | None:
+    """The bytes of memory this machine can still give (Linux's ``MemAvailable``), or ``None`` if unknown."""
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_AVPHYS_PAGES")
+    except (ValueError, OSError):
+        return None
+
+
+def env_kwargs_problem(env_id: str, kwargs: dict) -> str | None:
+    """Why gymnasium env ``env_id`` takes none of some ``kwargs``, or ``None`` (also for an unknown id, or a
+    constructor that takes any keyword).
+
+    Examples:
+        >>> env_kwargs_problem("MembraneTarget-v0", {"obs_noise_std": 0.0}) is None
+        True
+        >>> env_kwargs_problem("MembraneTarget-v0", {"bogus": 1})  # doctest: +ELLIPSIS
+        "has no argument 'bogus': MembraneTarget-v0 takes ..."
+    """
+    import inspect
+
+    import gymnasium
+    import torchrl_mbae_envs  # noqa: F401  (registers the project's ids)
+
+    try:
+        spec = gymnasium.spec(env_id)
+    except gymnasium.error.Error:
+        return None
+    entry_point = spec.entry_point
+    if isinstance(entry_point, str):
+        module, _, name = entry_point.partition(":")
+        import importlib
+
+        entry_point = getattr(importlib.import_module(module), name)
+    parameters = inspect.signature(entry_point).parameters
+    if any(parameter.kind is inspect.Parameter.VAR_KEYWORD for parameter in parameters.values()):
+        return None
+    unknown = sorted(set(kwargs) - set(parameters) - set(spec.kwargs))
+    if not unknown:
+        return None
+    takes = ", ".join(name for name in parameters if name != "self") or "no arguments"
+    return f"has no argument {unknown[0]!r}: {env_id} takes {takes}"

@@ -109,6 +109,11 @@ class Trainer:
         init = load_checkpoint(checkpoint_path(cfg.init_from)) if cfg.init_from else None
         if resume is not None and not cfg.resume_force:
             self._check_resumable(resume["config"])
+        if resume is not None and cfg.collector.total_frames < resume["frames"]:
+            raise ConfigError(
+                f"collector.total_frames={cfg.collector.total_frames} is below the {resume['frames']} frames of the "
+                f"checkpoint resumed (resume={cfg.resume}): a resumed run continues to a larger collector.total_frames"
+            )
         saved = resume or init
         self.env = make_env(
             cfg.env,
