@@ -153,3 +153,42 @@ def test_a_resume_with_no_frames_left_keeps_the_env_carrier(tmp_path):
     after = load_checkpoint(tmp_path / "again" / "checkpoints" / "last.pt")["carrier"]
     assert before is not None and after is not None
     assert torch.equal(before["tensordict"]["data"]["observation"], after["tensordict"]["data"]["observation"])
+
+
+def test_a_checkpoint_of_another_env_is_one_line(tmp_path):
+    membrane = compose_config(short_run({"mbae.enabled": "false", "collector.num_envs": 1, "collector.frames_per_batch": 256,
+                                         "collector.total_frames": 512, "collector.init_random_frames": 256,
+                                         "env.obs_norm_init_steps": 256, "eval.every_frames": 0, "eval.episodes": 1,
+                                         "eval.num_envs": 1}) + ["env=membrane_target"])
+    Trainer(membrane, tmp_path / "membrane").train()
+    with pytest.raises(CheckpointError, match=r"^the checkpoint's observation statistics are for 16-D observations, and "
+                                              r"env 'particle' has 10-D ones: resume and init_from need a run of the same env$"):
+        Trainer(compose_config(short_run({"init_from": str(tmp_path / "membrane")})), tmp_path / "particle")
+
+
+def test_a_sweep_job_with_a_damaged_checkpoint_is_one_line(tmp_path):
+    import subprocess
+    import sys
+
+    from conftest import REPO
+
+    job = tmp_path / "sweep" / "seed_0" / "checkpoints"
+    job.mkdir(parents=True)
+    (job / "last.pt").write_bytes(b"PK\x03\x04 truncated")
+    result = subprocess.run([sys.executable, str(REPO / "train.py"), "-m", "+experiment=smoke", "seed=0",
+                             f"hydra.sweep.dir={tmp_path / 'sweep'}", "hydra.sweep.subdir=seed_${seed}"],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 1
+    last = result.stderr.strip().splitlines()[-1]
+    assert last.startswith("checkpoint error: checkpoint ") and "is truncated or corrupt" in last
+    assert "Traceback" not in result.stderr
+
+
+def test_a_raw_pickle_is_named_as_a_python_object(tmp_path):
+    import pickle
+
+    path = tmp_path / "last.pt"
+    path.write_bytes(pickle.dumps({"frames": 1}, protocol=4))
+    with pytest.raises(CheckpointError, match=r"last.pt holds a Python object \(a raw pickle, not a torch file of plain "
+                                              r"data\): it was not loaded, since loading it could run code$"):
+        load_checkpoint(path)

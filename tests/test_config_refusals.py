@@ -17,6 +17,7 @@ from torchrl_mbae.pipeline.config import ConfigError, validate_config
     (["collector.total_frames=2000"], r"^collector.total_frames=2000 is invalid: the run would make no update, since its first collector.init_random_frames=5000"),
     (["env=membrane_hw_target", "env.port=/dev/null"], r"^env.port='/dev/null' is invalid: is a mem device, not a serial port or a pseudo-terminal$"),
     (["env=membrane_hw_target", "env.port=socket://"], r"^env.port='socket://' is invalid: a socket:// URL needs a host and a port"),
+    (["logger.exp_name=../../escape_logs"], r"^logger.exp_name='../../escape_logs' is invalid: must be a folder inside the run directory"),
 ])
 def test_a_value_that_would_fail_later_is_one_line_now(overrides, message):
     with pytest.raises(ConfigError, match=message) as raised:

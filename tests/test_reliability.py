@@ -113,13 +113,54 @@ def test_a_second_signal_during_an_update_exits_at_once_and_keeps_the_last_consi
     """)
     result = subprocess.run([sys.executable, "-c", script], cwd=REPO, capture_output=True, text=True, timeout=600)
     assert result.returncode == 130, result.stderr
-    assert "second SIGINT during an update: exiting now without a checkpoint" in result.stderr
+    assert ("second SIGINT: exiting now without a new checkpoint; the last checkpoint written stays the newest"
+            in result.stderr.splitlines()) and "Traceback" not in result.stderr
     saved = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
     # the checkpoint of frame 500, not a half-updated one of frame 1000
     assert (saved["frames"], saved["updates"], saved["update_credit"]) == (500, 10, 0.0)
     resumed = Trainer(compose_config([*RUN, "mbae=off", f"resume={tmp_path}"]), tmp_path / "resumed")
     summary = resumed.train()
     assert summary["updates"] == UPDATES_PER_FRAME * summary["frames"] == 40
+
+
+@pytest.mark.parametrize("where", ["collecting", "writing a checkpoint"])
+def test_a_second_signal_anywhere_exits_with_one_line_and_resumes_bit_for_bit(finished_run, tmp_path, where):
+    # after frame 500's checkpoint: during the next batch's collection, or during the next checkpoint's write
+    script = textwrap.dedent(f"""
+        import os, signal
+        from torchrl_mbae.pipeline import trainer as trainer_module
+        from torchrl_mbae.pipeline.compose import compose_config
+        trainer = trainer_module.Trainer(compose_config({RUN!r}), {str(tmp_path / "stopped")!r})
+        def twice():
+            os.kill(os.getpid(), signal.SIGTERM)
+            os.kill(os.getpid(), signal.SIGINT)
+        if {where!r} == "collecting":
+            process = trainer._process_batch
+            def process_and_stop(data, seconds):
+                process(data, seconds)
+                if trainer.frames == 1000:
+                    twice()
+            trainer._process_batch = process_and_stop
+        else:
+            save = trainer_module.save_checkpoint
+            def save_and_stop(path, state):
+                if state["frames"] == 1000:
+                    twice()
+                return save(path, state)
+            trainer_module.save_checkpoint = save_and_stop
+        trainer.train()
+    """)
+    result = subprocess.run([sys.executable, "-c", script], cwd=REPO, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 130, result.stderr
+    assert ("second SIGINT: exiting now without a new checkpoint; the last checkpoint written stays the newest"
+            in result.stderr.splitlines()) and "Traceback" not in result.stderr
+    assert load_checkpoint(tmp_path / "stopped" / "checkpoints" / "last.pt")["frames"] == 500
+    Trainer(compose_config([*RUN, f"resume={tmp_path / 'stopped'}"]), tmp_path / "resumed").train()
+    expected = load_checkpoint(finished_run / "checkpoints" / "last.pt")
+    got = load_checkpoint(tmp_path / "resumed" / "checkpoints" / "last.pt")
+    for part in ("modules", "optimizers", "replay_buffer", "carrier"):
+        want, have = all_tensors(expected[part]), all_tensors(got[part])
+        assert want.keys() == have.keys() and all(torch.equal(want[key], have[key]) for key in want), part
 
 
 # ---------------------------------------------------------------- divergence guard

@@ -32,12 +32,13 @@ def _train(cfg: DictConfig) -> None:
 
     run_dir = HydraConfig.get().runtime.output_dir
     multirun = HydraConfig.get().mode == RunMode.MULTIRUN
-    if multirun:
-        cfg = continue_run(cfg, run_dir)
-        if cfg is None:
-            print(json.dumps({"run_dir": run_dir, "skipped": "finished already"}))
-            return
     try:
+        if multirun:
+            # a job's directory may hold a damaged checkpoint: that is a one-line error too
+            cfg = continue_run(cfg, run_dir)
+            if cfg is None:
+                print(json.dumps({"run_dir": run_dir, "skipped": "finished already"}))
+                return
         summary = train(cfg, run_dir)
     except ConfigError as error:
         sys.exit(f"config error: {error}")
@@ -108,6 +109,15 @@ def with_saved_overrides(overrides: list[str]) -> list[str]:
 
 def main() -> None:
     """Checks the config of every job the command line starts, then hands over to Hydra."""
+    try:
+        _main()
+    except KeyboardInterrupt:
+        # Ctrl-C before training installs its own handling (while importing, composing, building the envs)
+        sys.stderr.write("interrupted before training started: nothing was written\n")
+        sys.exit(130)
+
+
+def _main() -> None:
     args, _ = _arguments().parse_known_args()
     if not (args.multirun or args.help or args.hydra_help or args.info or args.shell_completion):
         overrides = with_saved_overrides(args.overrides)

@@ -156,6 +156,13 @@ def load_plain_file(path: str | Path, *, what: str = "checkpoint", mmap: bool = 
                 f"{what} {path} holds a Python object ({name}), not plain data: it was not loaded, since "
                 "loading it could run code"
             ) from None
+        with open(path, "rb") as file:
+            if file.read(1) == b"\x80":
+                # a pickle's first opcode (PROTO): a raw pickle, not a torch file, which the safe loader stops at
+                raise CheckpointError(
+                    f"{what} {path} holds a Python object (a raw pickle, not a torch file of plain data): it was not "
+                    "loaded, since loading it could run code"
+                ) from None
         operand = re.search(r"Unsupported [^\n]*", str(error))
         reason = operand.group(0).strip() if operand else _first_line(str(error))
         raise CheckpointError(f"{what} {path} is not a torch file of plain data ({reason}): it was not loaded") from None

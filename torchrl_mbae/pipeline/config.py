@@ -121,6 +121,10 @@ def validate_config(cfg: DictConfig) -> None:
                        ("world_model.batch_size", cfg.world_model.batch_size)):
         if rows is not None and rows > cfg.replay_buffer.size:
             raise _fail(name, rows, f"must not exceed replay_buffer.size={cfg.replay_buffer.size}")
+    exp_name = Path(cfg.logger.exp_name)
+    if exp_name.is_absolute() or ".." in exp_name.parts:
+        raise _fail("logger.exp_name", cfg.logger.exp_name, "must be a folder inside the run directory: a relative "
+                    "path without '..'")
     if cfg.eval.num_envs > cfg.eval.episodes:
         raise _fail("eval.num_envs", cfg.eval.num_envs, f"must not exceed eval.episodes={cfg.eval.episodes}")
     _check_learner(cfg)

@@ -18,6 +18,7 @@ from torchrl.envs import (
     TransformedEnv,
 )
 
+from torchrl_mbae.pipeline.checkpoint import CheckpointError
 from torchrl_mbae.transforms import bounds_to_loc_scale
 
 __all__ = ["ENV_BACKENDS", "make_env", "observation_stats", "observation_norm_stats"]
@@ -126,5 +127,12 @@ def make_env(
         if obs_stats is None:
             obs_stats = observation_stats(env, steps=env_cfg.obs_norm_init_steps)
         loc, scale = obs_stats
+        observation_shape = env.observation_spec["observation"].shape[len(env.batch_size):]
+        if loc.ndim and loc.shape[-1:] != observation_shape[-1:]:
+            # statistics of another env (a checkpoint's): one line, not a broadcasting error at the first step
+            raise CheckpointError(
+                f"the checkpoint's observation statistics are for {loc.shape[-1]}-D observations, and env "
+                f"{env_cfg.name!r} has {observation_shape[-1]}-D ones: resume and init_from need a run of the same env"
+            )
         env.append_transform(ObservationNorm(loc=loc, scale=scale, in_keys=["observation"], standard_normal=True))
     return env

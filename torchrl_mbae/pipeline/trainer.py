@@ -3,11 +3,13 @@ from __future__ import annotations
 
 import functools
 import os
+import random
 import time
 from collections import defaultdict, deque
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
@@ -104,7 +106,10 @@ class Trainer:
         self._robot_port = robot_port(cfg)
         self.run_dir = Path(run_dir)
         torch.set_num_threads(cfg.num_threads)
+        # every global RNG a library may draw from (the pipeline's own draws are torch's)
         torch.manual_seed(cfg.seed)
+        np.random.seed(cfg.seed)
+        random.seed(cfg.seed)
         resume = load_checkpoint(checkpoint_path(cfg.resume)) if cfg.resume else None
         init = load_checkpoint(checkpoint_path(cfg.init_from)) if cfg.init_from else None
         if resume is not None and not cfg.resume_force:
@@ -475,8 +480,8 @@ class Trainer:
 
         SIGINT (Ctrl-C) and SIGTERM end the batch in hand (cutting its update loop short between two
         updates, the rest stays owed), write the checkpoint and return with ``"interrupted"`` set to
-        the signal's name. A second signal during an update exits at once, writing nothing; elsewhere
-        it raises ``KeyboardInterrupt`` after writing the checkpoint. A non-finite loss or parameter
+        the signal's name. A second signal exits at once, writing nothing: the last checkpoint written stays
+        the newest. A non-finite loss or parameter
         raises :class:`DivergenceError` and writes nothing: the last checkpoint stays the last good one.
         """
         with self._stop:
@@ -539,8 +544,7 @@ class Trainer:
             if self.update_credit >= 1:
                 # a stop cut the last update loop short: make up what is owed on the same data
                 consistent = False
-                with self._stop.critical():
-                    self._timed_update()
+                self._timed_update()
                 consistent = True
             batches = iter(collector) if collector is not None else iter(())
             # a stop skips the boundary tasks: a resumed run does them, after making up any owed updates
@@ -562,10 +566,9 @@ class Trainer:
                 if data is None:
                     break
                 consistent = False
-                with self._stop.critical():
-                    self._process_batch(data, time.perf_counter() - collect_start)
-                    # the workers' copies of the policy (world model, value, MBAE's annealing) catch up
-                    collector.update_policy_weights_()
+                self._process_batch(data, time.perf_counter() - collect_start)
+                # the workers' copies of the policy (world model, value, MBAE's annealing) catch up
+                collector.update_policy_weights_()
                 consistent = True
                 progress.update(data.numel())
                 progress.set_postfix(self._postfix(), refresh=False)
