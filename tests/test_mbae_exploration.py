@@ -596,3 +596,26 @@ def test_policy_scale_replaces_the_half_range():
         mbae.action_delta(data["observation"], data["action"], policy_scale=data["scale"]),
         expected - data["action"],
     )
+
+
+def test_the_spec_comes_first_as_for_torchrl_s_exploration_modules():
+    spec, world, value = Unbounded(shape=(2,)), make_world(2), make_value(torch.zeros(2))
+    options = dict(p=1.0, normalize="l2", random_length=False)
+    data = TensorDict({"observation": torch.tensor([[3.0, 4.0]]), "action": torch.zeros(1, 2)}, [1])
+    results = []
+    for mbae in (MBAEExploration(spec, world, value, **options), MBAEExploration(world, value, spec=spec, **options),
+                 MBAEExploration(spec=spec, world_model=world, value_network=value, **options)):
+        assert isinstance(mbae.spec, Composite) and mbae.world_model is world and mbae.value_network is value
+        with torch.no_grad():
+            results.append(mbae(data.clone())["action"])
+    assert all(torch.equal(results[0], result) for result in results)
+
+
+@pytest.mark.parametrize("arguments, keywords, message", [
+    ((Unbounded(shape=(2,)),), {"spec": Unbounded(shape=(2,))}, "got the spec twice"),
+    ((), {}, "needs world_model and value_network: MBAEExploration\\(spec, world_model, value_network\\)"),
+    (("world",), {"value_network": "value"}, "world_model must be a TensorDictModuleBase, got str"),
+])
+def test_mbae_s_arguments_are_one_line(arguments, keywords, message):
+    with pytest.raises(TypeError, match=message):
+        MBAEExploration(*arguments, **keywords)

@@ -6,6 +6,11 @@ which is resumable (:mod:`torchrl_mbae.pipeline.multirun`, docs/guide.md).
 """
 from __future__ import annotations
 
+import time
+
+# the summary's wall_seconds count from here: the imports, the config, the envs' setup and the training
+_STARTED = time.perf_counter()
+
 import argparse
 import json
 import signal
@@ -19,7 +24,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig
 
 from torchrl_mbae.pipeline.compose import CONFIG_DIR, check_overrides
-from torchrl_mbae.pipeline.config import ConfigError
+from torchrl_mbae.pipeline.config import ConfigError, known_not_to_learn
 
 __all__ = ["main"]
 
@@ -32,6 +37,9 @@ def _train(cfg: DictConfig) -> None:
 
     run_dir = HydraConfig.get().runtime.output_dir
     multirun = HydraConfig.get().mode == RunMode.MULTIRUN
+    warning = known_not_to_learn(cfg)
+    if warning is not None:
+        print(warning, file=sys.stderr)
     try:
         if multirun:
             # a job's directory may hold a damaged checkpoint: that is a one-line error too
@@ -46,6 +54,7 @@ def _train(cfg: DictConfig) -> None:
         sys.exit(f"checkpoint error: {error}")
     except DivergenceError as error:
         sys.exit(str(error))
+    summary["wall_seconds"] = time.perf_counter() - _STARTED
     # the run folder keeps the summary at full precision; the terminal gets it rounded
     (Path(run_dir) / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(json.dumps({key: round(value, 2) if isinstance(value, float) else value for key, value in summary.items()},

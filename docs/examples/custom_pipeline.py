@@ -38,7 +38,7 @@ def main(total_frames: int = 3_200) -> tuple[float, float]:
     value = make_value_network(obs_dim)
     world_model = DeterministicDynamicsModel(DenseNetMLP(obs_dim + 10, obs_dim, num_cells=(64, 64)))
     # the exploration module: actor first, then MBAE nudges a quarter of the sampled actions
-    mbae = MBAEExploration(world_model, value, spec=action_spec, p=0.25, annealing_num_steps=total_frames,
+    mbae = MBAEExploration(action_spec, world_model, value, p=0.25, annealing_num_steps=total_frames,
                            policy_scale_key="scale")
     policy = TensorDictSequential(actor, mbae)
 

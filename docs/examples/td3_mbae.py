@@ -57,7 +57,7 @@ def main(total_frames: int = 3_200, updates_per_batch: int = 80, lr: float = 1e-
     # the value MBAE climbs: TD3's actor and the twin Q-networks the loss trains (not qvalue's own weights)
     value = PolicyStateValue(actor, td3.qvalue_network, qvalue_params=td3.qvalue_network_params)
     # steps of 0.1 -> 0.01 half-ranges: the reference's 1 -> 0.1 in units of the 0.1 noise std (docs/learners.md)
-    mbae = MBAEExploration(world_model, value, spec=action_spec, p=0.25, action_lr_init=0.1, action_lr_end=0.01,
+    mbae = MBAEExploration(action_spec, world_model, value, p=0.25, action_lr_init=0.1, action_lr_end=0.01,
                            annealing_num_steps=total_frames)
     policy = TensorDictSequential(
         actor, AdditiveGaussianModule(action_spec, sigma_init=1.0, sigma_end=1.0, std=0.1), mbae

@@ -71,7 +71,19 @@ class MBAEExploration(TensorDictModuleBase):
     A non-finite value anywhere leaves the sample's action unchanged and its mask
     False, and increments ``num_nonfinite``: MBAE never writes a non-finite action.
 
+    It is built as TorchRL's exploration modules are, the spec first:
+    ``MBAEExploration(spec, world_model, value_network, **options)``; the networks
+    alone, ``MBAEExploration(world_model, value_network, spec=spec)``, and every
+    argument by keyword work as well.
+
     Args:
+        spec (TensorSpec): the action spec, needed to explore. A
+            :class:`~torchrl.data.Bounded` spec scales ``Δ`` by
+            ``(high - low) / 2`` and bounds the result; an
+            :class:`~torchrl.data.Unbounded` one does neither. It can be set
+            later through the :attr:`spec` property (TorchRL's collectors fill
+            in the spec only for their own exploration modules), but an
+            exploring call without one raises. Defaults to ``None``.
         world_model (TensorDictModuleBase): reads ``observation_key`` and
             ``action_key``; its ``out_keys[0]`` is the predicted next observation.
         value_network (TensorDictModuleBase): evaluated on a scratch tensordict
@@ -80,13 +92,6 @@ class MBAEExploration(TensorDictModuleBase):
             code's variant.)
 
     Keyword Args:
-        spec (TensorSpec): the action spec, needed to explore. A
-            :class:`~torchrl.data.Bounded` spec scales ``Δ`` by
-            ``(high - low) / 2`` and bounds the result; an
-            :class:`~torchrl.data.Unbounded` one does neither. It can be set
-            later through the :attr:`spec` property (TorchRL's collectors fill
-            in the spec only for their own exploration modules), but an
-            exploring call without one raises. Defaults to ``None``.
         p (float): probability, per sample, of replacing the action. Defaults to
             ``0.25``.
         action_lr_init (float): initial step size. Defaults to ``1.0``.
@@ -177,7 +182,7 @@ class MBAEExploration(TensorDictModuleBase):
         ...     lambda s, a: s + a, in_keys=["observation", "action"], out_keys=["next_observation"])
         >>> value = TensorDictModule(
         ...     lambda s: -s.pow(2).sum(-1, keepdim=True), in_keys=["observation"], out_keys=["state_value"])
-        >>> mbae = MBAEExploration(world_model, value, spec=Unbounded(shape=(2,)), p=1.0,
+        >>> mbae = MBAEExploration(Unbounded(shape=(2,)), world_model, value, p=1.0,
         ...                        normalize="l2", random_length=False, action_lr_init=0.5)
         >>> td = TensorDict({"observation": torch.tensor([[3.0, 4.0]]), "action": torch.zeros(1, 2)}, [1])
         >>> with torch.no_grad():
@@ -193,10 +198,10 @@ class MBAEExploration(TensorDictModuleBase):
 
     def __init__(
         self,
-        world_model: TensorDictModuleBase,
-        value_network: TensorDictModuleBase,
-        *,
+        *modules: TensorSpec | TensorDictModuleBase | None,
         spec: TensorSpec | None = None,
+        world_model: TensorDictModuleBase | None = None,
+        value_network: TensorDictModuleBase | None = None,
         p: float = 0.25,
         action_lr_init: float = 1.0,
         action_lr_end: float = 0.1,
@@ -218,6 +223,7 @@ class MBAEExploration(TensorDictModuleBase):
         mask_key: NestedKey | None = None,
         use_compile: bool = False,
     ) -> None:
+        spec, world_model, value_network = _spec_and_networks(modules, spec, world_model, value_network)
         check_choice("normalize", normalize, NORMALIZATIONS)
         check_choice("start_from", start_from, _STARTS)
         check_choice("schedule", schedule, _SCHEDULES)
@@ -469,3 +475,27 @@ class MBAEExploration(TensorDictModuleBase):
                 "MBAEExploration the unbatched action spec."
             ) from error
 
+
+
+def _spec_and_networks(modules, spec, world_model, value_network):
+    """``(spec, world_model, value_network)`` from MBAEExploration's positional and keyword arguments."""
+    if modules and (modules[0] is None or isinstance(modules[0], TensorSpec)):
+        if spec is not None:
+            raise TypeError("MBAEExploration got the spec twice: positionally and as spec=")
+        spec, modules = modules[0], modules[1:]
+    if len(modules) > 2:
+        raise TypeError(f"MBAEExploration takes (spec, world_model, value_network) positionally, got {len(modules) + 1} "
+                        "arguments")
+    given = dict(zip(("world_model", "value_network"), modules))
+    for name, value in (("world_model", world_model), ("value_network", value_network)):
+        if value is not None:
+            if name in given:
+                raise TypeError(f"MBAEExploration got {name} twice: positionally and as {name}=")
+            given[name] = value
+    missing = [name for name in ("world_model", "value_network") if given.get(name) is None]
+    if missing:
+        raise TypeError(f"MBAEExploration needs {' and '.join(missing)}: MBAEExploration(spec, world_model, value_network)")
+    for name, value in given.items():
+        if not isinstance(value, TensorDictModuleBase):
+            raise TypeError(f"MBAEExploration's {name} must be a TensorDictModuleBase, got {type(value).__name__}")
+    return spec, given["world_model"], given["value_network"]

@@ -13,7 +13,7 @@ from omegaconf import DictConfig
 from torchrl_mbae.pipeline.preflight import EMULATOR_PORT, available_memory, env_kwargs_problem
 from torchrl_mbae.pipeline.schema import check_schema
 
-__all__ = ["ConfigError", "validate_config", "checkpoint_path", "robot_port", "CHECKPOINT_NAME"]
+__all__ = ["ConfigError", "validate_config", "checkpoint_path", "robot_port", "known_not_to_learn", "CHECKPOINT_NAME"]
 
 CHECKPOINT_NAME = "last.pt"
 _FLOAT32_MAX = 3.4028234663852886e38
@@ -204,3 +204,26 @@ def _check_robot_in_a_worker(cfg: DictConfig) -> None:
             f"the worker holds the robot's port for the whole run, so the trainer can evaluate only before and after "
             f"it; use eval.every_frames=0 (evaluate at the start and the end), env.port=emulator or collector.kind=single"
         )
+
+
+# learner and env pairs measured not to learn, and where the docs say so
+_KNOWN_NOT_TO_LEARN = {
+    ("td3", "particle"): "docs/learners.md, \"TD3 and SAC at sota's defaults do not learn the particle world\"",
+    ("sac", "particle"): "docs/learners.md, \"TD3 and SAC at sota's defaults do not learn the particle world\"",
+}
+
+
+def known_not_to_learn(cfg: DictConfig) -> str | None:
+    """A one-line warning when the config's learner is documented not to learn its env, else ``None``.
+
+    Examples:
+        >>> from torchrl_mbae.pipeline.compose import compose_config
+        >>> known_not_to_learn(compose_config(["algo=td3"]))  # doctest: +ELLIPSIS
+        'warning: algo=td3 on env=particle has not learned in the runs measured (docs/learners.md, ...)'
+        >>> known_not_to_learn(compose_config()) is None
+        True
+    """
+    where = _KNOWN_NOT_TO_LEARN.get((cfg.algo.name, cfg.env.name))
+    if where is None:
+        return None
+    return f"warning: algo={cfg.algo.name} on env={cfg.env.name} has not learned in the runs measured ({where})"

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import functools
+import logging
 import os
 import random
 import time
@@ -17,6 +18,7 @@ from torchrl.collectors import BaseCollector
 from torchrl.envs import TransformedEnv
 from torchrl.envs.utils import ExplorationType
 from tqdm import tqdm
+from tqdm.contrib.logging import logging_redirect_tqdm
 
 from torchrl_mbae.pipeline.agent import Agent
 from torchrl_mbae.pipeline.builders import make_agent
@@ -496,7 +498,9 @@ class Trainer:
                 self._restore_runtime()
                 self._pending_runtime = None
             try:
-                return self._train(self._collector)
+                # TorchRL's log lines (the replay storage's first allocation, ...) print above the bar, not into it
+                with logging_redirect_tqdm(loggers=[logging.getLogger("torchrl")]):
+                    return self._train(self._collector)
             finally:
                 if self._collector is not None:
                     with keep_num_threads(self.cfg.num_threads):
@@ -576,6 +580,8 @@ class Trainer:
                 if self._robot_port is not None:
                     self._take_back_robot()
                 self.evaluate()
+            # the bar's last line shows the last evaluation
+            progress.set_postfix(self._postfix(), refresh=False)
             path = self.save()
         except DivergenceError as error:
             raise DivergenceError(f"training diverged: {error}; {self._last_good_checkpoint()}") from None
