@@ -2,6 +2,7 @@
 import itertools
 import math
 import os
+import re
 import subprocess
 import sys
 from dataclasses import fields
@@ -168,3 +169,16 @@ def test_train_py_fails_with_one_line_before_any_job(tmp_path, arguments, messag
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and lines[0].startswith(message), result.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+def test_help_explains_every_key():
+    repo = Path(__file__).resolve().parents[1]
+    result = subprocess.run([sys.executable, str(repo / "train.py"), "--help"], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 0, result.stderr
+    keys = [line.strip() for line in result.stdout.splitlines() if line.startswith("  ") and " (" in line]
+    assert len(keys) > 100
+    # each with its type, default, allowed values and why
+    assert ("mbae.p (float, default 0.25; a finite number in [0, 1]): the probability, per action (of the exploring "
+            "ones with exploring_only), that MBAE moves it") in keys
+    assert not [line for line in keys if not re.match(r"^\S+ \(.*?\): \S", line)], "a key without its why"

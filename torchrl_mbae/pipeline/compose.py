@@ -19,6 +19,7 @@ from omegaconf import DictConfig
 from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException, ValidationError
 
 from torchrl_mbae.pipeline.config import ConfigError, validate_config
+from torchrl_mbae.pipeline.help import register_help
 from torchrl_mbae.pipeline.schema import section_schema
 
 __all__ = ["CONFIG_DIR", "compose_config", "check_overrides"]
@@ -34,6 +35,8 @@ def _config_dir() -> Path:
 
 
 CONFIG_DIR = _config_dir()
+# `python train.py --help` lists every key (conf/config.yaml selects this hydra/help option)
+register_help()
 
 # what a value of each annotated type must be, for a wrong-type message
 _TYPE_NAMES = {

@@ -141,7 +141,9 @@ def _section(cls: type) -> Any:
 class EnvConfig:
     """The environment (each ``conf/env/<name>.yaml`` fills it in; see docs/environments.md)."""
 
+    # the env's name (set by its conf/env file)
     name: str = key()
+    # how it is built: the pure-torch particle world, a gymnasium id, or a dm_control domain and task
     backend: str = key(rule=OneOf(ENV_BACKENDS))
     # gym: the gymnasium id
     id: Optional[str] = key(None)
@@ -175,15 +177,20 @@ class EnvConfig:
 class AlgoConfig:
     """The learner (``conf/algo/<name>.yaml``). CACLA's values are the paper's reference code's (docs/design.md, "Learning")."""
 
+    # the learner (conf/algo/<name>.yaml); every key below that it does not use is ignored
     name: str = key("cacla", OneOf(tuple(LEARNERS)))
+    # the discount (the reference code used 0.8 on the particle world)
     gamma: float = key(0.99, UNIT)
     # the exploration std, as a fraction of the action half-range (TD3: AdditiveGaussianModule's std;
     # PPO: the initial std of the learned one)
     std: float = key(0.2, POSITIVE)
+    # whether the actor learns its std (CACLA keeps it fixed, as the reference did)
     learn_std: bool = key(False)
     # CACLA: none | td | var (classic CACLA, δ-weighted, CACLA+Var)
     weighting: str = key("none", OneOf(CACLALoss.WEIGHTINGS))
+    # CACLA+Var: the rate of the running variance of δ
     var_beta: float = key(0.001, Range(0, 1, open_low=True, open_high=True))
+    # CACLA: the distance the actor's mean moves along, to the action taken
     loss_function: str = key("l2", OneOf(CACLALoss.LOSS_FUNCTIONS))
     # CACLA, weighting=td only: δ divided by its batch std (the reference sets it, its A_CACLA never reads it)
     normalize_advantage: bool = key(False)
@@ -218,8 +225,11 @@ class ExplorationConfig:
     τ = clamp(initial_temperature / ln(⌊k / round_frames⌋ + 2), τ_min, 1) (``schedule=inverse_log``,
     what the reference code ran when a settings file named no schedule)."""
 
+    # always: every action is the policy's sample; temperature: the sample with probability τ, else the mean
     gate: str = key("always", OneOf(EXPLORATION_GATES))
+    # how τ anneals (the class docstring above has both formulas)
     schedule: str = key("log", OneOf(TEMPERATURE_SCHEDULES))
+    # log only: c, and τ's floor τ_min (the reference's initial_temperature and min_epsilon)
     temperature_exponent: float = key(3.0, POSITIVE)
     temperature_min: float = key(0.35, UNIT)
     # K, in frames (null: the whole run); log only
@@ -234,7 +244,9 @@ class MBAEConfig:
     """Model-Based Action Exploration (docs/design.md, "MBAE, precisely"): with probability ``p``, the policy's action is
     moved along the gradient of V(world_model(s, a)) with respect to a. Ignored when ``enabled`` is false."""
 
+    # MBAE, its world and reward models and DYNA on (false: the learner alone; p=0 keeps the models and DYNA)
     enabled: bool = key(True)
+    # the probability, per action (of the exploring ones with exploring_only), that MBAE moves it
     p: float = key(0.25, UNIT)
     # step size, annealed over annealing_num_steps frames (null: the whole run)
     action_lr_init: float = key(1.0, NON_NEGATIVE)
@@ -273,10 +285,13 @@ class WorldModelConfig:
     ``gan`` is SMBAE's conditional GAN G(s, a, η) with a least-squares discriminator D(s, a, s');
     ``mse`` is s' = s + f(s, a) trained by MSE, which ignores the ``gan``-only keys."""
 
+    # gan: the cGAN generator (SMBAE); mse: a deterministic model
     type: str = key("gan", OneOf(WORLD_MODELS))
     # DenseNet-style MLP: every layer sees the inputs and all earlier layers' outputs
     hidden: List[int] = key([128, 128, 128], Sizes())
+    # on the inputs, the inner layers and before the output (the paper: less bias in the action gradient)
     dropout: float = key(0.1, Range(0, 1, open_high=True))
+    # Adam's learning rate of the world model
     lr: float = key(1.0e-3, POSITIVE)
     # a world-model (and reward-model) step every `every` agent updates, on `batch_size` replay
     # rows (null: replay_buffer.batch_size); every=2 batch_size=64 sees as many transitions per
@@ -310,8 +325,11 @@ class DynaConfig:
 
 @dataclass
 class CollectorConfig:
+    # the run's budget, in env frames
     total_frames: int = key(300_000, POSITIVE_INT)
+    # frames per collected batch (over all envs); updates run after each
     frames_per_batch: int = key(1_000, POSITIVE_INT)
+    # envs stepped together (per collector worker)
     num_envs: int = key(10, POSITIVE_INT)
     # uniformly random actions before the policy takes over
     init_random_frames: int = key(5_000, NON_NEGATIVE_INT)
@@ -324,7 +342,9 @@ class CollectorConfig:
 
 @dataclass
 class ReplayBufferConfig:
+    # rows the replay buffer keeps (the oldest go first)
     size: int = key(100_000, POSITIVE_INT)
+    # rows per update
     batch_size: int = key(256, POSITIVE_INT)
     # write every collected batch to <run dir>/transitions/ as it arrives (for robots: nothing
     # collected is lost if the session dies); checkpoints then point at the log instead of holding
@@ -341,6 +361,7 @@ class ReplayBufferConfig:
 class OptimConfig:
     # gradient steps per collected frame (the reference code: one per 8 env steps)
     utd_ratio: float = key(0.125, NON_NEGATIVE)
+    # Adam's learning rates of the actor and of the value (or Q) networks, and its weight decay
     actor_lr: float = key(1.0e-4, POSITIVE)
     value_lr: float = key(1.0e-3, POSITIVE)
     weight_decay: float = key(0.0, NON_NEGATIVE)
@@ -350,8 +371,10 @@ class OptimConfig:
 
 @dataclass
 class NetworkConfig:
+    # the hidden layer sizes of the actor and of the value (or Q) networks
     actor_hidden: List[int] = key([128, 64], Sizes())
     value_hidden: List[int] = key([128, 64], Sizes())
+    # their activation
     activation: str = key("relu", OneOf(tuple(ACTIVATIONS)))
     # the policy mean's last layer: tanh (squashed into the action bounds) or linear (the reference's
     # last_policy_layer_activation_type; the executed action is clipped into the bounds)
@@ -360,6 +383,7 @@ class NetworkConfig:
 
 @dataclass
 class EvalConfig:
+    # evaluate every this many frames (0: only at the start and the end)
     every_frames: int = key(20_000, NON_NEGATIVE_INT)
     # deterministic episodes per evaluation
     episodes: int = key(10, POSITIVE_INT)
@@ -369,6 +393,7 @@ class EvalConfig:
 
 @dataclass
 class CheckpointConfig:
+    # write checkpoints/last.pt every this many frames (0: only at the end and on a stop)
     every_frames: int = key(50_000, NON_NEGATIVE_INT)
 
 
@@ -376,7 +401,9 @@ class CheckpointConfig:
 class LoggerConfig:
     """Where scalars go: CSV files under <run dir>/logs/scalars/, TensorBoard event files or W&B."""
 
+    # where scalars go
     backend: str = key("csv", OneOf(LOGGER_BACKENDS))
+    # the folder inside the run directory they go to
     exp_name: str = key("logs")
     # wandb only; offline by default (`wandb sync` later)
     project: str = key("torchrl-mbae")
@@ -397,7 +424,9 @@ class GuardConfig:
 class TrainConfig:
     """The whole training config. ``python train.py --cfg job`` prints it composed."""
 
+    # every RNG (torch, numpy, python, the envs) starts from it; the eval env from seed + 10000
     seed: int = key(0, NON_NEGATIVE_INT)
+    # where the networks and the replay buffer live
     device: str = key("cpu", device_problem)
     # a run directory (or its checkpoint file) to continue from: modules, optimisers, replay buffer,
     # frame counter, annealing and RNG state are restored; the config is the one given now
@@ -407,6 +436,7 @@ class TrainConfig:
     init_from: Optional[str] = key(None)
     # resume even where the config differs from the checkpoint's outside the keys a resume may change
     resume_force: bool = key(False)
+    # a tqdm bar of frames, training return and last evaluation
     progress_bar: bool = key(True)
     # torch intra-op threads; small nets run fastest on one thread
     num_threads: int = key(1, POSITIVE_INT)
