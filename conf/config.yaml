@@ -16,12 +16,16 @@ defaults:
   - override hydra/help: torchrl_mbae
 
 hydra:
+  # at a sweep's end: sweep_summary.json and a table of every job's summary
+  callbacks:
+    sweep_summary:
+      _target_: torchrl_mbae.pipeline.multirun.SweepSummary
   sweep:
-    # -m: one directory per job, named after its overrides (e.g. mbae.enabled=false,seed=1), so that
+    # -m: one directory per job, named after its overrides (e.g. mbae.enabled-False__seed-1), so that
     # running the same sweep again into the same hydra.sweep.dir skips the finished jobs and resumes
     # the unfinished ones (docs/guide.md, "Sweeps")
     dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
-    subdir: ${hydra.job.override_dirname}
+    subdir: ${job_dir:${hydra.job.override_dirname}}
   job:
     config:
       override_dirname:

@@ -15,7 +15,7 @@ from torchrl_mbae.pipeline.trainer import Trainer
 REPO = Path(__file__).resolve().parents[1]
 # two arms by two seeds, 400 frames each
 SWEEP = ["-m", "+experiment=smoke", "seed=0,1", "mbae.enabled=true,false"]
-JOBS = [f"+experiment=smoke,mbae.enabled={arm},seed={seed}" for arm in ("False", "True") for seed in (0, 1)]
+JOBS = [f"experiment-smoke__mbae.enabled-{arm}__seed-{seed}" for arm in ("False", "True") for seed in (0, 1)]
 
 
 def run_train(*arguments: str, cwd: Path) -> subprocess.CompletedProcess:
@@ -35,6 +35,10 @@ def test_a_sweep_writes_every_curve_then_skips_finished_jobs_and_resumes_extende
     first = run_train(*SWEEP, f"hydra.sweep.dir={sweep_dir}", cwd=tmp_path)
     assert first.returncode == 0, first.stderr[-3000:]
     assert sorted(path.name for path in sweep_dir.iterdir() if path.is_dir()) == JOBS
+    # the sweep's summary: every job's overrides and the summary it wrote, and a table on stdout
+    summary = json.loads((sweep_dir / "sweep_summary.json").read_text())
+    assert sorted(job["job"] for job in summary) == JOBS and all(job["summary"]["frames"] == 400 for job in summary)
+    assert "4 jobs; " in first.stdout
     for job in JOBS:
         assert eval_steps(sweep_dir / job) == [0, 200, 400]
         assert (sweep_dir / job / ".hydra" / "overrides.yaml").is_file()
@@ -50,7 +54,8 @@ def test_a_sweep_writes_every_curve_then_skips_finished_jobs_and_resumes_extende
     longer = run_train("-m", "+experiment=smoke", "seed=0", "mbae.enabled=false", "collector.total_frames=600",
                        f"hydra.sweep.dir={sweep_dir}", cwd=tmp_path)
     assert longer.returncode == 0, longer.stderr[-3000:]
-    summary = json.loads(longer.stdout[longer.stdout.index("{"):])
+    # the job's summary, then the sweep's table
+    summary, _ = json.JSONDecoder().raw_decode(longer.stdout[longer.stdout.index("{"):])
     assert summary["frames"] == 600 and summary["run_dir"] == str(sweep_dir / JOBS[0])
     assert eval_steps(sweep_dir / JOBS[0]) == [0, 200, 400, 600]
 
@@ -97,7 +102,7 @@ def test_the_local_launchers_run_a_sweep(tmp_path, launcher):
                        *launcher_options, f"hydra.sweep.dir={sweep_dir}", cwd=tmp_path)
     assert result.returncode == 0, result.stderr[-3000:]
     for arm in ("False", "True"):
-        assert eval_steps(sweep_dir / f"+experiment=smoke,mbae.enabled={arm}") == [0, 200, 400]
+        assert eval_steps(sweep_dir / f"experiment-smoke__mbae.enabled-{arm}") == [0, 200, 400]
 
 
 @pytest.mark.slow

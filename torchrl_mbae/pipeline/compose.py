@@ -15,11 +15,12 @@ from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from hydra.core.global_hydra import GlobalHydra
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.errors import HydraException, MissingConfigException
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException, ValidationError
 
 from torchrl_mbae.pipeline.config import ConfigError, validate_config
 from torchrl_mbae.pipeline.help import register_help
+from torchrl_mbae.pipeline.multirun import job_dir_name
 from torchrl_mbae.pipeline.schema import section_schema
 
 __all__ = ["CONFIG_DIR", "compose_config", "check_overrides"]
@@ -37,6 +38,9 @@ def _config_dir() -> Path:
 CONFIG_DIR = _config_dir()
 # `python train.py --help` lists every key (conf/config.yaml selects this hydra/help option)
 register_help()
+# a sweep job's folder name (conf/config.yaml, hydra.sweep.subdir)
+if not OmegaConf.has_resolver("job_dir"):
+    OmegaConf.register_new_resolver("job_dir", job_dir_name)
 
 # what a value of each annotated type must be, for a wrong-type message
 _TYPE_NAMES = {
