@@ -236,3 +236,10 @@ def test_a_baseline_at_random_actions_level_is_not_tested():
 def test_verdict_rejects_a_point_outside_its_interval():
     with pytest.raises(ValueError, match=r"probability=\(0.9, 0.1, 0.4\): expected \(P, low, high\)"):
         verdict((0.9, 0.1, 0.4))
+
+
+def test_too_few_runs_get_no_verdict_either_way():
+    one_each = summarize(_curves({"x": [5.0], "y": [1.0]}), baseline="y", last_k=1, reps=200)
+    assert one_each["arms"]["x"]["verdict"] == "not tested: too few runs (1 and 1; a verdict needs 3 a side)"
+    three_each = summarize(_curves({"x": [5.0, 6.0, 7.0], "y": [1.0, 2.0, 3.0]}), baseline="y", last_k=1, reps=200)
+    assert three_each["arms"]["x"]["verdict"] == "holds"

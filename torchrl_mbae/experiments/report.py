@@ -156,8 +156,9 @@ def section_report(section: _Section, protocol: Protocol, out: Path, *, reps: in
         early_p = probability_of_improvement_with_ci(early[arm], early[baseline], reps=reps)
         report["comparisons"].append({
             "name": name, "arm": arm, "baseline": baseline, "baseline_learns": learns,
-            "final_p": list(final_p), "final_verdict": verdict(final_p, baseline_learns=learns),
-            "early_p": list(early_p), "early_verdict": verdict(early_p, baseline_learns=learns),
+            "final_p": list(final_p), "early_p": list(early_p),
+            "final_verdict": verdict(final_p, baseline_learns=learns, runs=(len(finals[arm]), len(finals[baseline]))),
+            "early_verdict": verdict(early_p, baseline_learns=learns, runs=(len(early[arm]), len(early[baseline]))),
         })
     reference = section.reference or {}
     plot(heldout, out / "learning_curves.png", title=f"{section.title}: held-out seeds, each arm at its tuned setting",

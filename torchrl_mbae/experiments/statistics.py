@@ -257,7 +257,11 @@ def probability_of_improvement_with_ci(
     return float(points["pair"]), float(low), float(high)
 
 
-def verdict(probability: Sequence[float], *, baseline_learns: bool = True) -> str:
+#: The fewest runs a side for a verdict: with fewer, the bootstrap CI of P is degenerate.
+MIN_RUNS_FOR_VERDICT = 3
+
+
+def verdict(probability: Sequence[float], *, baseline_learns: bool = True, runs: tuple[int, int] | None = None) -> str:
     """The one verdict rule on the claim "the arm is better than the baseline", from ``P(X > Y)`` and its CI.
 
     Symmetric in the two arms: swapping them turns "holds" into "does not hold" and back.
@@ -267,25 +271,32 @@ def verdict(probability: Sequence[float], *, baseline_learns: bool = True) -> st
     * ``"inconclusive, points for"`` / ``"… against"`` / ``"… neither way"``: otherwise, with the direction
       of the point estimate;
     * ``"not tested: the baseline does not learn"``: when ``baseline_learns`` is false (a baseline that
-      ends at or below random actions), whatever ``P`` says.
+      ends at or below random actions), whatever ``P`` says;
+    * ``"not tested: too few runs"``: when ``runs`` (the two arms' run counts) has fewer than
+      ``MIN_RUNS_FOR_VERDICT`` on a side, where one run's bootstrap CI is its own point.
 
     Args:
         probability: ``(P, CI low, CI high)``, as :func:`probability_of_improvement_with_ci` returns.
 
     Keyword Args:
         baseline_learns (bool): whether the baseline ends above random actions. Defaults to ``True``.
+        runs (tuple of int, optional): the arm's and the baseline's numbers of runs. Defaults to ``None``.
 
     Examples:
         >>> verdict((0.9, 0.6, 1.0)), verdict((0.1, 0.0, 0.4)), verdict((0.64, 0.24, 1.0))
         ('holds', 'does not hold (the other way)', 'inconclusive, points for')
         >>> verdict((0.24, 0.0, 0.64)), verdict((0.5, 0.2, 0.8)), verdict((1.0, 1.0, 1.0), baseline_learns=False)
         ('inconclusive, points against', 'inconclusive, points neither way', 'not tested: the baseline does not learn')
+        >>> verdict((0.0, 0.0, 0.0), runs=(1, 1))
+        'not tested: too few runs (1 and 1; a verdict needs 3 a side)'
     """
     point, low, high = (float(value) for value in probability)
     if not low <= point <= high:
         raise ValueError(f"probability={tuple(probability)}: expected (P, low, high) with low <= P <= high")
     if not baseline_learns:
         return "not tested: the baseline does not learn"
+    if runs is not None and min(runs) < MIN_RUNS_FOR_VERDICT:
+        return f"not tested: too few runs ({runs[0]} and {runs[1]}; a verdict needs {MIN_RUNS_FOR_VERDICT} a side)"
     if low > 0.5:
         return "holds"
     if high < 0.5:
@@ -349,7 +360,7 @@ def summarize(
             "final_iqm_ci": list(iqms[arm][1:]),
             "final_mean": float(scores[arm].mean()),
             "probability_of_improvement": list(improvement),
-            "verdict": verdict(improvement, baseline_learns=baseline_learns),
+            "verdict": verdict(improvement, baseline_learns=baseline_learns, runs=(len(scores[arm]), len(scores[baseline]))),
             "frames_to_threshold": {f"{t:g}": frames_to_reach(frames, mean, t) for t in thresholds},
             "frames_to_baseline_final": to_baseline,
             "speedup": baseline_frames / to_baseline if baseline_frames is not None and to_baseline else None,
@@ -361,7 +372,8 @@ def summarize(
                 "early_iqm": early_iqms[arm][0],
                 "early_iqm_ci": list(early_iqms[arm][1:]),
                 "early_probability_of_improvement": list(early_improvement),
-                "early_verdict": verdict(early_improvement, baseline_learns=baseline_learns),
+                "early_verdict": verdict(early_improvement, baseline_learns=baseline_learns,
+                                         runs=(len(early[arm]), len(early[baseline]))),
             })
     return {
         "baseline": baseline,
