@@ -9,6 +9,7 @@ from tensordict.nn import dispatch, TensorDictModuleBase
 from tensordict.utils import NestedKey, unravel_key
 from torchrl.objectives.common import LossModule
 
+from torchrl_mbae.modules.held import Held
 from torchrl_mbae.objectives.dynamics import check_reduction, run_with_params, squared_error
 
 __all__ = ["DynaValueLoss"]
@@ -116,6 +117,7 @@ class DynaValueLoss(LossModule):
 
     value_network: TensorDictModuleBase
     value_network_params: TensorDictParams
+    # LossModule reads the annotations of the parameters it makes (the property below returns them)
     target_value_network_params: TensorDictBase
 
     def __init__(
@@ -139,13 +141,23 @@ class DynaValueLoss(LossModule):
                     "target_value_network_params must hold the value network's parameters: "
                     f"{sorted(given ^ own, key=str)} are in one and not the other."
                 )
-            # Held, not registered: the target belongs to the critic's loss,
-            # which checkpoints it and whose updater steps it.
-            self.__dict__["target_value_network_params"] = target_value_network_params
-        # Held, not registered: the world model is trained elsewhere, so its
-        # parameters stay out of this loss's parameters() and state_dict().
-        self.__dict__["world_model"] = world_model
+        # held, not registered: a shared target belongs to the critic's loss, which checkpoints it and whose
+        # updater steps it; the world model is trained elsewhere, so its parameters stay out of this loss's
+        # parameters() and state_dict()
+        self._shared_target = Held(target_value_network_params) if shares_target else None
+        self._world_model = Held(world_model)
         self.reduction = check_reduction(reduction)
+
+    @property
+    def world_model(self) -> TensorDictModuleBase:
+        return self._world_model.value
+
+    @property
+    def target_value_network_params(self) -> TensorDictBase:
+        if self._shared_target is not None:
+            return self._shared_target.value
+        # this loss's own target, which LossModule keeps
+        return LossModule.__getattr__(self, "target_value_network_params")
 
     @property
     def in_keys(self) -> list[NestedKey]:

@@ -81,7 +81,7 @@ def validate_config(cfg: DictConfig) -> None:
     if env.backend == "gym" and env.kwargs:
         problem = env_kwargs_problem(env.id, dict(env.kwargs))
         if problem is not None:
-            raise _fail(f"env.kwargs", dict(env.kwargs), problem)
+            raise _fail("env.kwargs", dict(env.kwargs), problem)
     if env.state_bounds is not None and not env.obs_norm:
         raise _fail("env.state_bounds", list(env.state_bounds), "needs env.obs_norm=true (it sets the ObservationNorm)")
     collector = cfg.collector

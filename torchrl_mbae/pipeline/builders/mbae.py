@@ -20,6 +20,7 @@ from torchrl_mbae.modules import (
     PolicyStateValue,
     RewardModel,
 )
+from torchrl_mbae.modules.held import Held
 from torchrl_mbae.objectives import ConditionalGANLoss, DynaValueLoss, RewardModelLoss, WorldModelLoss
 from torchrl_mbae.pipeline.agent import Agent
 from torchrl_mbae.pipeline.builders.common import make_adam, make_densenet
@@ -67,12 +68,16 @@ class _WithParams(TensorDictModuleBase):
         self.in_keys = module.in_keys
         self.out_keys = module.out_keys
         # held, not registered: the module (and its own parameters) belongs to the loss
-        self.__dict__["module"] = module
+        self._module = Held(module)
         self.params = params
         # the loss saves and loads the parameters: a checkpoint holds them once, and one written
         # before they were registered here still loads
         self._register_state_dict_hook(_drop_params)
         self._register_load_state_dict_pre_hook(_keep_params, with_module=True)
+
+    @property
+    def module(self) -> TensorDictModuleBase:
+        return self._module.value
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         with self.params.to_module(self.module):

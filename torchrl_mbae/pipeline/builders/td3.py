@@ -12,6 +12,7 @@ from torchrl.objectives import SoftUpdate, TD3Loss
 from torchrl_mbae.modules import PolicyStateValue, make_qvalue_network
 from torchrl_mbae.pipeline.agent import Agent
 from torchrl_mbae.pipeline.builders.common import ACTIVATIONS, make_adam
+from torchrl_mbae.modules.held import Held
 from torchrl_mbae.pipeline.builders.mbae import with_q_value_mbae
 from torchrl_mbae.pipeline.loss_step import LossStep
 
@@ -25,8 +26,12 @@ class _TD3Term(nn.Module):
     def __init__(self, loss: TD3Loss, term: str) -> None:
         super().__init__()
         # held, not registered: the loss module is checkpointed under its own name
-        self.__dict__["loss"] = loss
+        self._loss = Held(loss)
         self.term = term
+
+    @property
+    def loss(self) -> TD3Loss:
+        return self._loss.value
 
     def forward(self, batch: TensorDictBase) -> TensorDictBase:
         value, _ = getattr(self.loss, f"{self.term}_loss")(batch)
