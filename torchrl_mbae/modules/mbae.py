@@ -5,11 +5,10 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from tensordict.utils import NestedKey
-from torchrl.data.tensor_specs import Bounded, Composite, TensorSpec, Unbounded
+from torchrl.data.tensor_specs import Bounded, TensorSpec, Unbounded
 from torchrl.envs.utils import exploration_type, ExplorationType
 
 from torchrl_mbae.modules._checks import (
-    action_composite,
     check_choice,
     check_interval,
     check_non_negative_finite,
@@ -17,6 +16,7 @@ from torchrl_mbae.modules._checks import (
     check_positive_int,
 )
 from torchrl_mbae.modules.action_delta import action_delta, compiled_action_delta, NORMALIZATIONS
+from torchrl_mbae.modules.action_spec import ActionSpecMixin
 from torchrl_mbae.modules.schedules import log_temperature
 
 __all__ = ["MBAEExploration"]
@@ -25,7 +25,7 @@ _STARTS = ("sample", "mean")
 _SCHEDULES = ("linear", "temperature")
 
 
-class MBAEExploration(TensorDictModuleBase):
+class MBAEExploration(ActionSpecMixin, TensorDictModuleBase):
     r"""Model-Based Action Exploration (Berseth & van de Panne, IROS 2018).
 
     With probability ``p`` per sample, the policy's action ``a`` is replaced by
@@ -280,34 +280,20 @@ class MBAEExploration(TensorDictModuleBase):
         self._set_step_size()
         self.spec = spec
 
-    @property
-    def spec(self) -> Composite | None:
-        """The action spec, wrapped in a :class:`~torchrl.data.Composite` under ``action_key``."""
-        return self._spec
-
-    @spec.setter
-    def spec(self, value: TensorSpec | None) -> None:
-        value = action_composite(value, self.action_key)
-        if value is not None:
-            action_spec = value[self.action_key]
-            if not (
-                isinstance(action_spec, (Bounded, Unbounded))
-                and action_spec.dtype.is_floating_point
-            ):
-                raise TypeError(
-                    "MBAEExploration needs a continuous action spec (Bounded or "
-                    f"Unbounded with a floating dtype), got {action_spec}."
-                )
-            if isinstance(action_spec, Bounded) and not (
-                action_spec.space.low.isfinite().all()
-                and action_spec.space.high.isfinite().all()
-            ):
-                raise ValueError(
-                    "A Bounded action spec needs finite bounds to scale the MBAE step, "
-                    f"got low={action_spec.space.low}, high={action_spec.space.high}; "
-                    "use an Unbounded spec for an unbounded action."
-                )
-        self._spec = value
+    def _check_action_spec(self, action_spec: TensorSpec) -> None:
+        if not (isinstance(action_spec, (Bounded, Unbounded)) and action_spec.dtype.is_floating_point):
+            raise TypeError(
+                "MBAEExploration needs a continuous action spec (Bounded or "
+                f"Unbounded with a floating dtype), got {action_spec}."
+            )
+        if isinstance(action_spec, Bounded) and not (
+            action_spec.space.low.isfinite().all() and action_spec.space.high.isfinite().all()
+        ):
+            raise ValueError(
+                "A Bounded action spec needs finite bounds to scale the MBAE step, "
+                f"got low={action_spec.space.low}, high={action_spec.space.high}; "
+                "use an Unbounded spec for an unbounded action."
+            )
 
     def step(self, frames: int = 1) -> None:
         """Advances the step-size schedule by ``frames`` frames.
@@ -375,7 +361,7 @@ class MBAEExploration(TensorDictModuleBase):
 
         observation = chosen_rows(self.observation_key)
         start = chosen_rows(self.loc_key) if self.start_from == "mean" else flat_action[rows].detach()
-        bounds = self._bounds(flat_action)
+        bounds = self._action_bounds(flat_action)
         if self.policy_scale_key is not None:
             step_scale = chosen_rows(self.policy_scale_key)
         else:
@@ -431,7 +417,7 @@ class MBAEExploration(TensorDictModuleBase):
         """
         self._check_spec()
         if policy_scale is None:
-            bounds = self._bounds(action)
+            bounds = self._action_bounds(action)
             step_scale = None if bounds is None else (bounds[1] - bounds[0]) / 2
         else:
             step_scale = policy_scale
@@ -456,25 +442,6 @@ class MBAEExploration(TensorDictModuleBase):
                 "its spec property), or spec=Unbounded(shape=...) for an unbounded action; "
                 "TorchRL's Collector fills in the spec only for its own exploration modules."
             )
-
-    def _bounds(self, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor] | None:
-        """The spec's bounds expanded to ``action``'s shape, or ``None`` if unbounded."""
-        if self._spec is None:
-            return None
-        action_spec = self._spec[self.action_key]
-        if not isinstance(action_spec, Bounded):
-            return None
-        low = action_spec.space.low.to(device=action.device, dtype=action.dtype)
-        high = action_spec.space.high.to(device=action.device, dtype=action.dtype)
-        try:
-            return low.expand(action.shape), high.expand(action.shape)
-        except RuntimeError as error:
-            raise ValueError(
-                f"The action spec's bounds have shape {tuple(low.shape)}, which does not "
-                f"broadcast to the action's shape {tuple(action.shape)}; give "
-                "MBAEExploration the unbatched action spec."
-            ) from error
-
 
 
 def _spec_and_networks(modules, spec, world_model, value_network):

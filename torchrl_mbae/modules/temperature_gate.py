@@ -5,16 +5,17 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from tensordict.utils import NestedKey
-from torchrl.data.tensor_specs import Bounded, Composite, TensorSpec
+from torchrl.data.tensor_specs import TensorSpec
 from torchrl.envs.utils import exploration_type, ExplorationType
 
-from torchrl_mbae.modules._checks import action_composite, check_interval, check_positive, check_positive_int
+from torchrl_mbae.modules._checks import check_interval, check_positive, check_positive_int
+from torchrl_mbae.modules.action_spec import ActionSpecMixin
 from torchrl_mbae.modules.schedules import inverse_log_temperature, log_temperature, TEMPERATURE_SCHEDULES
 
 __all__ = ["TemperatureGateModule"]
 
 
-class TemperatureGateModule(TensorDictModuleBase):
+class TemperatureGateModule(ActionSpecMixin, TensorDictModuleBase):
     r"""Explores with probability ``τ``, the annealed temperature; otherwise takes the policy mean.
 
     Placed after a stochastic actor that writes its sample under ``action_key`` and its
@@ -137,15 +138,6 @@ class TemperatureGateModule(TensorDictModuleBase):
         self._set_temperature()
         self.spec = spec
 
-    @property
-    def spec(self) -> Composite | None:
-        """The action spec, wrapped in a :class:`~torchrl.data.Composite` under ``action_key``."""
-        return self._spec
-
-    @spec.setter
-    def spec(self, value: TensorSpec | None) -> None:
-        self._spec = action_composite(value, self.action_key)
-
     def step(self, frames: int = 1) -> None:
         """Advances the temperature schedule by ``frames`` frames.
 
@@ -187,11 +179,8 @@ class TemperatureGateModule(TensorDictModuleBase):
         return tensordict
 
     def _project(self, loc: torch.Tensor) -> torch.Tensor:
-        if self._spec is None:
+        bounds = self._action_bounds(loc)
+        if bounds is None:
             return loc
-        action_spec = self._spec[self.action_key]
-        if not isinstance(action_spec, Bounded):
-            return loc
-        low = action_spec.space.low.to(device=loc.device, dtype=loc.dtype)
-        high = action_spec.space.high.to(device=loc.device, dtype=loc.dtype)
+        low, high = bounds
         return torch.maximum(torch.minimum(loc, high), low)
