@@ -12,8 +12,6 @@ defaults:
   - env: particle
   # an env's settings for one learner, where conf/env_algo/<env>_<algo>.yaml exists
   - optional env_algo: ${env}_${algo}
-  # --help: every key with its type, default, allowed values and why (torchrl_mbae/pipeline/help.py)
-  - override hydra/help: torchrl_mbae
 
 hydra:
   # at a sweep's end: sweep_summary.json and a table of every job's summary

@@ -128,6 +128,13 @@ def main() -> None:
 
 def _main() -> None:
     args, _ = _arguments().parse_known_args()
+    if args.help:
+        # every key with its type, default, allowed values and why; stored only when asked for, since a help
+        # page this long makes every composition slower
+        from torchrl_mbae.pipeline.help import HELP_NAME, register_help
+
+        register_help()
+        sys.argv.append(f"hydra/help={HELP_NAME}")
     if not (args.multirun or args.help or args.hydra_help or args.info or args.shell_completion):
         overrides = with_saved_overrides(args.overrides)
         if overrides != args.overrides:

@@ -19,7 +19,6 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException, ValidationError
 
 from torchrl_mbae.pipeline.config import ConfigError, validate_config
-from torchrl_mbae.pipeline.help import register_help
 from torchrl_mbae.pipeline.multirun import job_dir_name
 from torchrl_mbae.pipeline.schema import section_schema
 
@@ -36,8 +35,6 @@ def _config_dir() -> Path:
 
 
 CONFIG_DIR = _config_dir()
-# `python train.py --help` lists every key (conf/config.yaml selects this hydra/help option)
-register_help()
 # a sweep job's folder name (conf/config.yaml, hydra.sweep.subdir)
 if not OmegaConf.has_resolver("job_dir"):
     OmegaConf.register_new_resolver("job_dir", job_dir_name)

@@ -80,7 +80,7 @@ def key_help(cls: type = TrainConfig, prefix: str = "") -> list[str]:
 
 
 def register_help() -> None:
-    """Stores the help page as Hydra's ``hydra/help`` option ``torchrl_mbae`` (conf/config.yaml selects it)."""
+    """Stores the help page as Hydra's ``hydra/help`` option ``torchrl_mbae`` (``train.py --help`` selects it)."""
     keys = "\n".join(f"  {line}" if not line.startswith("[") else f"\n{line}" for line in key_help())
     template = (
         "torchrl-mbae: train an agent, `python train.py [group=option ...] [key=value ...]` "
