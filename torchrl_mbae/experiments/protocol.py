@@ -48,9 +48,19 @@ import yaml
 from torchrl_mbae.experiments.statistics import final_scores, iqm, read_curve_csv, stack_runs
 from torchrl_mbae.pipeline.provenance import PROVENANCE_NAME
 
-__all__ = ["Protocol", "Job", "load_protocol", "select_settings", "pending_jobs", "main"]
+__all__ = ["Protocol", "Job", "load_protocol", "select_settings", "pending_jobs", "provenance_beside", "main"]
 
 _CURVE = Path("logs") / "scalars" / "eval" / "reward.csv"
+
+
+def provenance_beside(curve: Path) -> Path:
+    """Where a landed curve's run record lies: ``<arm>_seed<s>.provenance.json`` beside ``<arm>_seed<s>.csv``.
+
+    Examples:
+        >>> provenance_beside(Path("curves/cacla_seed3.csv")).as_posix()
+        'curves/cacla_seed3.provenance.json'
+    """
+    return curve.with_name(curve.name.removesuffix(".csv") + ".provenance.json")
 
 
 @dataclass(frozen=True)
@@ -213,8 +223,8 @@ class _Runner:
         run_dir = job.run_dir(self.runs)
         curves = job.curves_dir(self.out)
         curves.mkdir(parents=True, exist_ok=True)
-        stem = f"{job.arm}_seed{job.seed}"
-        landed = [curves / f"{stem}.provenance.json", curves / f"{stem}.csv"]
+        curve = curves / f"{job.arm}_seed{job.seed}.csv"
+        landed = [provenance_beside(curve), curve]
         shutil.copy(run_dir / PROVENANCE_NAME, landed[0])
         # the curve last: a curve file marks the run as landed
         shutil.copy(run_dir / _CURVE, landed[1])

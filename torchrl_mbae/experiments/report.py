@@ -37,7 +37,7 @@ import numpy as np
 import yaml
 
 from torchrl_mbae.experiments.plot_curves import plot
-from torchrl_mbae.experiments.protocol import Protocol, load_protocol
+from torchrl_mbae.experiments.protocol import Protocol, load_protocol, provenance_beside
 from torchrl_mbae.experiments.statistics import (
     early_scores,
     final_scores,
@@ -80,7 +80,7 @@ class _Section:
 
 def _checked_run(curve: Path, commit: str) -> tuple[np.ndarray, np.ndarray]:
     """The curve, if its provenance says that it ran ``commit`` on a clean tree; else :class:`ReportError`."""
-    record = curve.with_name(curve.name.removesuffix(".csv") + ".provenance.json")
+    record = provenance_beside(curve)
     if not record.is_file():
         raise ReportError(f"{curve}: no {record.name} beside it: the code it ran is unknown, so it is not reported")
     ran = run_commit(json.loads(record.read_text())["segments"])
