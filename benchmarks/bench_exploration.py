@@ -53,7 +53,7 @@ def run(*, overrides: list[str], frames: int, rounds: int) -> dict:
         "fps_mbae_on": median["mbae_on"],
         "ratio_on_over_off": median["mbae_on"] / median["mbae_off"],
         "fps_all_rounds": fps,
-        "mbae_changed_fraction_last_call": agent.exploration.last_changed_fraction.item(),
+        "mbae_changed_fraction_last_call": agent.mbae.last_changed_fraction.item(),
         "torch_threads": cfg.num_threads,  # each timed run's (collector_rates sets it)
         "machine": platform.platform(),
         "processor": platform.processor(),

@@ -303,7 +303,7 @@ def measure_learning(*, kind: str, updates: bool, steps: int, frames_per_batch: 
             batch = batch.reshape(-1)
             batches.append(batch.clone())
             buffer.extend(batch)
-            agent.exploration.step(batch.numel())
+            agent.mbae.step(batch.numel())
             if updates and len(buffer) >= cfg.replay_buffer.batch_size:
                 update_threads.add(torch.get_num_threads())
                 start = time.perf_counter()

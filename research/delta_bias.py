@@ -99,7 +99,7 @@ def measure(run_dir: Path, *, states: int, horizon: int, seed: int) -> dict:
     """The statistics above for one run (its config's γ; the critic's reward as its replay saw it)."""
     torch.manual_seed(seed)
     env, agent, cfg = load_run(run_dir, num_envs=len(ROW_TYPES) * states, seed=seed)
-    if agent.exploration is None:
+    if agent.mbae is None:
         raise SystemExit(f"{run_dir}: a run with MBAE on is needed (mbae.enabled is false)")
     for module in agent.modules.values():
         module.eval()
@@ -116,7 +116,7 @@ def measure(run_dir: Path, *, states: int, horizon: int, seed: int) -> dict:
         acted = agent.actor(start.clone())
     loc, scale = acted["loc"][:states], acted["scale"][:states]
     sample = acted["action"][:states]
-    mbae = agent.exploration
+    mbae = agent.mbae
     mbae_start = loc if mbae.start_from == "mean" else sample
     policy_scale = scale if mbae.policy_scale_key is not None else None
     delta_mbae = mbae.action_delta(start["observation"][:states], mbae_start, policy_scale=policy_scale)

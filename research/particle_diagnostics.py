@@ -219,9 +219,9 @@ def diagnose(run_dir: Path, *, episodes: int, seed: int, world_model: TensorDict
     horizon = max(episode_steps, math.ceil(math.log(DISCOUNT_TAIL) / math.log(gamma)))
     env, agent, cfg = load_run(run_dir, overrides=[f"env.max_episode_steps={horizon}"], num_envs=episodes, seed=seed)
     if world_model is not None:
-        if agent.exploration is None:
+        if agent.mbae is None:
             raise ValueError(f"{run_dir}: a world_model was given, but the run has no MBAE (mbae.enabled is false)")
-        agent.exploration.world_model = world_model
+        agent.mbae.world_model = world_model
     start = env.reset()
     to_target = start["target"] - start["position"]
     observation = start["observation"].clone().requires_grad_(True)
@@ -238,15 +238,15 @@ def diagnose(run_dir: Path, *, episodes: int, seed: int, world_model: TensorDict
     with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
         acted = agent.actor(start.clone())
     result["cos_action"], result["sign_agreement"] = alignment(acted["action"], to_target)
-    if agent.exploration is not None:
+    if agent.mbae is not None:
         # CACLA's actor writes its mean; TD3's and SAC's write the deterministic action only
-        loc = acted.get(agent.exploration.loc_key, acted["action"])
-        delta = agent.exploration.action_delta(start["observation"], loc, policy_scale=torch.ones_like(loc))
+        loc = acted.get(agent.mbae.loc_key, acted["action"])
+        delta = agent.mbae.action_delta(start["observation"], loc, policy_scale=torch.ones_like(loc))
         result["cos_mbae_delta"] = torch.cosine_similarity(delta, to_target, dim=-1).mean().item()
         stats = observation_norm_stats(env)
         scale = torch.ones(start["observation"].shape[-1]) if stats is None else stats[1]
-        true_model = particle_dynamics(agent.exploration, scale)
-        result.update(world_model_factors(agent.exploration, true_model, start["observation"], loc, to_target))
+        true_model = particle_dynamics(agent.mbae, scale)
+        result.update(world_model_factors(agent.mbae, true_model, start["observation"], loc, to_target))
     with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
         rollout = env.rollout(horizon, agent.actor, tensordict=start.clone(), auto_reset=False,
                               break_when_any_done=False)
@@ -267,14 +267,14 @@ def diagnose(run_dir: Path, *, episodes: int, seed: int, world_model: TensorDict
         median_final_distance=final_distance.median().item(),
         mean_abs_action=rollout["action"].abs().mean().item(),
     )
-    if agent.exploration is not None:
+    if agent.mbae is not None:
         # the model's slope where the episodes' moves were accepted and where they were refused (and so
         # changed nothing: there the data's own slope is zero)
         for name, rows in (("accepted", rollout[~refused.bool()]), ("refused", rollout[refused.bool()])):
             if rows.numel():
                 result[f"cos_world_model_jacobian_{name}"] = jacobian_cosine(
-                    agent.exploration.world_model, true_model, rows["observation"], rows["action"],
-                    observation_key=agent.exploration.observation_key, action_key=agent.exploration.action_key,
+                    agent.mbae.world_model, true_model, rows["observation"], rows["action"],
+                    observation_key=agent.mbae.observation_key, action_key=agent.mbae.action_key,
                 )
     if isinstance(agent.value, PolicyStateValue):
         high = env.action_spec_unbatched.space.high

@@ -71,7 +71,7 @@ def plane_fields(env, agent, *, target: torch.Tensor, points: int) -> dict[str, 
     # the observation is normalised: back to world units through the normalisation's scale
     _, scale = observation_norm(env)
     error = ((predicted - stepped["observation"]) * scale).norm(dim=-1)
-    delta = agent.exploration.action_delta(start["observation"], loc, policy_scale=torch.ones_like(loc))
+    delta = agent.mbae.action_delta(start["observation"], loc, policy_scale=torch.ones_like(loc))
     to_target = target - position
 
     def blank(values: torch.Tensor) -> np.ndarray:
@@ -169,7 +169,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     args = parser.parse_args(argv)
     torch.manual_seed(args.seed)
     env, agent, cfg = load_run(args.run, num_envs=args.points**2, seed=args.seed)
-    if cfg.env.backend != "particle" or cfg.env.n_dims != 2 or agent.exploration is None:
+    if cfg.env.backend != "particle" or cfg.env.n_dims != 2 or agent.mbae is None:
         raise SystemExit(
             f"{args.run}: need a 2-D particle run with MBAE on, got env.backend={cfg.env.backend} "
             f"env.n_dims={cfg.env.get('n_dims')} mbae.enabled={cfg.mbae.enabled}"

@@ -87,7 +87,7 @@ def test_workers_run_the_world_model_target_value_and_annealing_of_the_latest_up
         request.getfixturevalue("local_ray")
     # MBAE climbing the critic's target network: parameters the loss owns, which must be synced too
     cfg, env, agent = _particle_agent("mbae.value_use_target=true")
-    mbae = agent.exploration
+    mbae = agent.mbae
     policy = TensorDictSequential(agent.policy, WorldModelProbe(mbae))
     collector = make_collector(functools.partial(make_env, cfg.env, num_envs=2), policy, kind=kind, num_workers=2,
                                frames_per_batch=40, total_frames=200, seed=1)
@@ -295,7 +295,7 @@ def test_each_collector_kind_trains_and_writes_its_eval_curve(kind, num_workers,
     assert [step for step, _ in rewards] == [0, 200, 400]
     assert all(math.isfinite(value) for _, value in rewards)
     # the annealing counted every frame, from whichever worker it came
-    assert trainer.agent.exploration.frames.item() == 400
+    assert trainer.agent.mbae.frames.item() == 400
 
 
 @pytest.mark.parametrize(

@@ -125,7 +125,7 @@ def test_particle_dynamics_is_the_world_s_step_in_the_normalised_space(particle2
     transition = env.step(start.clone().set("action", action))
     stepped, accepted = transition["next"], ~refused_moves(transition)
     assert accepted.sum() >= 24
-    model = particle_dynamics(agent.exploration, scale)
+    model = particle_dynamics(agent.mbae, scale)
     predicted = model(TensorDict(observation=start["observation"], action=action, batch_size=[32]))
     torch.testing.assert_close(predicted["next_observation"][accepted], stepped["observation"][accepted])
     # its slope in the action: the offset falls by the action, over the normalisation's scale
@@ -135,7 +135,7 @@ def test_particle_dynamics_is_the_world_s_step_in_the_normalised_space(particle2
 
 def test_world_model_factors_restore_the_learned_model(particle2d_mbae_run):
     env, agent, _ = load_run(particle2d_mbae_run, num_envs=16, seed=5)
-    exploration, learned = agent.exploration, agent.exploration.world_model
+    exploration, learned = agent.mbae, agent.mbae.world_model
     true_model = particle_dynamics(exploration, observation_norm_stats(env)[1])
     start = env.reset()
     to_target = start["target"] - start["position"]

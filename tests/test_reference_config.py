@@ -40,16 +40,16 @@ def test_exploration_gate_and_mbae_on_the_exploring_rows():
                       "collector.init_random_frames=500")
     assert isinstance(agent.gate, TemperatureGateModule) and agent.gate.annealing_num_steps == 1000
     assert agent.modules["gate"] is agent.gate
-    assert agent.exploration.mask_key == "exploratory"
+    assert agent.mbae.mask_key == "exploratory"
     # the collector runs actor -> gate -> MBAE
     modules = list(agent.policy.modules())
-    assert modules.index(agent.actor) < modules.index(agent.gate) < modules.index(agent.exploration)
+    assert modules.index(agent.actor) < modules.index(agent.gate) < modules.index(agent.mbae)
 
 
 def test_by_the_schemas_defaults_every_action_explores_and_mbae_chooses_among_all():
     agent = agent_for()
     assert agent.gate is None and "gate" not in agent.modules
-    assert agent.exploration.mask_key is None
+    assert agent.mbae.mask_key is None
 
 
 @pytest.mark.parametrize("key", ["algo.exploratory_only", "mbae.exploring_only"])
@@ -176,7 +176,7 @@ def test_preset_run_stores_the_masks_and_logs_the_filter_per_row_type(tmp_path):
 
 def test_mbae_on_the_target_critic_leaves_its_parameters_to_the_loss_in_checkpoints():
     agent = agent_for("mbae.value_use_target=true")
-    mbae = agent.exploration
+    mbae = agent.mbae
     state = mbae.state_dict()
     # the target parameters are registered in MBAE (so workers receive them) but saved by the loss only
     assert not any(key.startswith("value_network.params.") for key in state)

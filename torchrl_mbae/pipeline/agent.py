@@ -32,7 +32,7 @@ class Agent:
         agent_steps: the names in ``loss_steps`` that wait for ``world_model.pretrain_frames``.
         modules: every module with state, by name, for checkpoints.
         transferable: the names in ``modules`` that ``init_from`` loads.
-        exploration: the MBAE module, or ``None``.
+        mbae: the MBAE module, or ``None``.
         on_policy: for an on-policy learner (PPO, on-policy CACLA), the update run on each collected
             ``[envs, time]`` batch instead of replay steps; ``None`` for an off-policy one.
         gate: the :class:`~torchrl_mbae.modules.TemperatureGateModule` after the actor
@@ -46,7 +46,7 @@ class Agent:
     agent_steps: tuple[str, ...]
     modules: dict[str, nn.Module]
     transferable: tuple[str, ...]
-    exploration: MBAEExploration | None = None
+    mbae: MBAEExploration | None = None
     on_policy: OnPolicyUpdate | None = None
     gate: TemperatureGateModule | None = None
 
@@ -54,10 +54,10 @@ class Agent:
         """This agent with MBAE after its policy and the world model's steps and modules added."""
         return dataclasses.replace(
             self,
-            policy=TensorDictSequential(self.policy, parts.exploration),
+            policy=TensorDictSequential(self.policy, parts.mbae),
             loss_steps={**self.loss_steps, **parts.loss_steps},
             agent_steps=(*self.agent_steps, *parts.agent_steps),
             modules={**self.modules, **parts.modules},
             transferable=(*self.transferable, *parts.transferable),
-            exploration=parts.exploration,
+            mbae=parts.mbae,
         )

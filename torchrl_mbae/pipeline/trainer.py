@@ -399,7 +399,7 @@ class Trainer:
         if self.agent.gate is not None:
             metrics["explore/temperature"] = self.agent.gate.temperature.item()
             metrics["explore/exploratory_fraction"] = data.get("exploratory").float().mean().item()
-        mbae = self.agent.exploration
+        mbae = self.agent.mbae
         if mbae is None:
             return metrics
         metrics |= {
@@ -440,7 +440,7 @@ class Trainer:
             self.transition_log.append(data)
         self.replay_buffer.extend(data)
         self.frames += data.numel()
-        for annealed in (self.agent.gate, self.agent.exploration):
+        for annealed in (self.agent.gate, self.agent.mbae):
             if annealed is not None:
                 annealed.step(data.numel())
         warm = self.frames >= cfg.collector.init_random_frames

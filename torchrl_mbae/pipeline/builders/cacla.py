@@ -36,7 +36,7 @@ def make_cacla_agent(cfg: DictConfig, env: EnvBase) -> Agent:
         >>> from torchrl_mbae.pipeline.env import make_env
         >>> cfg = compose_config(["env.obs_norm=false", "mbae.enabled=false"])
         >>> agent = make_cacla_agent(cfg, make_env(cfg.env))
-        >>> sorted(agent.loss_steps), agent.exploration is None
+        >>> sorted(agent.loss_steps), agent.mbae is None
         (['cacla'], True)
     """
     observation_dim = env.observation_spec["observation"].shape[-1]

@@ -41,7 +41,7 @@ class ModelBasedParts:
     """What MBAE adds to a learner's agent.
 
     Attributes:
-        exploration: the MBAE module, to run after the actor.
+        mbae: the MBAE module, to run after the actor.
         loss_steps: the world model's step, and the reward model's and DYNA's when they are on.
         agent_steps: the names in ``loss_steps`` that train the agent (DYNA), which wait for
             ``world_model.pretrain_frames``.
@@ -49,7 +49,7 @@ class ModelBasedParts:
         transferable: the names in ``modules`` that ``init_from`` loads.
     """
 
-    exploration: MBAEExploration
+    mbae: MBAEExploration
     loss_steps: dict[str, LossStep]
     agent_steps: tuple[str, ...]
     modules: dict[str, nn.Module]
@@ -187,7 +187,7 @@ def make_model_based_parts(
         agent_steps.append("dyna")
 
     mbae_cfg = cfg.mbae
-    exploration = MBAEExploration(
+    mbae = MBAEExploration(
         world_model,
         exploration_value or (_WithParams(value, target_value_params) if mbae_cfg.value_use_target else value),
         spec=action_spec,
@@ -209,9 +209,9 @@ def make_model_based_parts(
         mask_key="exploratory" if mbae_cfg.exploring_only else None,
         use_compile=mbae_cfg.compile,
     )
-    modules["mbae"] = exploration
+    modules["mbae"] = mbae
     return ModelBasedParts(
-        exploration=exploration,
+        mbae=mbae,
         loss_steps=loss_steps,
         agent_steps=tuple(agent_steps),
         modules=modules,
