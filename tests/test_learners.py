@@ -90,7 +90,7 @@ def test_a_resumed_on_policy_run_keeps_counting_its_steps(tmp_path):
     assert first.train()["on_policy_steps"] == 2 * 2 * 2  # batches x epochs x minibatches
     resumed = Trainer(compose_config([*overrides, "collector.total_frames=600", f"resume={tmp_path / 'first'}"]),
                       tmp_path / "second")
-    assert resumed.on_policy_steps == 8
+    assert resumed.run.on_policy_steps == 8
     assert resumed.train()["on_policy_steps"] == 12
 
 

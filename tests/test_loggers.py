@@ -25,7 +25,7 @@ def test_tensorboard_logger_writes_an_event_file_with_the_eval_curve(tmp_path):
     events.Reload()
     rewards = events.Scalars("eval/reward")
     assert [event.step for event in rewards] == EVAL_STEPS
-    assert rewards[-1].value == pytest.approx(trainer.last_eval)
+    assert rewards[-1].value == pytest.approx(trainer.run.last_eval)
     assert {"train/fps", "cacla/loss_value"} <= set(events.Tags()["scalars"])
 
 
@@ -73,6 +73,6 @@ def test_wandb_logger_writes_an_offline_run_with_the_eval_curve(tmp_path, monkey
             config = {item.key: json.loads(item.value_json) for item in record.run.config.update}
     assert [entry["eval/step"] for entry in history] == EVAL_STEPS
     assert all(math.isfinite(entry["eval/reward"]) for entry in history)
-    assert history[-1]["eval/reward"] == pytest.approx(trainer.last_eval)
+    assert history[-1]["eval/reward"] == pytest.approx(trainer.run.last_eval)
     # the run carries the resolved config
     assert config["seed"] == 3 and config["logger"]["backend"] == "wandb"

@@ -68,9 +68,9 @@ def test_p0_keeps_every_model_update_and_dyna_step(tmp_path):
     assert steps == _optimizer_steps(with_mbae)
     # the world model (the cGAN's generator and discriminator), the reward model and DYNA all trained
     assert {"world_model", "reward_model", "dyna"} <= set(steps)
-    assert steps["world_model"] == steps["cacla"] == models_only.updates > 100
+    assert steps["world_model"] == steps["cacla"] == models_only.run.updates > 100
     # DYNA on every 5th update, the first included
-    assert steps["dyna"] == math.ceil(models_only.updates / 5)
+    assert steps["dyna"] == math.ceil(models_only.run.updates / 5)
     stored = models_only.replay_buffer[:]
     assert not stored["mbae"].any()
     assert with_mbae.replay_buffer[:]["mbae"].any()

@@ -71,7 +71,7 @@ def test_an_unfinished_job_resumes_without_duplicate_log_rows(tmp_path):
     cfg = continue_run(compose_config(smoke), tmp_path)
     assert cfg.resume == str(tmp_path)
     trainer = Trainer(cfg, tmp_path)
-    assert trainer.frames == 200
+    assert trainer.run.frames == 200
     # the trainer, resumed in its own directory, drops what was logged after the checkpoint
     assert [int(row.split(",")[0]) for row in reward_csv.read_text().split()] == [0, 200]
     trainer.train()

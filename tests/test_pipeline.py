@@ -65,7 +65,7 @@ def test_resume_continues_from_the_checkpoint_with_the_replay_buffer(tmp_path):
     assert saved["frames"] == 1500
 
     resumed = Trainer(compose_config([*SHORT, "collector.total_frames=2500", f"resume={first_dir}"]), second_dir)
-    assert resumed.frames == 1500 and resumed.updates == first.updates
+    assert resumed.run.frames == 1500 and resumed.run.updates == first.run.updates
     assert len(resumed.replay_buffer) == 1500
     stored = first.replay_buffer.storage.get(torch.arange(1500))
     restored = resumed.replay_buffer.storage.get(torch.arange(1500))
@@ -92,7 +92,7 @@ def test_a_checkpoint_from_before_a_new_key_resumes_at_its_default(tmp_path):
     del saved["config"]["world_model"]["batch_size"], saved["sha256"]
     torch.save(saved, checkpoint)
     resumed = Trainer(compose_config([*first_leg, f"resume={run}"]), tmp_path / "resumed")
-    assert resumed.frames == 500
+    assert resumed.run.frames == 500
     with pytest.raises(ConfigError, match=r"differs from the checkpoint's in world_model.batch_size: '<absent>' -> 64"):
         Trainer(compose_config([*first_leg, "world_model.batch_size=64", f"resume={run}"]), tmp_path / "other")
 
@@ -101,7 +101,7 @@ def test_init_from_loads_the_modules_only(tmp_path):
     first = Trainer(compose_config(SHORT), tmp_path / "first")
     first.train()
     started = Trainer(compose_config([*SHORT, f"init_from={tmp_path / 'first'}"]), tmp_path / "second")
-    assert started.frames == 0 and len(started.replay_buffer) == 0
+    assert started.run.frames == 0 and len(started.replay_buffer) == 0
     for (name, trained), (_, loaded) in zip(first.agent.value.named_parameters(), started.agent.value.named_parameters()):
         assert torch.equal(trained, loaded), name
     first_env_norm = first.env.transform[-1]
@@ -134,7 +134,7 @@ def test_a_stop_signal_writes_a_checkpoint_and_exits_with_its_status(tmp_path, s
     assert f"stopped by {stop_signal.name} at frame {summary['frames']}" in stderr
     resumed = Trainer(compose_config([*SHORT, f"resume={tmp_path}"]), tmp_path / "resumed")
     # nothing collected before the interrupt is lost
-    assert resumed.frames == summary["frames"] and len(resumed.replay_buffer) == summary["frames"]
+    assert resumed.run.frames == summary["frames"] and len(resumed.replay_buffer) == summary["frames"]
 
 
 @pytest.mark.parametrize(
@@ -238,7 +238,7 @@ def test_updates_follow_the_update_to_data_ratio(tmp_path):
     trainer = Trainer(compose_config(overrides), tmp_path)
     trainer.train()
     # updates start with the batch that completes the warm-up: 2 batches of 500 frames at 0.05
-    assert trainer.updates == 50
+    assert trainer.run.updates == 50
 
 
 def test_the_world_model_trains_every_other_update_on_its_own_batch_size(tmp_path, monkeypatch):
@@ -260,7 +260,7 @@ def test_the_world_model_trains_every_other_update_on_its_own_batch_size(tmp_pat
     monkeypatch.setattr(LossStep, "__call__", recording_step)
     monkeypatch.setattr(trainer.replay_buffer, "sample", recording_sample)
     trainer.train()
-    assert trainer.updates == 50
+    assert trainer.run.updates == 50
     # updates 0, 2, ..., 48 train the world and reward models on 96 rows; the agent takes 64 of them
     assert rows_by_step["world_model"] == rows_by_step["reward_model"] == [96] * 25
     assert rows_by_step["cacla"] == [64] * 50
@@ -306,7 +306,7 @@ def test_an_exception_in_training_still_writes_the_checkpoint(tmp_path, monkeypa
     calls = []
 
     def failing_evaluate():
-        calls.append(trainer.frames)
+        calls.append(trainer.run.frames)
         if len(calls) > 1:
             raise RuntimeError("the robot fell over")
         return {"reward": 0.0}
@@ -315,7 +315,7 @@ def test_an_exception_in_training_still_writes_the_checkpoint(tmp_path, monkeypa
     with pytest.raises(RuntimeError, match="the robot fell over"):
         trainer.train()
     resumed = Trainer(compose_config([*SHORT, "mbae=off", f"resume={tmp_path}"]), tmp_path / "resumed")
-    assert resumed.frames == 500 and len(resumed.replay_buffer) == 500
+    assert resumed.run.frames == 500 and len(resumed.replay_buffer) == 500
 
 
 @pytest.mark.parametrize("world_model", ["gan", "mse"])

@@ -137,9 +137,10 @@ def test_a_second_signal_anywhere_exits_with_one_line_and_resumes_bit_for_bit(fi
         if {where!r} == "collecting":
             process = trainer._process_batch
             def process_and_stop(data, seconds):
-                process(data, seconds)
-                if trainer.frames == 1000:
+                metrics = process(data, seconds)
+                if trainer.run.frames == 1000:
                     twice()
+                return metrics
             trainer._process_batch = process_and_stop
         else:
             save = trainer_module.save_checkpoint

@@ -3,19 +3,40 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
+import torch
+from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase, TensorDictSequential
 from torch import nn
 
 from torchrl_mbae.modules import MBAEExploration, TemperatureGateModule
 from torchrl_mbae.pipeline.loss_step import LossStep
+from torchrl_mbae.pipeline.on_policy import OnPolicyUpdate
 
-if TYPE_CHECKING:
-    from torchrl_mbae.pipeline.builders.mbae import ModelBasedParts
-    from torchrl_mbae.pipeline.on_policy import OnPolicyUpdate
+__all__ = ["Agent", "ModelBasedParts"]
 
-__all__ = ["Agent"]
+
+@dataclass
+class ModelBasedParts:
+    """What MBAE adds to a learner's agent (see :meth:`Agent.with_model_based_parts`).
+
+    Attributes:
+        mbae: the MBAE module, to run after the actor.
+        loss_steps: the world model's step, and the reward model's and DYNA's when they are on.
+        agent_steps: the names in ``loss_steps`` that train the agent (DYNA), which wait for
+            ``world_model.pretrain_frames``.
+        modules: every new module with state, by name.
+        transferable: the names in ``modules`` that ``init_from`` loads.
+        heldout_steps: the names in ``loss_steps`` whose loss :meth:`Agent.metrics` reports on each new
+            batch before it trains on it (the world model's error on unseen transitions).
+    """
+
+    mbae: MBAEExploration
+    loss_steps: dict[str, LossStep]
+    agent_steps: tuple[str, ...]
+    modules: dict[str, nn.Module]
+    transferable: tuple[str, ...]
+    heldout_steps: tuple[str, ...] = ()
 
 
 @dataclass
@@ -37,6 +58,8 @@ class Agent:
             ``[envs, time]`` batch instead of replay steps; ``None`` for an off-policy one.
         gate: the :class:`~torchrl_mbae.modules.TemperatureGateModule` after the actor
             (``exploration.gate=temperature``), or ``None``.
+        heldout_steps: the names in ``loss_steps`` whose loss :meth:`metrics` reports on a batch not yet
+            trained on.
     """
 
     actor: TensorDictModuleBase
@@ -49,6 +72,7 @@ class Agent:
     mbae: MBAEExploration | None = None
     on_policy: OnPolicyUpdate | None = None
     gate: TemperatureGateModule | None = None
+    heldout_steps: tuple[str, ...] = ()
 
     def with_model_based_parts(self, parts: ModelBasedParts) -> Agent:
         """This agent with MBAE after its policy and the world model's steps and modules added."""
@@ -60,4 +84,33 @@ class Agent:
             modules={**self.modules, **parts.modules},
             transferable=(*self.transferable, *parts.transferable),
             mbae=parts.mbae,
+            heldout_steps=(*self.heldout_steps, *parts.heldout_steps),
         )
+
+    def metrics(self, batch: TensorDictBase) -> dict[str, float]:
+        """What the agent's exploration did on a collected batch (flat), and its models' error on it.
+
+        The gate's temperature and share of exploring actions; MBAE's share of the actions, its mean
+        step, its non-finite fallbacks and its step size; and the loss of each of ``heldout_steps`` on
+        ``batch``, which the step has not trained on yet (``"<step>/heldout_<key>"``).
+        """
+        metrics = {}
+        if self.gate is not None:
+            metrics["explore/temperature"] = self.gate.temperature.item()
+            metrics["explore/exploratory_fraction"] = batch.get("exploratory").float().mean().item()
+        if self.mbae is not None:
+            metrics |= {
+                "mbae/fraction": batch.get("mbae").float().mean().item() if "mbae" in batch.keys() else 0.0,
+                "mbae/delta_norm": self.mbae.last_mean_delta_norm.item(),
+                "mbae/nonfinite_total": self.mbae.num_nonfinite.item(),
+                "mbae/action_lr": self.mbae.action_lr.item(),
+            }
+        for name in self.heldout_steps:
+            loss = self.loss_steps[name].loss
+            # eval mode: no dropout or batch-statistics update from a batch the step has not trained on
+            loss.eval()
+            with torch.no_grad():
+                heldout = loss(batch)
+            loss.train()
+            metrics |= {f"{name}/heldout_{key}": value.item() for key, value in heldout.items()}
+        return metrics

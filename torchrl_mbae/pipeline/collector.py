@@ -58,7 +58,9 @@ from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType
 from torchrl.weight_update import SharedMemWeightSyncScheme
 
-__all__ = ["COLLECTOR_KINDS", "make_collector", "ray_available"]
+from torchrl_mbae.pipeline.checkpoint import tensordict_from_state, tensordict_state
+
+__all__ = ["COLLECTOR_KINDS", "collector_env_state", "load_collector_env_state", "make_collector", "ray_available"]
 
 COLLECTOR_KINDS = ("single", "multi_sync", "multi_async", "ray")
 
@@ -153,6 +155,36 @@ def make_collector(
     if seed is not None:
         collector.set_seed(seed)
     return collector
+
+
+def collector_env_state(collector: Collector) -> dict[str, Any]:
+    """The envs' state between two steps that a single-process collector holds (its *carrier*, and its
+    trajectory counter), as plain data for a checkpoint; :func:`load_collector_env_state` puts it back.
+
+    Examples:
+        >>> from torchrl_mbae_envs.particle import ParticleEnv
+        >>> from torchrl.envs.utils import RandomPolicy
+        >>> env = ParticleEnv(n_dims=2, batch_size=[2], seed=0)
+        >>> collector = make_collector(env, RandomPolicy(env.action_spec), frames_per_batch=8, total_frames=16)
+        >>> _ = next(iter(collector))
+        >>> state = collector_env_state(collector)
+        >>> load_collector_env_state(collector, state)
+        >>> collector_env_state(collector)["tensordict"]["batch_size"]
+        [2]
+        >>> collector.shutdown()
+    """
+    # TorchRL keeps both privately and has no API to save or restore them
+    return {
+        "tensordict": tensordict_state(collector._carrier),
+        "traj_pool": collector._traj_pool.state_dict() if collector.track_traj_ids else None,
+    }
+
+
+def load_collector_env_state(collector: Collector, state: dict[str, Any]) -> None:
+    """Restores what :func:`collector_env_state` returned into a collector of the same envs."""
+    collector._carrier.update(tensordict_from_state(state["tensordict"]))
+    if state["traj_pool"] is not None and collector.track_traj_ids:
+        collector._traj_pool.load_state_dict(state["traj_pool"])
 
 
 def _make_ray_collector(create_env_fn: Callable[[], EnvBase], policy: TensorDictModuleBase, *, num_workers: int,

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import functools
+from typing import TYPE_CHECKING
 
 import torch
 from omegaconf import DictConfig
@@ -21,10 +22,10 @@ from torchrl.envs import (
 from torchrl_mbae.pipeline.checkpoint import CheckpointError
 from torchrl_mbae.transforms import bounds_to_loc_scale
 
-__all__ = ["ENV_BACKENDS", "make_env", "observation_stats", "observation_norm_stats"]
+if TYPE_CHECKING:
+    from torchrl_mbae_envs.membrane.robot_lease import RobotLease
 
-# particle: the batched torch particle world; gym: a gymnasium id (the project's envs included); dmc: dm_control
-ENV_BACKENDS = ("particle", "gym", "dmc")
+__all__ = ["make_env", "make_robot_lease", "observation_stats", "observation_norm_stats"]
 
 # observation dimensions that barely move under random actions keep a usable scale
 _MIN_OBSERVATION_SCALE = 1e-3
@@ -136,3 +137,13 @@ def make_env(
             )
         env.append_transform(ObservationNorm(loc=loc, scale=scale, in_keys=["observation"], standard_normal=True))
     return env
+
+
+def make_robot_lease(port: str | None) -> RobotLease | None:
+    """The :class:`~torchrl_mbae_envs.membrane.robot_lease.RobotLease` of the robot on ``port`` that a
+    collector's worker drives (``config.robot_port``), or ``None`` when no worker needs the port alone."""
+    if port is None:
+        return None
+    from torchrl_mbae_envs.membrane.robot_lease import RobotLease
+
+    return RobotLease(port)

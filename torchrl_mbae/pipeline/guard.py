@@ -3,10 +3,13 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Mapping
+from typing import Any
 
 import torch
 from tensordict import TensorDictBase
 from torch import nn
+
+from torchrl_mbae.pipeline.checkpoint import non_finite_entries
 
 __all__ = ["DivergenceError", "DivergenceGuard"]
 
@@ -119,3 +122,23 @@ class DivergenceGuard:
             for name, tensor in module.state_dict(keep_vars=True).items():
                 if isinstance(tensor, torch.Tensor) and tensor.is_floating_point() and not torch.isfinite(tensor).all():
                     raise DivergenceError(f"{module_name}.{name} is non-finite at frame {frames} (update {updates})")
+
+    @staticmethod
+    def check_state(state: Mapping[str, Any], *, frames: int, updates: int) -> None:
+        """Checks every float of a checkpoint's state (networks, optimisers, observation statistics, replay
+        rows, the envs' carrier) before it is written, so that the last checkpoint stays a good one.
+
+        Examples:
+            >>> import torch
+            >>> DivergenceGuard.check_state({"obs_stats": (torch.zeros(2), torch.full((2,), float("nan")))},
+            ...                             frames=1000, updates=50)
+            Traceback (most recent call last):
+            ...
+            torchrl_mbae.pipeline.guard.DivergenceError: obs_stats.1 is non-finite at frame 1000 (update 50) (1 non-finite tensors: obs_stats.1)
+        """
+        bad = non_finite_entries(state)
+        if bad:
+            raise DivergenceError(
+                f"{bad[0]} is non-finite at frame {frames} (update {updates}) "
+                f"({len(bad)} non-finite tensors: {', '.join(bad[:6])}{', ...' if len(bad) > 6 else ''})"
+            )

@@ -2,8 +2,6 @@
 DYNA and the MBAE exploration module, with the loss steps that train them."""
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 from omegaconf import DictConfig
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase, TensorDictParams
@@ -22,38 +20,13 @@ from torchrl_mbae.modules import (
 )
 from torchrl_mbae.modules.held import Held
 from torchrl_mbae.objectives import ConditionalGANLoss, DynaValueLoss, RewardModelLoss, WorldModelLoss
-from torchrl_mbae.pipeline.agent import Agent
+from torchrl_mbae.pipeline.agent import Agent, ModelBasedParts
 from torchrl_mbae.pipeline.builders.common import make_adam, make_densenet
 from torchrl_mbae.pipeline.loss_step import LossStep
 
 __all__ = [
-    "WORLD_MODELS", "STEP_SCALES", "ModelBasedParts", "make_world_model", "make_model_based_parts", "with_q_value_mbae",
+    "make_world_model", "make_model_based_parts", "with_q_value_mbae",
 ]
-
-# gan: SMBAE's conditional GAN with a discriminator; mse: a deterministic model trained by MSE
-WORLD_MODELS = ("gan", "mse")
-# policy_std: MBAE's step in units of the policy's std (the reference code); range: of the action half-range
-STEP_SCALES = ("policy_std", "range")
-
-
-@dataclass
-class ModelBasedParts:
-    """What MBAE adds to a learner's agent.
-
-    Attributes:
-        mbae: the MBAE module, to run after the actor.
-        loss_steps: the world model's step, and the reward model's and DYNA's when they are on.
-        agent_steps: the names in ``loss_steps`` that train the agent (DYNA), which wait for
-            ``world_model.pretrain_frames``.
-        modules: every new module with state, by name.
-        transferable: the names in ``modules`` that ``init_from`` loads.
-    """
-
-    mbae: MBAEExploration
-    loss_steps: dict[str, LossStep]
-    agent_steps: tuple[str, ...]
-    modules: dict[str, nn.Module]
-    transferable: tuple[str, ...]
 
 
 class _WithParams(TensorDictModuleBase):
@@ -216,6 +189,7 @@ def make_model_based_parts(
         agent_steps=tuple(agent_steps),
         modules=modules,
         transferable=tuple(transferable),
+        heldout_steps=("world_model",),
     )
 
 
