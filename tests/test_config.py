@@ -1,4 +1,4 @@
-"""The config schema: one shape per section, one-line errors, derived values, choices from the components."""
+"""The config schema: one shape per section, one-line errors, derived values."""
 import itertools
 import math
 import os
@@ -11,11 +11,9 @@ from pathlib import Path
 import pytest
 from omegaconf import OmegaConf
 
-from torchrl_mbae.modules.mbae import MBAEExploration
-from torchrl_mbae.objectives.cacla import CACLALoss
 from torchrl_mbae.pipeline.compose import CONFIG_DIR, check_overrides, compose_config
 from torchrl_mbae.pipeline.config import ConfigError, validate_config
-from torchrl_mbae.pipeline.schema import EVAL_MAX_NUM_ENVS, OneOf, Range, TrainConfig, check_schema, section_schema
+from torchrl_mbae.pipeline.schema import EVAL_MAX_NUM_ENVS, Range, TrainConfig, check_schema, section_schema
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -136,16 +134,6 @@ def test_eval_num_envs_follows_the_episodes(overrides, num_envs):
     cfg = compose_config(overrides)
     validate_config(cfg)
     assert cfg.eval.num_envs == num_envs
-
-
-def test_the_choices_are_the_components_own():
-    rules = {f.name: f.metadata["rule"] for section in ("algo", "mbae") for f in fields(section_schema([section]))
-             if isinstance(f.metadata.get("rule"), OneOf)}
-    assert rules["weighting"].choices is CACLALoss.WEIGHTINGS
-    assert rules["loss_function"].choices is CACLALoss.LOSS_FUNCTIONS
-    assert rules["normalize"].choices is MBAEExploration.NORMALIZATIONS
-    assert rules["start_from"].choices is MBAEExploration.START_FROM
-    assert rules["schedule"].choices is MBAEExploration.SCHEDULES
 
 
 def test_a_sweep_is_checked_job_by_job_before_it_starts():

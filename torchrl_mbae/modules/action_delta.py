@@ -9,12 +9,11 @@ from tensordict import TensorDict
 from tensordict.nn import TensorDictModuleBase
 from tensordict.utils import NestedKey
 
+from torchrl_mbae.choices import NORMALIZATIONS
 from torchrl_mbae.modules.dynamics import DeterministicDynamicsModel
 
-__all__ = ["NORMALIZATIONS", "action_delta", "compiled_action_delta", "normalized_gradient"]
+__all__ = ["action_delta", "compiled_action_delta", "normalized_gradient"]
 
-#: How the action gradient is normalised: by its elements' std (the reference code), to unit length, or not.
-NORMALIZATIONS = ("std", "l2", "none")
 # the compiled graph's row counts: the rows are padded to a multiple of this
 _ROW_BUCKET = 8
 

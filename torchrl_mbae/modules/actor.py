@@ -12,9 +12,9 @@ from torchrl.data import Bounded, TensorSpec
 from torchrl.envs.utils import ExplorationType
 from torchrl.modules import MLP, IndependentNormal, ProbabilisticActor
 
-__all__ = ["GaussianHead", "make_gaussian_actor"]
+from torchrl_mbae.choices import MEAN_OUTPUTS
 
-MEAN_OUTPUTS = ("tanh", "linear")
+__all__ = ["GaussianHead", "make_gaussian_actor"]
 
 
 class GaussianHead(nn.Module):

@@ -8,6 +8,7 @@ from tensordict.utils import NestedKey
 from torchrl.data.tensor_specs import Bounded, TensorSpec, Unbounded
 from torchrl.envs.utils import exploration_type, ExplorationType
 
+from torchrl_mbae.choices import MBAE_SCHEDULES, NORMALIZATIONS, START_FROM
 from torchrl_mbae.modules._checks import (
     check_choice,
     check_interval,
@@ -15,14 +16,11 @@ from torchrl_mbae.modules._checks import (
     check_positive,
     check_positive_int,
 )
-from torchrl_mbae.modules.action_delta import action_delta, compiled_action_delta, NORMALIZATIONS
+from torchrl_mbae.modules.action_delta import action_delta, compiled_action_delta
 from torchrl_mbae.modules.action_spec import ActionSpecMixin
 from torchrl_mbae.modules.schedules import log_temperature
 
 __all__ = ["MBAEExploration"]
-
-_STARTS = ("sample", "mean")
-_SCHEDULES = ("linear", "temperature")
 
 
 class MBAEExploration(ActionSpecMixin, TensorDictModuleBase):
@@ -191,10 +189,10 @@ class MBAEExploration(ActionSpecMixin, TensorDictModuleBase):
         (tensor([[-0.3000, -0.4000]]), tensor([[True]]))
     """
 
-    # the allowed ``normalize``, ``start_from`` and ``schedule``; the pipeline's config schema reads them
+    # the allowed ``normalize``, ``start_from`` and ``schedule`` (:mod:`torchrl_mbae.choices`)
     NORMALIZATIONS = NORMALIZATIONS
-    START_FROM = _STARTS
-    SCHEDULES = _SCHEDULES
+    START_FROM = START_FROM
+    SCHEDULES = MBAE_SCHEDULES
 
     def __init__(
         self,
@@ -225,8 +223,8 @@ class MBAEExploration(ActionSpecMixin, TensorDictModuleBase):
     ) -> None:
         spec, world_model, value_network = _spec_and_networks(modules, spec, world_model, value_network)
         check_choice("normalize", normalize, NORMALIZATIONS)
-        check_choice("start_from", start_from, _STARTS)
-        check_choice("schedule", schedule, _SCHEDULES)
+        check_choice("start_from", start_from, START_FROM)
+        check_choice("schedule", schedule, MBAE_SCHEDULES)
         check_interval("p", p, 0.0, 1.0)
         check_interval("gamma", gamma, 0.0, 1.0)
         check_interval("temperature_min", temperature_min, 0.0, 1.0)

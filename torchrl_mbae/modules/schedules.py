@@ -3,11 +3,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["log_temperature", "inverse_log_temperature", "TEMPERATURE_SCHEDULES"]
-
-#: The exploration gate's schedules: the reference code's ``annealing_schedule: "log"``, and what it
-#: did when a settings file set no ``annealing_schedule``.
-TEMPERATURE_SCHEDULES = ("log", "inverse_log")
+__all__ = ["log_temperature", "inverse_log_temperature"]
 
 
 def log_temperature(

@@ -8,9 +8,10 @@ from tensordict.utils import NestedKey
 from torchrl.data.tensor_specs import TensorSpec
 from torchrl.envs.utils import exploration_type, ExplorationType
 
+from torchrl_mbae.choices import TEMPERATURE_SCHEDULES
 from torchrl_mbae.modules._checks import check_interval, check_positive, check_positive_int
 from torchrl_mbae.modules.action_spec import ActionSpecMixin
-from torchrl_mbae.modules.schedules import inverse_log_temperature, log_temperature, TEMPERATURE_SCHEDULES
+from torchrl_mbae.modules.schedules import inverse_log_temperature, log_temperature
 
 __all__ = ["TemperatureGateModule"]
 

@@ -15,12 +15,10 @@ from torchrl.objectives.utils import (
     ValueEstimators,
 )
 
+from torchrl_mbae.choices import CACLA_WEIGHTINGS, LOSS_FUNCTIONS
 from torchrl_mbae.objectives.dynamics import check_reduction
 
 __all__ = ["CACLALoss"]
-
-_WEIGHTINGS = ("none", "td", "var")
-_LOSS_FUNCTIONS = ("l2", "l1", "smooth_l1")
 
 
 class CACLALoss(LossModule):
@@ -159,9 +157,9 @@ class CACLALoss(LossModule):
     default_keys = _AcceptedKeys
     default_value_estimator = ValueEstimators.TD0
     SUPPORTED_VALUE_ESTIMATORS = (ValueEstimators.TD0, ValueEstimators.TD1, ValueEstimators.TDLambda)
-    # the allowed ``weighting`` and ``loss_function``; the pipeline's config schema reads them
-    WEIGHTINGS = _WEIGHTINGS
-    LOSS_FUNCTIONS = _LOSS_FUNCTIONS
+    # the allowed ``weighting`` and ``loss_function`` (:mod:`torchrl_mbae.choices`)
+    WEIGHTINGS = CACLA_WEIGHTINGS
+    LOSS_FUNCTIONS = LOSS_FUNCTIONS
     out_keys = [
         "loss_actor",
         "loss_value",
@@ -199,10 +197,10 @@ class CACLALoss(LossModule):
         exploratory_only: bool = False,
         reduction: str = "mean",
     ) -> None:
-        if weighting not in _WEIGHTINGS:
-            raise ValueError(f"weighting={weighting!r}: must be one of {_WEIGHTINGS}")
-        if loss_function not in _LOSS_FUNCTIONS:
-            raise ValueError(f"loss_function={loss_function!r}: must be one of {_LOSS_FUNCTIONS}")
+        if weighting not in CACLA_WEIGHTINGS:
+            raise ValueError(f"weighting={weighting!r}: must be one of {CACLA_WEIGHTINGS}")
+        if loss_function not in LOSS_FUNCTIONS:
+            raise ValueError(f"loss_function={loss_function!r}: must be one of {LOSS_FUNCTIONS}")
         if not 0 < var_beta < 1:
             raise ValueError(f"var_beta={var_beta!r}: must be in (0, 1)")
         if normalize_advantage and weighting != "td":

@@ -7,11 +7,7 @@ from typing import Any
 from omegaconf import DictConfig
 from torchrl.record.loggers import Logger, get_logger
 
-__all__ = ["LOGGER_BACKENDS", "WANDB_MODES", "make_logger", "drop_rows_after"]
-
-# csv needs nothing; tensorboard and wandb need their package (the [tensorboard], [wandb] extras)
-LOGGER_BACKENDS = ("csv", "tensorboard", "wandb")
-WANDB_MODES = ("offline", "online")
+__all__ = ["make_logger", "drop_rows_after"]
 
 
 def make_logger(logger_cfg: DictConfig, run_dir: str | Path, *, config: dict[str, Any] | None = None) -> Logger:

@@ -3,7 +3,8 @@
 Every section has one shape whatever the group choice (``mbae=off`` is ``mbae.enabled=false`` with the
 same keys), so arms of a sweep share their overrides. The types are enforced by OmegaConf when the
 config is composed; the ranges and the allowed choices are declared here, next to each default, and
-checked by :func:`check_schema`. The choices come from the components that take them.
+checked by :func:`check_schema`. The choices are :mod:`torchrl_mbae.choices`'s, which the components that take them
+read too.
 
 A config key is one field: ``name: type = key(default, rule)``, with a short "why" comment above it;
 the rule is its range or its choices (docs/guide.md, "How to add a config key / a learner").
@@ -18,16 +19,25 @@ from typing import Any, Dict, List, Optional
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 
-from torchrl_mbae.modules.actor import MEAN_OUTPUTS
-from torchrl_mbae.modules.mbae import MBAEExploration
-from torchrl_mbae.modules.schedules import TEMPERATURE_SCHEDULES
-from torchrl_mbae.objectives.cacla import CACLALoss
-from torchrl_mbae.pipeline.builders import LEARNERS
-from torchrl_mbae.pipeline.builders.common import ACTIVATIONS, EXPLORATION_GATES, TARGET_UPDATES
-from torchrl_mbae.pipeline.builders.mbae import STEP_SCALES, WORLD_MODELS
-from torchrl_mbae.pipeline.collector import COLLECTOR_KINDS
-from torchrl_mbae.pipeline.env import ENV_BACKENDS
-from torchrl_mbae.pipeline.logger import LOGGER_BACKENDS, WANDB_MODES
+from torchrl_mbae.choices import (
+    ACTIVATIONS,
+    CACLA_WEIGHTINGS,
+    COLLECTOR_KINDS,
+    ENV_BACKENDS,
+    EXPLORATION_GATES,
+    LEARNERS,
+    LOGGER_BACKENDS,
+    LOSS_FUNCTIONS,
+    MBAE_SCHEDULES,
+    MEAN_OUTPUTS,
+    NORMALIZATIONS,
+    START_FROM,
+    STEP_SCALES,
+    TARGET_UPDATES,
+    TEMPERATURE_SCHEDULES,
+    WANDB_MODES,
+    WORLD_MODELS,
+)
 from torchrl_mbae.pipeline.preflight import device_problem, serial_port_problem
 
 __all__ = [
@@ -178,7 +188,7 @@ class AlgoConfig:
     """The learner (``conf/algo/<name>.yaml``). CACLA's values are the paper's reference code's (docs/design.md, "Learning")."""
 
     # the learner (conf/algo/<name>.yaml); every key below that it does not use is ignored
-    name: str = key("cacla", OneOf(tuple(LEARNERS)))
+    name: str = key("cacla", OneOf(LEARNERS))
     # the discount (the reference code used 0.8 on the particle world)
     gamma: float = key(0.99, UNIT)
     # the exploration std, as a fraction of the action half-range (TD3: AdditiveGaussianModule's std;
@@ -187,11 +197,11 @@ class AlgoConfig:
     # whether the actor learns its std (CACLA keeps it fixed, as the reference did)
     learn_std: bool = key(False)
     # CACLA: none | td | var (classic CACLA, δ-weighted, CACLA+Var)
-    weighting: str = key("none", OneOf(CACLALoss.WEIGHTINGS))
+    weighting: str = key("none", OneOf(CACLA_WEIGHTINGS))
     # CACLA+Var: the rate of the running variance of δ
     var_beta: float = key(0.001, Range(0, 1, open_low=True, open_high=True))
     # CACLA: the distance the actor's mean moves along, to the action taken
-    loss_function: str = key("l2", OneOf(CACLALoss.LOSS_FUNCTIONS))
+    loss_function: str = key("l2", OneOf(LOSS_FUNCTIONS))
     # CACLA, weighting=td only: δ divided by its batch std (the reference sets it, its A_CACLA never reads it)
     normalize_advantage: bool = key(False)
     # CACLA: the actor trains only on the rows whose action explored (the reference's A_CACLA always does)
@@ -253,17 +263,17 @@ class MBAEConfig:
     action_lr_end: float = key(0.1, NON_NEGATIVE)
     annealing_num_steps: Optional[int] = key(None, POSITIVE_INT, optional=True)
     # linear | temperature (the reference code's τ = clamp((1 - log(1 + k/K))^c, τ_min, 1))
-    schedule: str = key("linear", OneOf(MBAEExploration.SCHEDULES))
+    schedule: str = key("linear", OneOf(MBAE_SCHEDULES))
     temperature_exponent: float = key(3.0, POSITIVE)
     temperature_min: float = key(0.35, UNIT)
     # how the action gradient is normalised
-    normalize: str = key("std", OneOf(MBAEExploration.NORMALIZATIONS))
+    normalize: str = key("std", OneOf(NORMALIZATIONS))
     # multiply the step by |N(0, 1)|, one per sample ("positive Gaussian noise on the length")
     random_length: bool = key(True)
     # world-model draws the gradient is averaged over
     num_samples: int = key(1, POSITIVE_INT)
     # the delta is computed at the policy's sample or at its mean
-    start_from: str = key("sample", OneOf(MBAEExploration.START_FROM))
+    start_from: str = key("sample", OneOf(START_FROM))
     # the step is in units of the policy's std (the reference code) or of the action half-range
     step_scale: str = key("policy_std", OneOf(STEP_SCALES))
     # g = (1 - γ)·∂R/∂a + γ·∂V(s')/∂a with a learned reward model R(s, a)
@@ -375,7 +385,7 @@ class NetworkConfig:
     actor_hidden: List[int] = key([128, 64], Sizes())
     value_hidden: List[int] = key([128, 64], Sizes())
     # their activation
-    activation: str = key("relu", OneOf(tuple(ACTIVATIONS)))
+    activation: str = key("relu", OneOf(ACTIVATIONS))
     # the policy mean's last layer: tanh (squashed into the action bounds) or linear (the reference's
     # last_policy_layer_activation_type; the executed action is clipped into the bounds)
     actor_mean_output: str = key("tanh", OneOf(MEAN_OUTPUTS))

@@ -18,8 +18,6 @@ from torchrl_mbae.pipeline.loss_step import trainable_parameters
 
 __all__ = [
     "ACTIVATIONS",
-    "EXPLORATION_GATES",
-    "TARGET_UPDATES",
     "make_adam",
     "make_target_updater",
     "make_densenet",
@@ -28,16 +26,13 @@ __all__ = [
     "make_reward_scaling",
 ]
 
+# the classes of the activations in torchrl_mbae.choices.ACTIVATIONS
 ACTIVATIONS: dict[str, type[nn.Module]] = {
     "relu": nn.ReLU,
     "tanh": nn.Tanh,
     "elu": nn.ELU,
     "leaky_relu": nn.LeakyReLU,
 }
-# hard: copy every `target_update_interval` updates; soft: Polyak averaging with `tau`
-TARGET_UPDATES = ("hard", "soft")
-# always: every action is the policy's sample; temperature: the sample with probability τ, else the mean
-EXPLORATION_GATES = ("always", "temperature")
 
 
 def make_adam(
