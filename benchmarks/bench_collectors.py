@@ -33,7 +33,7 @@ import torch
 
 from torchrl_mbae.pipeline.builders import make_agent
 from torchrl_mbae.pipeline.collector import COLLECTOR_KINDS, make_collector
-from torchrl_mbae.pipeline.compose import compose_config
+from torchrl_mbae.pipeline.config import compose_config
 from torchrl_mbae.pipeline.env import make_env
 
 __all__ = ["collection_rate", "main"]

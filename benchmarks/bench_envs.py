@@ -30,7 +30,7 @@ import numpy as np
 import torch
 
 from benchmarks.timing import best_rate
-from torchrl_mbae.pipeline.compose import compose_config
+from torchrl_mbae.pipeline.config import compose_config
 from torchrl_mbae.pipeline.env import make_env
 
 ENV_CONFIGS = ("halfcheetah", "reacher", "dmc", "biped2d")

@@ -22,7 +22,7 @@ import torch
 
 from benchmarks.bench_speed import collector_rates
 from torchrl_mbae.pipeline.builders import make_agent
-from torchrl_mbae.pipeline.compose import compose_config
+from torchrl_mbae.pipeline.config import compose_config
 from torchrl_mbae.pipeline.env import make_env
 
 

@@ -62,7 +62,7 @@ from torchrl.envs.gym_like import default_info_dict_reader
 
 from torchrl_mbae.pipeline.builders import make_agent
 from torchrl_mbae.pipeline.collector import make_collector
-from torchrl_mbae.pipeline.compose import compose_config
+from torchrl_mbae.pipeline.config import compose_config
 from torchrl_mbae_envs.membrane import protocol
 from torchrl_mbae_envs.membrane.emulator_device import FAULTS
 from torchrl_mbae_envs.membrane.hardware import MembraneHardwareEnv

@@ -50,7 +50,7 @@ from torchrl_mbae.modules.actor import make_gaussian_actor
 from torchrl_mbae.modules.value import make_value_network
 from torchrl_mbae.pipeline.builders import make_agent
 from torchrl_mbae.pipeline.builders.common import make_adam
-from torchrl_mbae.pipeline.compose import compose_config
+from torchrl_mbae.pipeline.config import compose_config
 from torchrl_mbae.pipeline.env import make_env
 from torchrl_mbae.pipeline.loss_step import LossStep
 from torchrl_mbae.pipeline.threads import keep_num_threads

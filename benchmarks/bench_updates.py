@@ -30,7 +30,7 @@ from tensordict import TensorDictBase
 
 from benchmarks.timing import median_seconds
 from torchrl_mbae.pipeline.builders import make_agent
-from torchrl_mbae.pipeline.compose import compose_config
+from torchrl_mbae.pipeline.config import compose_config
 from torchrl_mbae.pipeline.env import make_env
 from torchrl_mbae.pipeline.loss_step import LossStep
 

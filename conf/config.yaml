@@ -1,5 +1,5 @@
 # torchrl-mbae training configuration. The keys, their defaults, types and allowed values are the
-# schema in torchrl_mbae/pipeline/schema.py; `python train.py --cfg job` prints the composed config.
+# schema in torchrl_mbae/pipeline/config/schema.py; `python train.py --cfg job` prints the composed config.
 # The groups below set what differs from the schema's defaults. The env group comes last so that an
 # env file can set its own defaults for any section; command-line overrides win over everything.
 defaults:

@@ -8,8 +8,7 @@ import torch
 
 from torchrl_mbae.pipeline import checkpoint as checkpoint_module
 from torchrl_mbae.pipeline.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from torchrl_mbae.pipeline.compose import compose_config
-from torchrl_mbae.pipeline.config import ConfigError
+from torchrl_mbae.pipeline.config import ConfigError, compose_config
 from torchrl_mbae.pipeline.guard import DivergenceError
 from torchrl_mbae.pipeline.trainer import Trainer
 from torchrl_mbae.pipeline.transition_log import TransitionLog

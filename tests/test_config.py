@@ -11,9 +11,10 @@ from pathlib import Path
 import pytest
 from omegaconf import OmegaConf
 
-from torchrl_mbae.pipeline.compose import CONFIG_DIR, check_overrides, compose_config
-from torchrl_mbae.pipeline.config import ConfigError, validate_config
-from torchrl_mbae.pipeline.schema import EVAL_MAX_NUM_ENVS, Range, TrainConfig, check_schema, section_schema
+from torchrl_mbae.pipeline.config import CONFIG_DIR, ConfigError, check_overrides, compose_config, validate_config
+from torchrl_mbae.pipeline.config.checks import check_schema
+from torchrl_mbae.pipeline.config.rules import Range
+from torchrl_mbae.pipeline.config.schema import EVAL_MAX_NUM_ENVS, TrainConfig, section_schema
 
 REPO = Path(__file__).resolve().parents[1]
 

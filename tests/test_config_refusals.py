@@ -2,8 +2,7 @@
 and in a sweep before its first job."""
 import pytest
 
-from torchrl_mbae.pipeline.compose import check_overrides, compose_config
-from torchrl_mbae.pipeline.config import ConfigError, validate_config
+from torchrl_mbae.pipeline.config import ConfigError, check_overrides, compose_config, validate_config
 
 
 @pytest.mark.parametrize("overrides, message", [

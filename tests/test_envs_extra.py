@@ -9,7 +9,7 @@ import torch
 from torchrl.envs import ParallelEnv, SerialEnv
 from torchrl.envs.utils import check_env_specs
 
-from torchrl_mbae.pipeline.compose import CONFIG_DIR, compose_config
+from torchrl_mbae.pipeline.config import CONFIG_DIR, compose_config
 from torchrl_mbae.pipeline.env import make_env, observation_norm_stats
 from torchrl_mbae.pipeline.trainer import Trainer
 

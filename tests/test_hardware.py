@@ -417,7 +417,7 @@ HARDWARE_RUN = ["env=membrane_hw_target", "env.port=emulator", "collector.total_
 
 @pytest.fixture(scope="module")
 def sim_run(tmp_path_factory):
-    from torchrl_mbae.pipeline.compose import compose_config
+    from torchrl_mbae.pipeline.config import compose_config
     from torchrl_mbae.pipeline.trainer import Trainer
 
     run_dir = tmp_path_factory.mktemp("sim_run")
@@ -426,7 +426,7 @@ def sim_run(tmp_path_factory):
 
 
 def test_training_on_the_emulator_starts_from_the_simulation_run(sim_run, tmp_path):
-    from torchrl_mbae.pipeline.compose import compose_config
+    from torchrl_mbae.pipeline.config import compose_config
     from torchrl_mbae.pipeline.env import observation_norm_stats
     from torchrl_mbae.pipeline.trainer import Trainer
 

@@ -11,8 +11,7 @@ from torchrl.modules import AdditiveGaussianModule
 
 from torchrl_mbae.modules import BehaviourLogProb, MBAEExploration, PolicyStateValue
 from torchrl_mbae.pipeline.builders import make_agent
-from torchrl_mbae.pipeline.compose import compose_config
-from torchrl_mbae.pipeline.config import ConfigError, validate_config
+from torchrl_mbae.pipeline.config import ConfigError, compose_config, validate_config
 from torchrl_mbae.pipeline.env import make_env
 from torchrl_mbae.pipeline.trainer import Trainer
 

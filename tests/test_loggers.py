@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from torchrl_mbae.pipeline.compose import compose_config
+from torchrl_mbae.pipeline.config import compose_config
 from torchrl_mbae.pipeline.trainer import Trainer
 
 SMOKE = ["+experiment=smoke", "mbae.enabled=false"]

@@ -7,7 +7,7 @@ from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from torchrl_mbae.pipeline.builders import make_agent
-from torchrl_mbae.pipeline.compose import compose_config
+from torchrl_mbae.pipeline.config import compose_config
 from torchrl_mbae.pipeline.env import make_env
 from torchrl_mbae.pipeline.trainer import Trainer
 

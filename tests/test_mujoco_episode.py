@@ -21,7 +21,7 @@ from research.mujoco_episode import (
     simulator_of,
 )
 from research.policy_comparison import terminations_by_start, zero_actions
-from torchrl_mbae.pipeline.compose import compose_config
+from torchrl_mbae.pipeline.config import compose_config
 from torchrl_mbae.pipeline.env import make_env
 from torchrl_mbae.pipeline.evaluate import evaluate
 from torchrl_mbae.pipeline.load import load_run

@@ -7,8 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from torchrl_mbae.pipeline.compose import compose_config
-from torchrl_mbae.pipeline.config import ConfigError
+from torchrl_mbae.pipeline.config import ConfigError, compose_config
 from torchrl_mbae.pipeline.multirun import continue_run
 from torchrl_mbae.pipeline.trainer import Trainer
 

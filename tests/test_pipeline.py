@@ -12,8 +12,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from torchrl_mbae.pipeline.compose import compose_config
-from torchrl_mbae.pipeline.config import ConfigError, validate_config
+from torchrl_mbae.pipeline.config import ConfigError, compose_config, validate_config
 from torchrl_mbae.pipeline.loss_step import LossStep
 from torchrl_mbae.pipeline.trainer import Trainer
 

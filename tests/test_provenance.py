@@ -1,7 +1,7 @@
 """provenance.json: the commit a run ran, dirty or clean, across resumes."""
 import subprocess
 
-from torchrl_mbae.pipeline.compose import compose_config
+from torchrl_mbae.pipeline.config import compose_config
 from torchrl_mbae.pipeline.provenance import code_state, read_provenance, record_provenance, run_commit
 from torchrl_mbae.pipeline.trainer import Trainer
 

@@ -8,8 +8,7 @@ import pytest
 from omegaconf import OmegaConf
 
 from torchrl_mbae.experiments.protocol import load_protocol
-from torchrl_mbae.pipeline.compose import compose_config
-from torchrl_mbae.pipeline.config import validate_config
+from torchrl_mbae.pipeline.config import compose_config, validate_config
 
 REPO = Path(__file__).resolve().parents[1]
 PROTOCOLS = sorted((REPO / "docs" / "results").glob("*_protocol/protocol.yaml"))

@@ -9,8 +9,7 @@ from torchrl.envs import ObservationNorm
 
 from torchrl_mbae.modules import TemperatureGateModule
 from torchrl_mbae.pipeline.builders import make_agent
-from torchrl_mbae.pipeline.compose import compose_config
-from torchrl_mbae.pipeline.config import ConfigError, validate_config
+from torchrl_mbae.pipeline.config import ConfigError, compose_config, validate_config
 from torchrl_mbae.pipeline.env import make_env
 from torchrl_mbae.pipeline.trainer import Trainer
 

@@ -15,8 +15,7 @@ import torch
 from tensordict import TensorDict
 
 from torchrl_mbae.pipeline.checkpoint import CheckpointError, load_checkpoint
-from torchrl_mbae.pipeline.compose import compose_config
-from torchrl_mbae.pipeline.config import ConfigError
+from torchrl_mbae.pipeline.config import ConfigError, compose_config
 from torchrl_mbae.pipeline.guard import DivergenceError, DivergenceGuard
 from torchrl_mbae.pipeline.trainer import Trainer
 from torchrl_mbae.pipeline.transition_log import TransitionLog
@@ -99,7 +98,7 @@ def test_a_second_signal_during_an_update_exits_at_once_and_keeps_the_last_consi
     # in a child process: the second signal ends the process
     script = textwrap.dedent(f"""
         import os, signal, sys
-        from torchrl_mbae.pipeline.compose import compose_config
+        from torchrl_mbae.pipeline.config import compose_config
         from torchrl_mbae.pipeline.trainer import Trainer
         trainer = Trainer(compose_config({[*RUN, 'mbae=off']!r}), {str(tmp_path)!r})
         check_losses = trainer.guard.check_losses
@@ -129,7 +128,7 @@ def test_a_second_signal_anywhere_exits_with_one_line_and_resumes_bit_for_bit(fi
     script = textwrap.dedent(f"""
         import os, signal
         from torchrl_mbae.pipeline import trainer as trainer_module
-        from torchrl_mbae.pipeline.compose import compose_config
+        from torchrl_mbae.pipeline.config import compose_config
         trainer = trainer_module.Trainer(compose_config({RUN!r}), {str(tmp_path / "stopped")!r})
         def twice():
             os.kill(os.getpid(), signal.SIGTERM)

@@ -14,7 +14,7 @@ from research.world_model_refit import (
     refused_share_by_action,
     replay_rows,
 )
-from torchrl_mbae.pipeline.compose import compose_config
+from torchrl_mbae.pipeline.config import compose_config
 
 from conftest import train_tiny_2d
 

@@ -23,8 +23,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig
 
-from torchrl_mbae.pipeline.compose import CONFIG_DIR, check_overrides
-from torchrl_mbae.pipeline.config import ConfigError, known_not_to_learn
+from torchrl_mbae.pipeline.config import CONFIG_DIR, ConfigError, check_overrides, known_not_to_learn
 
 __all__ = ["main"]
 
@@ -131,7 +130,7 @@ def _main() -> None:
     if args.help:
         # every key with its type, default, allowed values and why; stored only when asked for, since a help
         # page this long makes every composition slower
-        from torchrl_mbae.pipeline.help import HELP_NAME, register_help
+        from torchrl_mbae.pipeline.config.help import HELP_NAME, register_help
 
         register_help()
         sys.argv.append(f"hydra/help={HELP_NAME}")

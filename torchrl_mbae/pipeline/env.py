@@ -111,7 +111,7 @@ def make_env(
     ``[-1, 1]``) when set, and otherwise are measured over ``env.obs_norm_init_steps`` random steps.
 
     Examples:
-        >>> from torchrl_mbae.pipeline.compose import compose_config
+        >>> from torchrl_mbae.pipeline.config import compose_config
         >>> env = make_env(compose_config(["env=particle"]).env, num_envs=4, seed=0)
         >>> env.batch_size, env.observation_spec["observation"].shape
         (torch.Size([4]), torch.Size([4, 10]))

@@ -10,8 +10,7 @@ from torchrl.envs import TransformedEnv
 from torchrl_mbae.pipeline.agent import Agent
 from torchrl_mbae.pipeline.builders import make_agent
 from torchrl_mbae.pipeline.checkpoint import load_checkpoint, load_modules
-from torchrl_mbae.pipeline.compose import compose_config
-from torchrl_mbae.pipeline.config import checkpoint_path
+from torchrl_mbae.pipeline.config import checkpoint_path, compose_config
 from torchrl_mbae.pipeline.env import make_env
 
 __all__ = ["load_run", "run_config"]

@@ -1,15 +1,13 @@
 """Resumable sweeps: what a multirun job does when its run directory already holds a checkpoint.
 
-A sweep's run directories have deterministic names (``hydra.sweep.subdir`` is the job's overrides,
-see ``conf/config.yaml``), so running the same sweep again into the same ``hydra.sweep.dir`` finds
-each job's earlier directory: a finished job is skipped, an unfinished one resumes from its
-checkpoint with the existing ``resume`` machinery.
+A sweep's run directories have deterministic names (``hydra.sweep.subdir`` is the job's overrides, see
+``conf/config.yaml`` and :func:`~torchrl_mbae.pipeline.config.resolvers.job_dir_name`), so running the same
+sweep again into the same ``hydra.sweep.dir`` finds each job's earlier directory: a finished job is
+skipped, an unfinished one resumes from its checkpoint with the existing ``resume`` machinery.
 """
 from __future__ import annotations
 
-import hashlib
 import json
-import re
 from pathlib import Path
 from typing import Any
 
@@ -20,12 +18,9 @@ from omegaconf import DictConfig
 from torchrl_mbae.pipeline.checkpoint import load_plain_file
 from torchrl_mbae.pipeline.config import CHECKPOINT_NAME
 
-__all__ = ["checkpoint_frames", "continue_run", "job_dir_name", "SweepSummary", "SWEEP_SUMMARY_NAME"]
+__all__ = ["checkpoint_frames", "continue_run", "SweepSummary", "SWEEP_SUMMARY_NAME"]
 
 SWEEP_SUMMARY_NAME = "sweep_summary.json"
-_UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
-# longer job folder names are cut and end in a hash of the whole
-_MAX_NAME = 80
 
 
 def checkpoint_frames(run_dir: str | Path) -> int | None:
@@ -47,7 +42,7 @@ def continue_run(cfg: DictConfig, run_dir: str | Path) -> DictConfig | None:
 
     Examples:
         >>> import tempfile
-        >>> from torchrl_mbae.pipeline.compose import compose_config
+        >>> from torchrl_mbae.pipeline.config import compose_config
         >>> continue_run(compose_config(), tempfile.mkdtemp()).resume is None
         True
     """
@@ -59,31 +54,6 @@ def continue_run(cfg: DictConfig, run_dir: str | Path) -> DictConfig | None:
     resumed = cfg.copy()
     resumed.resume = str(run_dir)
     return resumed
-
-
-def job_dir_name(override_dirname: str) -> str:
-    """A sweep job's folder name from its overrides: file-system safe (letters, digits, ``.``, ``_``, ``-``),
-    deterministic, so that running the sweep again finds each job's folder, and at most 80 characters.
-
-    Each ``key=value`` becomes ``key-value``, and they are joined by ``__``; a longer name is cut and ends in
-    a hash of the overrides. The job's ``.hydra/overrides.yaml`` keeps them as given.
-
-    Examples:
-        >>> job_dir_name("mbae.enabled=False,seed=1")
-        'mbae.enabled-False__seed-1'
-        >>> job_dir_name("+experiment=smoke,env.kwargs={a: 1}")
-        'experiment-smoke__env.kwargs-a-1-'
-        >>> len(job_dir_name(",".join(f"key{i}=value{i}" for i in range(20))))
-        80
-    """
-    if not override_dirname:
-        return "default"
-    name = "__".join(re.sub("-+", "-", _UNSAFE.sub("-", item.replace("=", "-", 1))).lstrip("-")
-                     for item in override_dirname.split(","))
-    if len(name) <= _MAX_NAME:
-        return name
-    digest = hashlib.sha256(override_dirname.encode()).hexdigest()[:10]
-    return f"{name[: _MAX_NAME - len(digest) - 1]}-{digest}"
 
 
 class SweepSummary(Callback):

@@ -8,9 +8,8 @@ from omegaconf import DictConfig, OmegaConf
 from torchrl.data import ReplayBuffer
 
 from torchrl_mbae.pipeline.checkpoint import config_changes
-from torchrl_mbae.pipeline.config import ConfigError
+from torchrl_mbae.pipeline.config import ConfigError, TrainConfig
 from torchrl_mbae.pipeline.replay_state import load_replay_state
-from torchrl_mbae.pipeline.schema import TrainConfig
 from torchrl_mbae.pipeline.transition_log import TransitionLog
 
 __all__ = ["RESUME_MAY_CHANGE", "check_resumable", "restore_replay"]

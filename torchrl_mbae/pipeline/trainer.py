@@ -58,7 +58,7 @@ class Trainer:
 
     Examples:
         >>> import tempfile
-        >>> from torchrl_mbae.pipeline.compose import compose_config
+        >>> from torchrl_mbae.pipeline.config import compose_config
         >>> cfg = compose_config(["collector.total_frames=200", "collector.init_random_frames=100",
         ...                       "optim.utd_ratio=0.02", "collector.frames_per_batch=100",
         ...                       "eval.episodes=2", "eval.num_envs=2", "progress_bar=false"])

@@ -32,7 +32,7 @@ def make_cacla_agent(cfg: DictConfig, env: EnvBase) -> Agent:
     target network.
 
     Examples:
-        >>> from torchrl_mbae.pipeline.compose import compose_config
+        >>> from torchrl_mbae.pipeline.config import compose_config
         >>> from torchrl_mbae.pipeline.env import make_env
         >>> cfg = compose_config(["env.obs_norm=false", "mbae.enabled=false"])
         >>> agent = make_cacla_agent(cfg, make_env(cfg.env))

@@ -79,7 +79,7 @@ def make_exploration_gate(cfg: DictConfig, action_spec: TensorSpec) -> Temperatu
 
     Examples:
         >>> from torchrl.data import Bounded
-        >>> from torchrl_mbae.pipeline.compose import compose_config
+        >>> from torchrl_mbae.pipeline.config import compose_config
         >>> cfg = compose_config([])  # the particle world's CACLA settings (the reference's) have the gate
         >>> gate = make_exploration_gate(cfg, Bounded(-1.0, 1.0, shape=(2,)))
         >>> gate.annealing_num_steps, gate.temperature_min
@@ -104,7 +104,7 @@ def make_reward_scaling(cfg: DictConfig) -> RewardScaling | None:
 
     Examples:
         >>> import torch
-        >>> from torchrl_mbae.pipeline.compose import compose_config
+        >>> from torchrl_mbae.pipeline.config import compose_config
         >>> cfg = compose_config(["replay_buffer.reward_bounds=[-5,5]", "replay_buffer.reward_discount_scale=true",
         ...                       "algo.gamma=0.8"])
         >>> make_reward_scaling(cfg)._apply_transform(torch.tensor([-5.0]))
@@ -123,7 +123,7 @@ def make_replay_buffer(cfg: DictConfig) -> TensorDictReplayBuffer:
     It has no batch size of its own: each update samples the rows its due steps need.
 
     Examples:
-        >>> from torchrl_mbae.pipeline.compose import compose_config
+        >>> from torchrl_mbae.pipeline.config import compose_config
         >>> buffer = make_replay_buffer(compose_config(["replay_buffer.size=100"]))
         >>> buffer._storage.max_size
         100

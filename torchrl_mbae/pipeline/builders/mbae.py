@@ -113,7 +113,7 @@ def make_model_based_parts(
     Keyword Args:
         value: the learner's state-value network ``V(s)``, which MBAE and DYNA use; ``None`` for a
             learner whose MBAE value is ``exploration_value`` (TD3, SAC, PPO), which has no DYNA
-            (``pipeline/config.py`` rejects ``dyna.every`` for it).
+            (``pipeline/config/checks.py`` rejects ``dyna.every`` for it).
         target_value_params: its target parameters (DYNA's target, and MBAE's with ``mbae.value_use_target``).
         exploration_value: the value MBAE climbs when it is not ``value`` (or its target): TD3's and
             SAC's :class:`~torchrl_mbae.modules.PolicyStateValue`, PPO's critic.

@@ -25,7 +25,7 @@ def make_ppo_agent(cfg: DictConfig, env: EnvBase) -> Agent:
     log-probability is recomputed after MBAE (:class:`~torchrl_mbae.modules.BehaviourLogProb`).
 
     Examples:
-        >>> from torchrl_mbae.pipeline.compose import compose_config
+        >>> from torchrl_mbae.pipeline.config import compose_config
         >>> from torchrl_mbae.pipeline.env import make_env
         >>> cfg = compose_config(["algo=ppo", "env.obs_norm=false", "mbae.enabled=false"])
         >>> agent = make_ppo_agent(cfg, make_env(cfg.env))

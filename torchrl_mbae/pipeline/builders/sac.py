@@ -23,7 +23,7 @@ def make_sac_agent(cfg: DictConfig, env: EnvBase) -> Agent:
     ``mbae.enabled``, MBAE climbing ``V(s') = min_i Q_i(s', mode π(s'))`` on the policy's samples.
 
     Examples:
-        >>> from torchrl_mbae.pipeline.compose import compose_config
+        >>> from torchrl_mbae.pipeline.config import compose_config
         >>> from torchrl_mbae.pipeline.env import make_env
         >>> cfg = compose_config(["algo=sac", "env.obs_norm=false", "mbae.enabled=false"])
         >>> agent = make_sac_agent(cfg, make_env(cfg.env))

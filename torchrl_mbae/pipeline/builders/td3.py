@@ -43,7 +43,7 @@ def make_td3_agent(cfg: DictConfig, env: EnvBase) -> Agent:
     ``mbae.enabled``, MBAE climbing ``V(s') = min_i Q_i(s', π(s'))`` after the noise.
 
     Examples:
-        >>> from torchrl_mbae.pipeline.compose import compose_config
+        >>> from torchrl_mbae.pipeline.config import compose_config
         >>> from torchrl_mbae.pipeline.env import make_env
         >>> cfg = compose_config(["algo=td3", "env.obs_norm=false", "mbae.enabled=false"])
         >>> agent = make_td3_agent(cfg, make_env(cfg.env))

@@ -15,12 +15,12 @@ from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from hydra.core.global_hydra import GlobalHydra
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.errors import HydraException, MissingConfigException
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException, ValidationError
 
-from torchrl_mbae.pipeline.config import ConfigError, validate_config
-from torchrl_mbae.pipeline.multirun import job_dir_name
-from torchrl_mbae.pipeline.schema import section_schema
+from torchrl_mbae.pipeline.config.checks import ConfigError, validate_config
+from torchrl_mbae.pipeline.config.resolvers import register_resolvers
+from torchrl_mbae.pipeline.config.schema import register_schema, section_schema
 
 __all__ = ["CONFIG_DIR", "compose_config", "check_overrides"]
 
@@ -35,9 +35,9 @@ def _config_dir() -> Path:
 
 
 CONFIG_DIR = _config_dir()
-# a sweep job's folder name (conf/config.yaml, hydra.sweep.subdir)
-if not OmegaConf.has_resolver("job_dir"):
-    OmegaConf.register_new_resolver("job_dir", job_dir_name)
+# what conf/config.yaml reads: the schema it starts from and its resolvers
+register_schema()
+register_resolvers()
 
 # what a value of each annotated type must be, for a wrong-type message
 _TYPE_NAMES = {
@@ -98,7 +98,7 @@ def compose_config(overrides: Sequence[str] = ()) -> DictConfig:
         >>> compose_config(["collector.total_frame=1000"])
         Traceback (most recent call last):
         ...
-        torchrl_mbae.pipeline.config.ConfigError: collector.total_frame is not a config key: the collector section has total_frames, frames_per_batch, num_envs, init_random_frames, kind, num_workers
+        torchrl_mbae.pipeline.config.checks.ConfigError: collector.total_frame is not a config key: the collector section has total_frames, frames_per_batch, num_envs, init_random_frames, kind, num_workers
     """
     try:
         if GlobalHydra.instance().is_initialized():
@@ -119,7 +119,7 @@ def check_overrides(overrides: Sequence[str], *, multirun: bool = False) -> None
         >>> check_overrides(["seed=0,1", "mbae.p=0.5,2"], multirun=True)
         Traceback (most recent call last):
         ...
-        torchrl_mbae.pipeline.config.ConfigError: mbae.p=2.0 is invalid: must be a finite number in [0, 1]
+        torchrl_mbae.pipeline.config.checks.ConfigError: mbae.p=2.0 is invalid: must be a finite number in [0, 1]
     """
     jobs = [list(overrides)]
     if multirun:

@@ -3,7 +3,7 @@
 Every section has one shape whatever the group choice (``mbae=off`` is ``mbae.enabled=false`` with the
 same keys), so arms of a sweep share their overrides. The types are enforced by OmegaConf when the
 config is composed; the ranges and the allowed choices are declared here, next to each default, and
-checked by :func:`check_schema`. The choices are :mod:`torchrl_mbae.choices`'s, which the components that take them
+checked by :func:`~torchrl_mbae.pipeline.config.checks.check_schema`. The choices are :mod:`torchrl_mbae.choices`'s, which the components that take them
 read too.
 
 A config key is one field: ``name: type = key(default, rule)``, with a short "why" comment above it;
@@ -11,13 +11,11 @@ the rule is its range or its choices (docs/guide.md, "How to add a config key / 
 """
 from __future__ import annotations
 
-import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field, fields, is_dataclass
 from typing import Any, Dict, List, Optional
 
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 
 from torchrl_mbae.choices import (
     ACTIVATIONS,
@@ -38,109 +36,25 @@ from torchrl_mbae.choices import (
     WANDB_MODES,
     WORLD_MODELS,
 )
-from torchrl_mbae.pipeline.preflight import device_problem, serial_port_problem
+from torchrl_mbae.pipeline.config.preflight import device_problem, serial_port_problem
+from torchrl_mbae.pipeline.config.rules import (
+    NON_NEGATIVE,
+    NON_NEGATIVE_INT,
+    POSITIVE,
+    POSITIVE_INT,
+    UNIT,
+    Bounds,
+    OneOf,
+    Range,
+    Sizes,
+    key,
+)
 
-__all__ = [
-    "TrainConfig", "key", "Range", "OneOf", "Sizes", "Bounds", "POSITIVE_INT", "NON_NEGATIVE_INT", "POSITIVE",
-    "NON_NEGATIVE", "UNIT", "check_schema", "section_schema", "EVAL_MAX_NUM_ENVS", "SCHEMA_NAME",
-]
+__all__ = ["TrainConfig", "section_schema", "register_schema", "EVAL_MAX_NUM_ENVS", "SCHEMA_NAME"]
 
 SCHEMA_NAME = "train_schema"
 # eval.num_envs defaults to min(eval.episodes, this): one batched round of episodes, within reason
 EVAL_MAX_NUM_ENVS = 50
-
-
-# a constraint on one config value: ``rule(value)`` is ``None``, or says what is allowed
-Rule = Callable[[Any], Optional[str]]
-
-
-@dataclass(frozen=True)
-class Range:
-    """A finite number (or, with ``integer``, an integer) between ``low`` and ``high``.
-
-    Examples:
-        >>> Range(0, 1)(1.5), Range(0, 1)(0.5), Range(0, open_low=True)(float("inf"))
-        ('must be a finite number in [0, 1]', None, 'must be a finite positive number')
-        >>> Range(1, integer=True)(0)
-        'must be a positive integer'
-    """
-
-    low: float | None = None
-    high: float | None = None
-    open_low: bool = False
-    open_high: bool = False
-    integer: bool = False
-
-    def __call__(self, value: Any) -> str | None:
-        ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-        ok = ok and (self.low is None or value > self.low or (value == self.low and not self.open_low))
-        ok = ok and (self.high is None or value < self.high or (value == self.high and not self.open_high))
-        return None if ok else f"must be {self.describe()}"
-
-    def describe(self) -> str:
-        if self.integer and self.high is None and self.low in (0, 1):
-            return "a positive integer" if self.low == 1 else "a non-negative integer"
-        if self.high is None and self.low == 0:
-            return "a finite positive number" if self.open_low else "a finite non-negative number"
-        kind = "an integer" if self.integer else "a finite number"
-        if self.high is None:
-            return f"{kind} {'>' if self.open_low else '>='} {self.low}"
-        left, right = "(" if self.open_low else "[", ")" if self.open_high else "]"
-        return f"{kind} in {left}{self.low}, {self.high}{right}"
-
-
-@dataclass(frozen=True)
-class OneOf:
-    """One of the ``choices``, which come from the component that takes the value."""
-
-    choices: tuple[str, ...]
-
-    def __call__(self, value: Any) -> str | None:
-        return None if value in self.choices else f"must be one of {', '.join(self.choices)}"
-
-
-@dataclass(frozen=True)
-class Sizes:
-    """A non-empty list of positive integers: an MLP's hidden sizes."""
-
-    def __call__(self, value: Any) -> str | None:
-        ok = isinstance(value, (list, tuple, ListConfig)) and len(value) > 0
-        ok = ok and all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in value)
-        return None if ok else "must be a non-empty list of positive integers"
-
-
-@dataclass(frozen=True)
-class Bounds:
-    """A ``[low, high]`` pair of finite numbers with ``low < high``.
-
-    Examples:
-        >>> Bounds()([-8, 8]), Bounds()([1.0, -1.0])
-        (None, 'must be [low, high] with finite low < high')
-    """
-
-    def __call__(self, value: Any) -> str | None:
-        ok = isinstance(value, (list, tuple, ListConfig)) and len(value) == 2
-        ok = ok and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)
-        return None if ok and value[0] < value[1] else "must be [low, high] with finite low < high"
-
-
-POSITIVE_INT = Range(1, integer=True)
-NON_NEGATIVE_INT = Range(0, integer=True)
-POSITIVE = Range(0, open_low=True)
-NON_NEGATIVE = Range(0)
-UNIT = Range(0, 1)
-
-
-def key(default: Any = MISSING, rule: Rule | None = None, *, optional: bool = False) -> Any:
-    """A schema field: its default (a list is copied per instance) and the rule its value obeys.
-
-    Without a default (``MISSING``) a config group must set it. With ``optional``, ``None`` is allowed
-    besides what the rule allows.
-    """
-    metadata = {"rule": rule, "optional": optional}
-    if isinstance(default, list):
-        return field(default_factory=lambda: list(default), metadata=metadata)
-    return field(default=default, metadata=metadata)
 
 
 def _section(cls: type) -> Any:
@@ -487,57 +401,7 @@ def section_schema(path: Sequence[str], schema: type = TrainConfig) -> type | No
     return schema
 
 
-def check_schema(cfg: DictConfig, schema: type = TrainConfig, *, prefix: str = "") -> str | None:
-    """The first violation of ``schema`` in ``cfg`` as one line, or ``None``.
-
-    It reports keys the schema does not have (``+foo=1`` adds them past OmegaConf), missing values,
-    and values outside their field's rule (an interpolation is checked at its source); OmegaConf has
-    checked the types already.
-
-    Examples:
-        >>> cfg = OmegaConf.structured(TrainConfig)
-        >>> cfg.env.name, cfg.env.backend, cfg.env.max_episode_steps = "particle", "particle", 100
-        >>> check_schema(cfg) is None
-        True
-        >>> cfg.optim.actor_lr = float("nan")
-        >>> check_schema(cfg)
-        'optim.actor_lr=nan is invalid: must be a finite positive number'
-    """
-    names = [schema_field.name for schema_field in fields(schema)]
-    for name in cfg.keys():
-        if name not in names:
-            where = f"the {prefix.rstrip('.')} section" if prefix else "the config"
-            return f"{prefix}{name} is not a config key: {where} has {', '.join(names)}"
-    for schema_field in fields(schema):
-        path = f"{prefix}{schema_field.name}"
-        if OmegaConf.is_missing(cfg, schema_field.name):
-            return f"{path} is missing: set it (e.g. {path}=...) or choose a config group that does"
-        section = _section_type(schema_field)
-        if section is not None:
-            problem = check_schema(cfg[schema_field.name], section, prefix=f"{path}.")
-            if problem is not None:
-                return problem
-            continue
-        rule: Rule | None = schema_field.metadata.get("rule")
-        # an interpolation (dyna.lr: ${optim.value_lr}) is checked where its value is set
-        if rule is None or OmegaConf.is_interpolation(cfg, schema_field.name):
-            continue
-        value = cfg[schema_field.name]
-        if value is None and schema_field.metadata.get("optional"):
-            continue
-        reason = rule(value)
-        if reason is not None:
-            shown = OmegaConf.to_container(value) if isinstance(value, ListConfig) else value
-            return f"{path}={shown!r} is invalid: {reason}"
-    return None
-
-
 def register_schema() -> None:
-    """Stores :class:`TrainConfig` as ``train_schema`` (``conf/config.yaml`` starts from it) and the
-    ``min`` resolver that derives ``eval.num_envs``."""
-    if not OmegaConf.has_resolver("min"):
-        OmegaConf.register_new_resolver("min", lambda *values: min(values))
+    """Stores :class:`TrainConfig` as ``train_schema``, which ``conf/config.yaml`` starts from."""
     ConfigStore.instance().store(name=SCHEMA_NAME, node=TrainConfig)
 
-
-register_schema()

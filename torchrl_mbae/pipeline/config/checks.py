@@ -1,19 +1,25 @@
 """Validation of the composed config, before any work is done.
 
-The schema (:mod:`torchrl_mbae.pipeline.schema`) says each key's type, range and choices; this module
-adds what a schema cannot say: rules between keys, paths that must exist, optional packages.
+:func:`check_schema` holds each value to its field's rule in the schema (:mod:`.schema`: a range, the
+choices); :func:`validate_config` adds what a schema cannot say: rules between keys, paths that must
+exist, optional packages.
 """
 from __future__ import annotations
 
 import importlib.util
+from dataclasses import fields
 from pathlib import Path
 
-from omegaconf import DictConfig
+from omegaconf import DictConfig, ListConfig, OmegaConf
 
-from torchrl_mbae.pipeline.preflight import EMULATOR_PORT, available_memory, env_kwargs_problem
-from torchrl_mbae.pipeline.schema import check_schema
+from torchrl_mbae.pipeline.config.preflight import EMULATOR_PORT, available_memory, env_kwargs_problem
+from torchrl_mbae.pipeline.config.rules import Rule
+from torchrl_mbae.pipeline.config.schema import TrainConfig, section_schema
 
-__all__ = ["ConfigError", "validate_config", "checkpoint_path", "robot_port", "known_not_to_learn", "CHECKPOINT_NAME"]
+__all__ = [
+    "ConfigError", "check_schema", "validate_config", "checkpoint_path", "robot_port", "known_not_to_learn",
+    "CHECKPOINT_NAME",
+]
 
 CHECKPOINT_NAME = "last.pt"
 _FLOAT32_MAX = 3.4028234663852886e38
@@ -40,19 +46,64 @@ def checkpoint_path(path: str | Path) -> Path:
     return path
 
 
+def check_schema(cfg: DictConfig, schema: type = TrainConfig, *, prefix: str = "") -> str | None:
+    """The first violation of ``schema`` in ``cfg`` as one line, or ``None``.
+
+    It reports keys the schema does not have (``+foo=1`` adds them past OmegaConf), missing values,
+    and values outside their field's rule (an interpolation is checked at its source); OmegaConf has
+    checked the types already.
+
+    Examples:
+        >>> cfg = OmegaConf.structured(TrainConfig)
+        >>> cfg.env.name, cfg.env.backend, cfg.env.max_episode_steps = "particle", "particle", 100
+        >>> check_schema(cfg) is None
+        True
+        >>> cfg.optim.actor_lr = float("nan")
+        >>> check_schema(cfg)
+        'optim.actor_lr=nan is invalid: must be a finite positive number'
+    """
+    names = [schema_field.name for schema_field in fields(schema)]
+    for name in cfg.keys():
+        if name not in names:
+            where = f"the {prefix.rstrip('.')} section" if prefix else "the config"
+            return f"{prefix}{name} is not a config key: {where} has {', '.join(names)}"
+    for schema_field in fields(schema):
+        path = f"{prefix}{schema_field.name}"
+        if OmegaConf.is_missing(cfg, schema_field.name):
+            return f"{path} is missing: set it (e.g. {path}=...) or choose a config group that does"
+        section = section_schema([schema_field.name], schema)
+        if section is not None:
+            problem = check_schema(cfg[schema_field.name], section, prefix=f"{path}.")
+            if problem is not None:
+                return problem
+            continue
+        rule: Rule | None = schema_field.metadata.get("rule")
+        # an interpolation (dyna.lr: ${optim.value_lr}) is checked where its value is set
+        if rule is None or OmegaConf.is_interpolation(cfg, schema_field.name):
+            continue
+        value = cfg[schema_field.name]
+        if value is None and schema_field.metadata.get("optional"):
+            continue
+        reason = rule(value)
+        if reason is not None:
+            shown = OmegaConf.to_container(value) if isinstance(value, ListConfig) else value
+            return f"{path}={shown!r} is invalid: {reason}"
+    return None
+
+
 def validate_config(cfg: DictConfig) -> None:
     """Checks every value the pipeline reads; raises :class:`ConfigError` on the first bad one.
 
     Examples:
-        >>> from torchrl_mbae.pipeline.compose import compose_config
+        >>> from torchrl_mbae.pipeline.config import compose_config
         >>> validate_config(compose_config(["collector.total_frames=-5"]))
         Traceback (most recent call last):
         ...
-        torchrl_mbae.pipeline.config.ConfigError: collector.total_frames=-5 is invalid: must be a positive integer
+        torchrl_mbae.pipeline.config.checks.ConfigError: collector.total_frames=-5 is invalid: must be a positive integer
         >>> validate_config(compose_config(["eval.episodes=4", "eval.num_envs=8"]))
         Traceback (most recent call last):
         ...
-        torchrl_mbae.pipeline.config.ConfigError: eval.num_envs=8 is invalid: must not exceed eval.episodes=4
+        torchrl_mbae.pipeline.config.checks.ConfigError: eval.num_envs=8 is invalid: must not exceed eval.episodes=4
     """
     problem = check_schema(cfg)
     if problem is not None:
@@ -181,13 +232,13 @@ def _check_robot_in_a_worker(cfg: DictConfig) -> None:
 
     Examples:
         >>> import os
-        >>> from torchrl_mbae.pipeline.compose import compose_config
+        >>> from torchrl_mbae.pipeline.config import compose_config
         >>> _, pty = os.openpty()
         >>> validate_config(compose_config(["env=membrane_hw_target", f"env.port={os.ttyname(pty)}",
         ...                                 "collector.kind=multi_async"]))
         Traceback (most recent call last):
         ...
-        torchrl_mbae.pipeline.config.ConfigError: eval.every_frames=2560 is invalid with collector.kind=multi_async and env.port='/dev/pts/...': the worker holds the robot's port for the whole run, so the trainer can evaluate only before and after it; use eval.every_frames=0 (evaluate at the start and the end), env.port=emulator or collector.kind=single
+        torchrl_mbae.pipeline.config.checks.ConfigError: eval.every_frames=2560 is invalid with collector.kind=multi_async and env.port='/dev/pts/...': the worker holds the robot's port for the whole run, so the trainer can evaluate only before and after it; use eval.every_frames=0 (evaluate at the start and the end), env.port=emulator or collector.kind=single
     """
     port = robot_port(cfg)
     if port is None:
@@ -217,7 +268,7 @@ def known_not_to_learn(cfg: DictConfig) -> str | None:
     """A one-line warning when the config's learner is documented not to learn its env, else ``None``.
 
     Examples:
-        >>> from torchrl_mbae.pipeline.compose import compose_config
+        >>> from torchrl_mbae.pipeline.config import compose_config
         >>> known_not_to_learn(compose_config(["algo=td3"]))  # doctest: +ELLIPSIS
         'warning: algo=td3 on env=particle has not learned in the runs measured (docs/learners.md, ...)'
         >>> known_not_to_learn(compose_config()) is None

@@ -8,7 +8,7 @@ from typing import Any
 
 from hydra.core.config_store import ConfigStore
 
-from torchrl_mbae.pipeline.schema import TrainConfig
+from torchrl_mbae.pipeline.config.schema import TrainConfig
 
 __all__ = ["HELP_NAME", "key_help", "register_help"]
 

@@ -1,0 +1,40 @@
+"""The training config: its schema, its checks and its composition, importing nothing heavier than Hydra.
+
+- :mod:`.schema`: one dataclass per section, with each key's default, why and rule (:mod:`.rules`); the
+  allowed choices are :mod:`torchrl_mbae.choices`'s.
+- :mod:`.checks`: :func:`validate_config`, what a schema cannot say (rules between keys, paths, packages).
+- :mod:`.compose`: :func:`compose_config`, the Hydra config of command-line style overrides, each bad one
+  a one-line :class:`ConfigError`; :mod:`.resolvers`, the resolvers ``conf/`` uses.
+- :mod:`.preflight`: checks of the machine a config names (its device, its serial port).
+- :mod:`.help`: ``python train.py --help``.
+
+Examples:
+    >>> from torchrl_mbae.pipeline.config import compose_config, validate_config
+    >>> cfg = compose_config(["env=membrane_target", "mbae.p=0.25"])
+    >>> validate_config(cfg)
+    >>> cfg.env.id, cfg.mbae.p
+    ('MembraneTarget-v0', 0.25)
+"""
+from torchrl_mbae.pipeline.config.checks import (
+    CHECKPOINT_NAME,
+    ConfigError,
+    checkpoint_path,
+    known_not_to_learn,
+    robot_port,
+    validate_config,
+)
+from torchrl_mbae.pipeline.config.compose import CONFIG_DIR, check_overrides, compose_config
+from torchrl_mbae.pipeline.config.schema import TrainConfig
+
+__all__ = [
+    "CHECKPOINT_NAME",
+    "CONFIG_DIR",
+    "ConfigError",
+    "TrainConfig",
+    "check_overrides",
+    "checkpoint_path",
+    "compose_config",
+    "known_not_to_learn",
+    "robot_port",
+    "validate_config",
+]
