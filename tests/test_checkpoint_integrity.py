@@ -10,7 +10,7 @@ from torchrl_mbae.pipeline import checkpoint as checkpoint_module
 from torchrl_mbae.pipeline.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from torchrl_mbae.pipeline.config import ConfigError, compose_config
 from torchrl_mbae.pipeline.guard import DivergenceError
-from torchrl_mbae.pipeline.trainer import Trainer
+from torchrl_mbae.pipeline.trainer import OutputError, Trainer
 from torchrl_mbae.pipeline.transition_log import TransitionLog
 
 from conftest import short_run
@@ -142,6 +142,23 @@ def test_a_failed_write_is_one_line_and_keeps_the_previous_checkpoint(tmp_path, 
     assert not (tmp_path / "last.pt.tmp").exists()
     monkeypatch.undo()
     assert torch.load(path, weights_only=True)["frames"] == 1
+
+
+def test_a_full_disk_while_logging_is_one_line_and_keeps_the_last_checkpoint(tmp_path):
+    trainer = Trainer(logged(1000, "replay_buffer.transition_log=false"), tmp_path)
+    log_scalar = trainer.logger.log_scalar
+
+    def disk_fills_at_frame_750(name, value, step=None):
+        if step == 750:
+            raise OSError(errno.ENOSPC, "No space left on device", str(tmp_path / "logs" / f"{name}.csv"))
+        log_scalar(name, value, step=step)
+
+    trainer.logger.log_scalar = disk_fills_at_frame_750
+    with pytest.raises(OutputError, match=(
+            rf"^cannot write {tmp_path}/logs/train/collect_fps.csv: No space left on device; the last good checkpoint "
+            rf"is {tmp_path}/checkpoints/last.pt \(frame 500\), and it was kept$")):
+        trainer.train()
+    assert load_checkpoint(tmp_path / "checkpoints" / "last.pt")["frames"] == 500
 
 
 def test_a_resume_with_no_frames_left_keeps_the_env_carrier(tmp_path):

@@ -32,7 +32,7 @@ def _train(cfg: DictConfig) -> None:
     from torchrl_mbae.pipeline.checkpoint import CheckpointError
     from torchrl_mbae.pipeline.guard import DivergenceError
     from torchrl_mbae.pipeline.multirun import continue_run
-    from torchrl_mbae.pipeline.trainer import train
+    from torchrl_mbae.pipeline.trainer import WRITE_ERRNOS, OutputError, train
 
     run_dir = HydraConfig.get().runtime.output_dir
     multirun = HydraConfig.get().mode == RunMode.MULTIRUN
@@ -51,11 +51,20 @@ def _train(cfg: DictConfig) -> None:
         sys.exit(f"config error: {error}")
     except CheckpointError as error:
         sys.exit(f"checkpoint error: {error}")
-    except DivergenceError as error:
+    except (DivergenceError, OutputError) as error:
         sys.exit(str(error))
+    except OSError as error:
+        # a write before training (the run's provenance.json) on a full disk or into a read-only folder
+        if error.errno not in WRITE_ERRNOS or error.filename is None:
+            raise
+        sys.exit(f"cannot write {error.filename}: {error.strerror}")
     summary["wall_seconds"] = time.perf_counter() - _STARTED
     # the run folder keeps the summary at full precision; the terminal gets it rounded
-    (Path(run_dir) / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    try:
+        (Path(run_dir) / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    except OSError as error:
+        print(f"cannot write {error.filename}: {error.strerror}; the checkpoint {summary['checkpoint']} is complete",
+              file=sys.stderr)
     print(json.dumps({key: round(value, 2) if isinstance(value, float) else value for key, value in summary.items()},
                      indent=2))
     if summary["interrupted"]:

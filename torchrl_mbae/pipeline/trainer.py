@@ -1,6 +1,7 @@
 """The training loop: collect, store, update, evaluate, log, checkpoint."""
 from __future__ import annotations
 
+import errno
 import functools
 import logging
 import os
@@ -38,10 +39,17 @@ from torchrl_mbae.pipeline.stop import StopSignals
 from torchrl_mbae.pipeline.threads import keep_num_threads
 from torchrl_mbae.pipeline.transition_log import TransitionLog
 
-__all__ = ["Trainer", "train"]
+__all__ = ["Trainer", "train", "OutputError", "WRITE_ERRNOS"]
 
 # the eval env's seed is offset so that evaluation never replays the training episodes
 _EVAL_SEED_OFFSET = 10_000
+#: what a write into the run directory meets on a full disk, or in a read-only or foreign folder
+WRITE_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM)
+
+
+class OutputError(RuntimeError):
+    """The run could not write its outputs (logs, the transition log): a full disk, a read-only or foreign
+    folder. The message is one line: the file, the reason, and the checkpoint that was kept."""
 
 
 def _next_multiple(every: int, frames: int) -> int:
@@ -336,6 +344,12 @@ class Trainer:
             path = self.save()
         except DivergenceError as error:
             raise DivergenceError(f"training diverged: {error}; {self._last_good_checkpoint()}") from None
+        except OSError as error:
+            if error.errno not in WRITE_ERRNOS:
+                raise
+            # the checkpoint would meet the same disk: the last one written stays the newest
+            raise OutputError(f"cannot write {error.filename or 'the run outputs'}: {error.strerror}; "
+                              f"{self._last_good_checkpoint()}") from None
         except BaseException:
             # whatever stopped training between batches, keep what was learned and collected up to here
             if consistent:
