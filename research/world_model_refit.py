@@ -31,7 +31,7 @@ from tensordict.nn import TensorDictModuleBase
 
 from research.particle_diagnostics import diagnose, refused_moves
 from torchrl_mbae.pipeline.builders.common import make_replay_buffer
-from torchrl_mbae.pipeline.builders.mbae import make_world_model
+from torchrl_mbae.pipeline.builders.model_based import make_world_model
 from torchrl_mbae.pipeline.checkpoint import load_checkpoint
 from torchrl_mbae.pipeline.replay_state import load_replay_state
 from torchrl_mbae.pipeline.config import checkpoint_path

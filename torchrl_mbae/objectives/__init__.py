@@ -3,7 +3,7 @@
 from torchrl_mbae.objectives.cacla import CACLALoss
 from torchrl_mbae.objectives.cgan import ConditionalGANLoss
 from torchrl_mbae.objectives.dyna import DynaValueLoss
-from torchrl_mbae.objectives.dynamics import (
+from torchrl_mbae.objectives.world_model import (
     check_reduction,
     prediction_error,
     run_with_params,

@@ -16,7 +16,7 @@ from torchrl.objectives.utils import (
 )
 
 from torchrl_mbae.choices import CACLA_WEIGHTINGS, LOSS_FUNCTIONS
-from torchrl_mbae.objectives.dynamics import check_reduction
+from torchrl_mbae.objectives.world_model import check_reduction
 
 __all__ = ["CACLALoss"]
 

@@ -9,7 +9,7 @@ from tensordict.nn import dispatch, TensorDictModuleBase
 from tensordict.utils import NestedKey, unravel_key
 from torchrl.objectives.common import LossModule
 
-from torchrl_mbae.objectives.dynamics import check_reduction, run_with_params, squared_error
+from torchrl_mbae.objectives.world_model import check_reduction, run_with_params, squared_error
 
 __all__ = ["ConditionalGANLoss"]
 
@@ -113,10 +113,8 @@ class ConditionalGANLoss(LossModule):
 
     generator: TensorDictModuleBase
     generator_params: TensorDictParams
-    target_generator_params: TensorDictParams
     discriminator: TensorDictModuleBase
     discriminator_params: TensorDictParams
-    target_discriminator_params: TensorDictParams
 
     def __init__(
         self,

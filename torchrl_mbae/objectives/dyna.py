@@ -10,7 +10,7 @@ from tensordict.utils import NestedKey, unravel_key
 from torchrl.objectives.common import LossModule
 
 from torchrl_mbae.modules.held import Held
-from torchrl_mbae.objectives.dynamics import check_reduction, run_with_params, squared_error
+from torchrl_mbae.objectives.world_model import check_reduction, run_with_params, squared_error
 
 __all__ = ["DynaValueLoss"]
 

@@ -8,7 +8,7 @@ from tensordict.nn import dispatch, TensorDictModuleBase
 from tensordict.utils import NestedKey, unravel_key
 from torchrl.objectives.common import LossModule
 
-from torchrl_mbae.objectives.dynamics import check_reduction, prediction_error
+from torchrl_mbae.objectives.world_model import check_reduction, prediction_error
 
 __all__ = ["RewardModelLoss"]
 

@@ -17,7 +17,7 @@ from torchrl_mbae.pipeline.builders.common import (
     make_exploration_gate,
     make_target_updater,
 )
-from torchrl_mbae.pipeline.builders.mbae import make_model_based_parts
+from torchrl_mbae.pipeline.builders.model_based import make_model_based_parts
 from torchrl_mbae.pipeline.loss_step import LossStep
 from torchrl_mbae.pipeline.on_policy import OnPolicyUpdate
 

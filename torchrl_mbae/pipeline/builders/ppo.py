@@ -12,7 +12,7 @@ from torchrl.objectives.value import GAE
 from torchrl_mbae.modules import BehaviourLogProb, make_gaussian_actor, make_value_network
 from torchrl_mbae.pipeline.agent import Agent
 from torchrl_mbae.pipeline.builders.common import ACTIVATIONS, make_adam
-from torchrl_mbae.pipeline.builders.mbae import make_model_based_parts
+from torchrl_mbae.pipeline.builders.model_based import make_model_based_parts
 from torchrl_mbae.pipeline.loss_step import LossStep
 from torchrl_mbae.pipeline.on_policy import OnPolicyUpdate
 

@@ -12,7 +12,7 @@ from torchrl.objectives import SACLoss, SoftUpdate
 from torchrl_mbae.modules import PolicyStateValue, make_qvalue_network
 from torchrl_mbae.pipeline.agent import Agent
 from torchrl_mbae.pipeline.builders.common import ACTIVATIONS, make_adam
-from torchrl_mbae.pipeline.builders.mbae import with_q_value_mbae
+from torchrl_mbae.pipeline.builders.model_based import with_q_value_mbae
 from torchrl_mbae.pipeline.loss_step import LossStep
 
 __all__ = ["make_sac_agent"]

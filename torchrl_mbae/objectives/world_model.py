@@ -167,7 +167,6 @@ class WorldModelLoss(LossModule):
 
     world_model: TensorDictModuleBase
     world_model_params: TensorDictParams
-    target_world_model_params: TensorDictParams
 
     def __init__(
         self, world_model: TensorDictModuleBase, *, reduction: str = "mean"
