@@ -31,13 +31,14 @@ SMOKE = [
     "env.obs_norm_init_steps=200",
     "progress_bar=false",
 ]
-# on-policy learners: no random warm-up, two epochs per batch
-ON_POLICY = ["collector.init_random_frames=0", "algo.num_epochs=2", "algo.minibatch_size=100"]
+# on-policy learners: no random warm-up, two epochs per batch; PPO's of two minibatches
+ON_POLICY = ["collector.init_random_frames=0", "algo.num_epochs=2"]
+PPO = [*ON_POLICY, "algo.minibatch_size=100"]
 # each learner, its extra overrides, and a scalar its update logs
 LEARNERS = {
     "td3": ([], "td3_critic/loss_qvalue"),
     "sac": ([], "sac/loss_alpha"),
-    "ppo": (ON_POLICY, "ppo/loss_objective"),
+    "ppo": (PPO, "ppo/loss_objective"),
     "cacla_on_policy": (ON_POLICY, "cacla/loss_value"),
 }
 
@@ -84,7 +85,7 @@ def test_learner_trains_with_and_without_mbae(algo, mbae, tmp_path):
 
 
 def test_a_resumed_on_policy_run_keeps_counting_its_steps(tmp_path):
-    overrides = ["algo=ppo", "mbae.enabled=false", *SMOKE, *ON_POLICY, "collector.total_frames=400"]
+    overrides = ["algo=ppo", "mbae.enabled=false", *SMOKE, *PPO, "collector.total_frames=400"]
     first = Trainer(compose_config(overrides), tmp_path / "first")
     assert first.train()["on_policy_steps"] == 2 * 2 * 2  # batches x epochs x minibatches
     resumed = Trainer(compose_config([*overrides, "collector.total_frames=600", f"resume={tmp_path / 'first'}"]),
