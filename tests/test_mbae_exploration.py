@@ -598,6 +598,23 @@ def test_policy_scale_replaces_the_half_range():
     )
 
 
+def test_max_step_clips_each_component_of_the_step_in_units_of_the_policy_std():
+    spec = Bounded(-torch.full((3,), 10.0), torch.full((3,), 10.0), (3,))
+    options = dict(spec=spec, policy_scale_key="scale", action_lr_init=2.0)
+    data = make_data(64)
+    data["scale"] = torch.rand(64, 3) + 0.1
+    free = make_mbae(**options)(data.clone())["action"] - data["action"]
+    bounded = make_mbae(**options, max_step=0.5)(data.clone())["action"] - data["action"]
+    # the unbounded step goes past the region somewhere; the bounded one is the same step, clipped to it
+    assert ((free / data["scale"]).abs() > 0.5 + 1e-4).any()
+    limit = 0.5 * data["scale"]
+    torch.testing.assert_close(bounded, torch.maximum(torch.minimum(free, limit), -limit))
+    # the direction within the region is kept: a component of the clipped step never changes sign
+    assert (bounded * free >= 0).all()
+    with pytest.raises(ValueError, match="max_step must be > 0, got 0"):
+        make_mbae(**options, max_step=0)
+
+
 def test_the_spec_comes_first_as_for_torchrl_s_exploration_modules():
     spec, world, value = Unbounded(shape=(2,)), make_world(2), make_value(torch.zeros(2))
     options = dict(p=1.0, normalize="l2", random_length=False)

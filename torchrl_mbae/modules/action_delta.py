@@ -81,6 +81,7 @@ def action_delta(
     normalize: str = "std",
     random_length: bool = True,
     num_samples: int = 1,
+    max_step: float | None = None,
     observation_key: NestedKey = "observation",
     action_key: NestedKey = "action",
 ) -> torch.Tensor:
@@ -101,7 +102,7 @@ def action_delta(
         action_lr (Tensor or float): the step size (a tensor does not recompile when it changes).
         step_scale (Tensor, optional): ``[N, action_dim]`` units of the step (the action half-range, or the
             policy's std). Defaults to ``None`` (1).
-        reward_model, gamma, normalize, random_length, num_samples: as
+        reward_model, gamma, normalize, random_length, num_samples, max_step: as
             :class:`~torchrl_mbae.modules.MBAEExploration` takes them.
 
     Examples:
@@ -111,6 +112,9 @@ def action_delta(
         >>> action_delta(model, value, torch.tensor([[3.0, 4.0]]), torch.zeros(1, 2), action_lr=0.5,
         ...              normalize="l2", random_length=False)
         tensor([[-0.3000, -0.4000]])
+        >>> action_delta(model, value, torch.tensor([[3.0, 4.0]]), torch.zeros(1, 2), action_lr=0.5,
+        ...              normalize="l2", random_length=False, max_step=0.35)
+        tensor([[-0.3000, -0.3500]])
     """
     objective = functools.partial(
         _objective, world_model, value_network, reward_model, gamma=gamma, num_samples=num_samples,
@@ -141,6 +145,9 @@ def action_delta(
     if random_length:
         length = torch.randn(delta.shape[:-1], dtype=delta.dtype, device=delta.device).abs()
         delta = delta * length.unsqueeze(-1)
+    if max_step is not None:
+        # a trust region: no component moves more than max_step units of the step scale
+        delta = delta.clamp(-max_step, max_step)
     if step_scale is not None:
         delta = delta * step_scale
     return torch.where(finite.unsqueeze(-1), delta, torch.nan)

@@ -105,6 +105,10 @@ class MBAEExploration(ActionSpecMixin, TensorDictModuleBase):
             so the model must draw its noise per row (as
             :class:`~torchrl_mbae.modules.ConditionalGANGenerator` and dropout
             do). Defaults to ``1``.
+        max_step (float, optional): a trust region for the step: each component of ``Δ`` is clipped to
+            ``±max_step`` units of its scale (the policy's std with ``policy_scale_key``, else the action
+            half-range), so that an optimistic value gradient cannot throw the action far from the policy.
+            ``None`` (default) leaves ``Δ`` unbounded, as the reference code did.
         start_from (str): ``"sample"`` computes ``Δ`` at the action and returns
             ``a + Δ``; ``"mean"`` computes it at ``tensordict[loc_key]`` and
             returns ``loc + Δ``. Defaults to ``"sample"``.
@@ -207,6 +211,7 @@ class MBAEExploration(ActionSpecMixin, TensorDictModuleBase):
         normalize: str = "std",
         random_length: bool = True,
         num_samples: int = 1,
+        max_step: float | None = None,
         start_from: str = "sample",
         reward_model: TensorDictModuleBase | None = None,
         gamma: float = 0.99,
@@ -232,6 +237,8 @@ class MBAEExploration(ActionSpecMixin, TensorDictModuleBase):
         check_non_negative_finite("action_lr_end", action_lr_end)
         annealing_num_steps = check_positive_int("annealing_num_steps", annealing_num_steps)
         num_samples = check_positive_int("num_samples", num_samples)
+        if max_step is not None:
+            check_positive("max_step", max_step)
         check_positive("temperature_exponent", temperature_exponent)
 
         self.action_key = action_key
@@ -261,6 +268,7 @@ class MBAEExploration(ActionSpecMixin, TensorDictModuleBase):
         self.normalize = normalize
         self.random_length = random_length
         self.num_samples = num_samples
+        self.max_step = max_step
         self.start_from = start_from
         self.gamma = gamma
         self.schedule = schedule
@@ -428,7 +436,8 @@ class MBAEExploration(ActionSpecMixin, TensorDictModuleBase):
         return delta(
             self.world_model, self.value_network, observation, action, action_lr=self.action_lr,
             step_scale=step_scale, reward_model=self.reward_model, gamma=self.gamma, normalize=self.normalize,
-            random_length=self.random_length, num_samples=self.num_samples, observation_key=self.observation_key,
+            random_length=self.random_length, num_samples=self.num_samples, max_step=self.max_step,
+            observation_key=self.observation_key,
             action_key=self.action_key,
         )
 
