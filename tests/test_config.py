@@ -13,6 +13,7 @@ from omegaconf import OmegaConf
 
 from torchrl_mbae.pipeline.config import CONFIG_DIR, ConfigError, check_overrides, compose_config, validate_config
 from torchrl_mbae.pipeline.config.checks import check_schema
+from torchrl_mbae.pipeline.config.learners import ALGO_SCHEMAS
 from torchrl_mbae.pipeline.config.rules import Range
 from torchrl_mbae.pipeline.config.schema import EVAL_MAX_NUM_ENVS, TrainConfig, section_schema
 
@@ -58,6 +59,20 @@ def group_options(group: str) -> list[str]:
         (["logger.backend=mlflow"], "logger.backend='mlflow' is invalid: must be one of csv, tensorboard, wandb"),
         (["eval.episodes=4", "eval.num_envs=8"], "eval.num_envs=8 is invalid: must not exceed eval.episodes=4"),
         (["env.backend=gym"], "env.id is missing: env.backend=gym needs a gymnasium id (env 'particle')"),
+        # each learner has its own algo keys: another learner's is an error, not ignored
+        (["algo.policy_noise=0.3"],
+         "algo.policy_noise is a key of algo=td3, not of algo=cacla, which has name, gamma, loss_function, std, "
+         "learn_std, weighting, var_beta, normalize_advantage, exploratory_only, target_update, "
+         "target_update_interval, tau"),
+        (["~env_algo", "algo=cacla_on_policy", "algo.tau=0.1"],
+         "algo.tau is a key of algo=cacla and algo=sac and algo=td3, not of algo=cacla_on_policy, which has name, "
+         "gamma, loss_function, std, learn_std, weighting, var_beta, normalize_advantage, exploratory_only, "
+         "gae_lambda, num_epochs"),
+        (["~env_algo", "algo=sac", "algo.std=abc"],
+         "algo.std is a key of algo=cacla and algo=cacla_on_policy and algo=ppo and algo=td3, not of algo=sac, which "
+         "has name, gamma, loss_function, tau, alpha_init"),
+        (["~env_algo", "algo=td3", "algo.std=abc"], "algo.std='abc' is invalid: must be a number"),
+        (["algo.name=td3"], "algo.name='td3' is invalid: algo=cacla chose the learner: choose it with algo=td3"),
         (["algo.weighting=none", "algo.normalize_advantage=true"],
          "algo.normalize_advantage=True is invalid: needs algo.weighting='td', not 'none'"),
         (["optim.value_lr=-1"], "optim.value_lr=-1.0 is invalid: must be a finite positive number"),
@@ -70,10 +85,11 @@ def test_each_bad_key_or_value_is_one_exact_line(overrides, message):
 
 
 def test_every_range_rejects_non_finite_numbers():
-    """inf and nan fail every numeric range of the schema, with the key named."""
+    """inf and nan fail every numeric range of the schema, every learner's algo keys too, with the key named."""
+    sections = [(section.name, section_schema([section.name]), []) for section in fields(TrainConfig)]
+    sections += [("algo", schema, ["~env_algo", f"algo={learner}"]) for learner, schema in ALGO_SCHEMAS.items()]
     checked = 0
-    for section in fields(TrainConfig):
-        schema = section_schema([section.name])
+    for name, schema, overrides in sections:
         if schema is None:
             continue
         for schema_field in fields(schema):
@@ -81,12 +97,12 @@ def test_every_range_rejects_non_finite_numbers():
             if not isinstance(rule, Range) or rule.integer:
                 continue
             for bad in (math.inf, -math.inf, math.nan):
-                cfg = compose_config()
-                cfg[section.name][schema_field.name] = bad
+                cfg = compose_config(overrides)
+                cfg[name][schema_field.name] = bad
                 problem = check_schema(cfg)
-                assert problem is not None and problem.startswith(f"{section.name}.{schema_field.name}={bad!r} is invalid")
+                assert problem is not None and problem.startswith(f"{name}.{schema_field.name}={bad!r} is invalid")
             checked += 1
-    assert checked >= 20
+    assert checked >= 30
 
 
 def test_every_combination_of_the_shipped_groups_composes_and_validates():
@@ -171,3 +187,12 @@ def test_help_explains_every_key():
     assert ("mbae.p (float, default 0.25; a finite number in [0, 1]): the probability, per action (of the exploring "
             "ones with exploring_only), that MBAE moves it") in keys
     assert not [line for line in keys if not re.match(r"^\S+ \(.*?\): \S", line)], "a key without its why"
+    # each learner's own algo keys, with its own defaults, after its heading
+    blocks = result.stdout.split("\n[")
+    td3 = next(block for block in blocks if block.startswith("algo=td3]"))
+    assert "  algo.std (float, default 0.1; a finite positive number): AdditiveGaussianModule's std" in td3
+    for learner, schema in ALGO_SCHEMAS.items():
+        block = next(block for block in blocks if block.startswith(f"algo={learner}]"))
+        shared = next(block for block in blocks if block.startswith("algo]"))
+        for schema_field in fields(schema):
+            assert f"  algo.{schema_field.name} (" in block + shared, (learner, schema_field.name)

@@ -4,11 +4,11 @@
 # ON-POLICY (num_epochs full-batch steps per collected batch; the replay buffer only feeds the world model).
 # Exploration: the Gaussian policy's own sample, then MBAE on top of it (mbae.enabled).
 # MBAE's value: the critic V(s').
-# Defaults: the CACLA ones (the reference code's, docs/design.md, "Learning"), with PPO's GAE λ and batch.
-algo:
-  name: cacla_on_policy
-  gae_lambda: 0.95
-  num_epochs: 10
+# Defaults: the CACLA ones (the reference code's, docs/design.md, "Learning"), with PPO's GAE λ and batch;
+# its algo keys are CACLAOnPolicyConfig's (torchrl_mbae/pipeline/config/learners.py).
+defaults:
+  - /algo_schema@algo: cacla_on_policy
+  - _self_
 collector:
   frames_per_batch: 2_000
   init_random_frames: 0

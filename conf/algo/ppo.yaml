@@ -6,20 +6,11 @@
 # MBAE's value: the critic V(s').
 # Defaults: TorchRL's sota-implementations/ppo/config_mujoco.yaml (and ppo/utils_mujoco.py for the
 # networks, ppo_mujoco.py for normalize_advantage=True). Not taken: the learning-rate annealing, Adam's
-# eps=1e-5, and the TanhNormal policy (ours keeps log-probabilities finite at the bounds).
-algo:
-  name: ppo
-  gamma: 0.99
-  # the initial std (a fraction of the action half-range), learned, state-independent
-  std: 1.0
-  learn_std: true
-  loss_function: l2
-  gae_lambda: 0.95
-  clip_epsilon: 0.2
-  critic_coeff: 0.25
-  entropy_coeff: 0.0
-  num_epochs: 10
-  minibatch_size: 64
+# eps=1e-5, and the TanhNormal policy (ours keeps log-probabilities finite at the bounds). Its algo keys
+# are PPOConfig's (torchrl_mbae/pipeline/config/learners.py).
+defaults:
+  - /algo_schema@algo: ppo
+  - _self_
 optim:
   actor_lr: 3.0e-4
   value_lr: 3.0e-4

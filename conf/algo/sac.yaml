@@ -4,14 +4,10 @@
 # MBAE's value: V(s') = min_i Q_i(s', mode π(s')) over the loss's twin Q-networks (PolicyStateValue;
 # the soft value's entropy term is left out, docs/learners.md).
 # Defaults: TorchRL's sota-implementations/sac/config.yaml (and sac/utils.py for the actor's
-# biased-softplus scale, at least 0.1).
-algo:
-  name: sac
-  gamma: 0.99
-  loss_function: l2
-  # target_update_polyak: 0.995
-  tau: 0.005
-  alpha_init: 1.0
+# biased-softplus scale, at least 0.1). Its algo keys are SACConfig's (torchrl_mbae/pipeline/config/learners.py).
+defaults:
+  - /algo_schema@algo: sac
+  - _self_
 optim:
   utd_ratio: 1.0
   actor_lr: 3.0e-4

@@ -3,18 +3,11 @@
 # Exploration: constant Gaussian noise on the deterministic actor's action (AdditiveGaussianModule),
 # then MBAE on top of it (mbae.enabled). MBAE's value: V(s') = min_i Q_i(s', π(s')) over the loss's twin
 # Q-networks (torchrl_mbae.modules.PolicyStateValue).
-# Defaults: TorchRL's sota-implementations/td3/config.yaml (and td3/utils.py for the noise std).
-algo:
-  name: td3
-  gamma: 0.99
-  # AdditiveGaussianModule(std=0.1) in td3/utils.py (absolute; the action bounds here are [-1, 1])
-  std: 0.1
-  loss_function: l2
-  # target_update_polyak: 0.995
-  tau: 0.005
-  policy_noise: 0.2
-  noise_clip: 0.5
-  policy_update_delay: 2
+# Defaults: TorchRL's sota-implementations/td3/config.yaml (and td3/utils.py for the noise std); its
+# algo keys are TD3Config's (torchrl_mbae/pipeline/config/learners.py).
+defaults:
+  - /algo_schema@algo: td3
+  - _self_
 optim:
   utd_ratio: 1.0
   actor_lr: 3.0e-4

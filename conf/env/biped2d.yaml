@@ -18,9 +18,6 @@ env:
 algo:
   # DeepMimic's discount for motion imitation (Peng et al. 2018); the paper does not state one
   gamma: 0.95
-  # the pipeline's CACLA default, as a fraction of each joint's half-range (about 12 deg at the hip);
-  # measured: it shortens open-loop reference tracking by ~11% (docs/environments.md)
-  std: 0.2
 network:
   # as for the other 6-actuator locomotion tasks: SAC's sizes, benchmarked in docs/design.md, "Platform facts"
   actor_hidden: [256, 256]

@@ -21,8 +21,6 @@ env:
 algo:
   # the usual discount on dm_control state-based benchmarks; the paper has no dm_control task
   gamma: 0.99
-  # the pipeline's CACLA default (conf/algo/cacla.yaml), as a fraction of the action half-range
-  std: 0.2
 network:
   # as for halfcheetah: SAC's sizes, benchmarked in docs/design.md, "Platform facts"
   actor_hidden: [256, 256]

@@ -19,8 +19,6 @@ env:
 algo:
   # the usual discount on Gymnasium locomotion (TD3, SAC); the paper does not state one
   gamma: 0.99
-  # the pipeline's CACLA default (conf/algo/cacla.yaml), as a fraction of the action half-range
-  std: 0.2
 network:
   # the hidden sizes SAC used on every MuJoCo task, and that docs/design.md, "Platform facts" benchmarks
   actor_hidden: [256, 256]

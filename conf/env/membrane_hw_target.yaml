@@ -86,7 +86,6 @@ eval:
 # as membrane_target, so that its checkpoints load
 algo:
   gamma: 0.99
-  std: 0.2
 network:
   actor_hidden: [128, 64]
   value_hidden: [128, 64]

@@ -19,8 +19,6 @@ env:
 algo:
   # the +10 for stacking comes at the end of a long manoeuvre: look ~100 steps (2 s) ahead
   gamma: 0.99
-  # the paper's CACLA exploration std (conf/algo/cacla.yaml); not tuned for this task
-  std: 0.2
 network:
   # the pipeline's default sizes; not tuned for this task
   actor_hidden: [128, 64]

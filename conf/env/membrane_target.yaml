@@ -20,7 +20,6 @@ algo:
   # CACLA's defaults (conf/algo/cacla.yaml, from the reference code) learn this task as they are:
   # a 1M-frame run goes from about -340 (random actions) to about +800 (docs/membrane.md)
   gamma: 0.99
-  std: 0.2
 network:
   # the pipeline's default sizes, which learn this task; not tuned further
   actor_hidden: [128, 64]

@@ -19,8 +19,6 @@ algo:
   # dense reward (minus the distance) and 50-step episodes: an effective horizon of 20 steps covers
   # a reach and keeps the critic's targets small; the paper does not state a discount
   gamma: 0.95
-  # the pipeline's CACLA default (conf/algo/cacla.yaml), as a fraction of the action half-range
-  std: 0.2
 network:
   # the pipeline's default sizes (conf/config.yaml): a 10-D input needs no more
   actor_hidden: [128, 64]

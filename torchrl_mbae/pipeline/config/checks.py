@@ -12,6 +12,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
+from torchrl_mbae.pipeline.config.learners import learner_of
 from torchrl_mbae.pipeline.config.preflight import EMULATOR_PORT, available_memory, env_kwargs_problem
 from torchrl_mbae.pipeline.config.rules import Rule
 from torchrl_mbae.pipeline.config.schema import TrainConfig, section_schema
@@ -54,8 +55,8 @@ def check_schema(cfg: DictConfig, schema: type = TrainConfig, *, prefix: str = "
     checked the types already.
 
     Examples:
-        >>> cfg = OmegaConf.structured(TrainConfig)
-        >>> cfg.env.name, cfg.env.backend, cfg.env.max_episode_steps = "particle", "particle", 100
+        >>> from torchrl_mbae.pipeline.config import compose_config
+        >>> cfg = compose_config()
         >>> check_schema(cfg) is None
         True
         >>> cfg.optim.actor_lr = float("nan")
@@ -73,6 +74,9 @@ def check_schema(cfg: DictConfig, schema: type = TrainConfig, *, prefix: str = "
             return f"{path} is missing: set it (e.g. {path}=...) or choose a config group that does"
         section = section_schema([schema_field.name], schema)
         if section is not None:
+            # a learner's algo section is its own subclass of the field's (learners.py)
+            node_type = OmegaConf.get_type(cfg[schema_field.name])
+            section = node_type if isinstance(node_type, type) and issubclass(node_type, section) else section
             problem = check_schema(cfg[schema_field.name], section, prefix=f"{path}.")
             if problem is not None:
                 return problem
@@ -113,10 +117,15 @@ def validate_config(cfg: DictConfig) -> None:
         raise ConfigError(f"env.id is missing: env.backend=gym needs a gymnasium id (env {env.name!r})")
     if env.backend == "dmc" and not (env.domain and env.task):
         raise ConfigError(f"env.domain and env.task are needed by env.backend=dmc (env {env.name!r})")
-    if cfg.algo.normalize_advantage and cfg.algo.weighting != "td":
+    learner = learner_of(OmegaConf.get_type(cfg.algo))
+    if learner is not None and cfg.algo.name != learner:
+        raise _fail("algo.name", cfg.algo.name, f"algo={learner} chose the learner: choose it with algo={cfg.algo.name}")
+    # the CACLA keys, of the learners that have them
+    if cfg.algo.get("normalize_advantage") and cfg.algo.weighting != "td":
         raise _fail("algo.normalize_advantage", True, f"needs algo.weighting='td', not {cfg.algo.weighting!r}")
     # the bool "exploratory" entry these read is written by the exploration gate
-    gated = (("algo.exploratory_only", cfg.algo.exploratory_only), ("mbae.exploring_only", cfg.mbae.exploring_only))
+    gated = (("algo.exploratory_only", cfg.algo.get("exploratory_only", False)),
+             ("mbae.exploring_only", cfg.mbae.exploring_only))
     for name, value in gated:
         if value and cfg.exploration.gate != "temperature":
             raise _fail(name, True, f"needs exploration.gate='temperature', not {cfg.exploration.gate!r}")

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import importlib.resources
 from collections.abc import Sequence
-from dataclasses import fields
+from dataclasses import fields, is_dataclass
 from pathlib import Path
 
 from hydra import compose, initialize_config_dir
@@ -19,6 +19,7 @@ from omegaconf import DictConfig
 from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException, ValidationError
 
 from torchrl_mbae.pipeline.config.checks import ConfigError, validate_config
+from torchrl_mbae.pipeline.config.learners import learner_of, learners_with
 from torchrl_mbae.pipeline.config.resolvers import register_resolvers
 from torchrl_mbae.pipeline.config.schema import register_schema, section_schema
 
@@ -52,10 +53,29 @@ _TYPE_NAMES = {
 }
 
 
-def _field_type(full_key: str) -> str | None:
-    *section, name = full_key.split(".")
-    schema = section_schema(section)
-    return next((f.type for f in fields(schema) if f.name == name), None) if schema else None
+def _schema_of(cause: OmegaConfBaseException) -> type | None:
+    """The dataclass of the section a key error or a type error is in: the node's own type (a learner's algo
+    section), else the schema's."""
+    if is_dataclass(cause.object_type):
+        return cause.object_type
+    *section, _ = cause.full_key.split(".")
+    return section_schema(section)
+
+
+def _unknown_key(cause: ConfigKeyError | ConfigAttributeError) -> ConfigError:
+    *section, name = cause.full_key.split(".")
+    schema = _schema_of(cause)
+    if schema is None:
+        # inside a free-form mapping such as env.kwargs
+        return ConfigError(f"{cause.full_key} is not set in the config: add it with +{cause.full_key}=...")
+    keys = ", ".join(f.name for f in fields(schema))
+    learner = learner_of(schema)
+    if learner is None:
+        where = f"the {'.'.join(section)} section" if section else "the config"
+        return ConfigError(f"{cause.full_key} is not a config key: {where} has {keys}")
+    others = " and ".join(f"algo={other}" for other in learners_with(name))
+    owner = f"a key of {others}, not of" if others else "not a key of"
+    return ConfigError(f"{cause.full_key} is {owner} algo={learner}, which has {keys}")
 
 
 def _one_line(error: Exception) -> ConfigError:
@@ -63,22 +83,18 @@ def _one_line(error: Exception) -> ConfigError:
     causes = []
     while error is not None:
         causes.append(error)
-        error = error.__cause__
+        error = error.__cause__ or error.__context__
     for cause in causes:
         if isinstance(cause, MissingConfigException) and cause.missing_cfg_file and cause.options is not None:
             group, _, option = cause.missing_cfg_file.rpartition("/")
             return ConfigError(f"{group}={option!r} is invalid: must be one of {', '.join(sorted(cause.options))}")
         if isinstance(cause, (ConfigKeyError, ConfigAttributeError)) and cause.full_key:
-            *section, _ = cause.full_key.split(".")
-            schema = section_schema(section)
-            if schema is None:
-                # inside a free-form mapping such as env.kwargs
-                return ConfigError(f"{cause.full_key} is not set in the config: add it with +{cause.full_key}=...")
-            where = f"the {'.'.join(section)} section" if section else "the config"
-            keys = ", ".join(f.name for f in fields(schema))
-            return ConfigError(f"{cause.full_key} is not a config key: {where} has {keys}")
+            return _unknown_key(cause)
         if isinstance(cause, ValidationError) and cause.full_key:
-            expected = _TYPE_NAMES.get(_field_type(cause.full_key) or "", "of the key's type")
+            name = cause.full_key.rpartition(".")[2]
+            schema = _schema_of(cause)
+            annotation = next((f.type for f in fields(schema) if f.name == name), None) if schema else None
+            expected = _TYPE_NAMES.get(annotation or "", "of the key's type")
             return ConfigError(f"{cause.full_key}={cause.value!r} is invalid: must be {expected}")
     first = causes[0]
     message = first.msg if isinstance(first, OmegaConfBaseException) else str(first)

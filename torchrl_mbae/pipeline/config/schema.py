@@ -19,23 +19,20 @@ from hydra.core.config_store import ConfigStore
 
 from torchrl_mbae.choices import (
     ACTIVATIONS,
-    CACLA_WEIGHTINGS,
     COLLECTOR_KINDS,
     ENV_BACKENDS,
     EXPLORATION_GATES,
-    LEARNERS,
     LOGGER_BACKENDS,
-    LOSS_FUNCTIONS,
     MBAE_SCHEDULES,
     MEAN_OUTPUTS,
     NORMALIZATIONS,
     START_FROM,
     STEP_SCALES,
-    TARGET_UPDATES,
     TEMPERATURE_SCHEDULES,
     WANDB_MODES,
     WORLD_MODELS,
 )
+from torchrl_mbae.pipeline.config.learners import ALGO_SCHEMAS, AlgoConfig
 from torchrl_mbae.pipeline.config.preflight import device_problem, serial_port_problem
 from torchrl_mbae.pipeline.config.rules import (
     NON_NEGATIVE,
@@ -50,9 +47,13 @@ from torchrl_mbae.pipeline.config.rules import (
     key,
 )
 
-__all__ = ["TrainConfig", "section_schema", "register_schema", "EVAL_MAX_NUM_ENVS", "SCHEMA_NAME"]
+__all__ = [
+    "TrainConfig", "section_schema", "register_schema", "EVAL_MAX_NUM_ENVS", "SCHEMA_NAME", "ALGO_SCHEMA_GROUP",
+]
 
 SCHEMA_NAME = "train_schema"
+# the ConfigStore group of the learners' algo sections
+ALGO_SCHEMA_GROUP = "algo_schema"
 # eval.num_envs defaults to min(eval.episodes, this): one batched round of episodes, within reason
 EVAL_MAX_NUM_ENVS = 50
 
@@ -95,49 +96,6 @@ class EnvConfig:
     port: Optional[str] = key(None, serial_port_problem, optional=True)
     camera: Optional[str] = key(None)
     calibration: Optional[str] = key(None)
-
-
-@dataclass
-class AlgoConfig:
-    """The learner (``conf/algo/<name>.yaml``). CACLA's values are the paper's reference code's (docs/design.md, "Learning")."""
-
-    # the learner (conf/algo/<name>.yaml); every key below that it does not use is ignored
-    name: str = key("cacla", OneOf(LEARNERS))
-    # the discount (the reference code used 0.8 on the particle world)
-    gamma: float = key(0.99, UNIT)
-    # the exploration std, as a fraction of the action half-range (TD3: AdditiveGaussianModule's std;
-    # PPO: the initial std of the learned one)
-    std: float = key(0.2, POSITIVE)
-    # whether the actor learns its std (CACLA keeps it fixed, as the reference did)
-    learn_std: bool = key(False)
-    # CACLA: none | td | var (classic CACLA, δ-weighted, CACLA+Var)
-    weighting: str = key("none", OneOf(CACLA_WEIGHTINGS))
-    # CACLA+Var: the rate of the running variance of δ
-    var_beta: float = key(0.001, Range(0, 1, open_low=True, open_high=True))
-    # CACLA: the distance the actor's mean moves along, to the action taken
-    loss_function: str = key("l2", OneOf(LOSS_FUNCTIONS))
-    # CACLA, weighting=td only: δ divided by its batch std (the reference sets it, its A_CACLA never reads it)
-    normalize_advantage: bool = key(False)
-    # CACLA: the actor trains only on the rows whose action explored (the reference's A_CACLA always does)
-    exploratory_only: bool = key(False)
-    # hard: copy every target_update_interval updates (reference: 200-500); soft: Polyak with tau
-    target_update: str = key("hard", OneOf(TARGET_UPDATES))
-    target_update_interval: int = key(250, POSITIVE_INT)
-    tau: float = key(0.005, Range(0, 1, open_low=True))
-    # on-policy CACLA and PPO: GAE's λ, passes over each collected batch, and PPO's minibatch
-    gae_lambda: float = key(0.95, UNIT)
-    num_epochs: int = key(10, POSITIVE_INT)
-    minibatch_size: int = key(64, POSITIVE_INT)
-    # PPO: the ratio's clip range and the critic and entropy terms' weights
-    clip_epsilon: float = key(0.2, Range(0, 1, open_low=True))
-    critic_coeff: float = key(0.25, NON_NEGATIVE)
-    entropy_coeff: float = key(0.0, NON_NEGATIVE)
-    # TD3: target policy smoothing noise and its clip, actor/target updates every policy_update_delay updates
-    policy_noise: float = key(0.2, NON_NEGATIVE)
-    noise_clip: float = key(0.5, NON_NEGATIVE)
-    policy_update_delay: int = key(2, POSITIVE_INT)
-    # SAC: the initial entropy temperature (learned towards the target entropy -action_dim)
-    alpha_init: float = key(1.0, POSITIVE)
 
 
 @dataclass
@@ -402,6 +360,10 @@ def section_schema(path: Sequence[str], schema: type = TrainConfig) -> type | No
 
 
 def register_schema() -> None:
-    """Stores :class:`TrainConfig` as ``train_schema``, which ``conf/config.yaml`` starts from."""
-    ConfigStore.instance().store(name=SCHEMA_NAME, node=TrainConfig)
+    """Stores :class:`TrainConfig` as ``train_schema``, which ``conf/config.yaml`` starts from, and each learner's
+    algo section as ``algo_schema/<learner>``, which its ``conf/algo/<learner>.yaml`` selects."""
+    store = ConfigStore.instance()
+    store.store(name=SCHEMA_NAME, node=TrainConfig)
+    for learner, schema in ALGO_SCHEMAS.items():
+        store.store(group=ALGO_SCHEMA_GROUP, name=learner, node=schema)
 
