@@ -411,3 +411,34 @@ def test_group_masks_follow_set_keys():
     assert out["td_error_mean_mbae"].item() == pytest.approx(-2.0)
     assert out["td_error_mean_greedy"].item() == pytest.approx(1.0)
     assert out["batch_fraction_gaussian"].item() == 0.0
+
+
+def test_balanced_row_groups_weigh_each_row_type_by_its_share_of_the_batch():
+    # V = 0, so δ = r: MBAE's rows (0-3) rated far better than the Gaussian (4-5) and greedy (6-7) ones
+    rewards = torch.tensor([5.0, 4.0, 3.0, -1.0, 0.1, -0.2, 0.2, 0.3])
+    data = batch(rewards)
+    data["mbae"] = torch.tensor([True] * 4 + [False] * 4).unsqueeze(-1)
+    data["exploratory"] = torch.tensor([True] * 6 + [False] * 2).unsqueeze(-1)
+    loss = make_loss(0.0, weighting="td", balance_row_groups=True)
+    error = per_sample_squared_error(loss, data)
+    training = rewards > 0
+    mean_weight = rewards[training].mean()
+    expected = 0.0
+    for rows, share in ((slice(0, 4), 4 / 8), (slice(4, 6), 2 / 8), (slice(6, 8), 2 / 8)):
+        passing = training[rows]
+        delta, group_error = rewards[rows][passing], error[rows][passing]
+        expected += share * (delta * mean_weight / delta.mean() * group_error).mean()
+    assert loss(data)["loss_actor"].item() == pytest.approx(expected.item(), rel=1e-5)
+    # unbalanced, MBAE's three rows carry 12 of the 12.6 of δ
+    unbalanced = (rewards[training] * error[training]).mean()
+    assert make_loss(0.0, weighting="td")(data)["loss_actor"].item() == pytest.approx(unbalanced.item(), rel=1e-5)
+
+
+def test_balanced_row_groups_with_one_row_type_is_the_plain_loss():
+    data = batch([1.0, -2.0, 0.5, 3.0])
+    for weighting in ("none", "td"):
+        plain = make_loss(0.0, weighting=weighting)(data)["loss_actor"]
+        balanced = make_loss(0.0, weighting=weighting, balance_row_groups=True)(data)["loss_actor"]
+        torch.testing.assert_close(balanced, plain)
+    # no row trains the actor: still exactly zero
+    assert make_loss(0.0, balance_row_groups=True)(batch([-1.0, -2.0]))["loss_actor"].item() == 0.0

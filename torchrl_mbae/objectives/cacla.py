@@ -42,6 +42,14 @@ class CACLALoss(LossModule):
     applies this filter whatever that setting says, so its CACLA-alone run used it too.) When no
     sample trains the actor, ``loss_actor`` is exactly zero and gives zero gradient.
 
+    With ``balance_row_groups=True`` the row types (MBAE's actions, the Gaussian samples, the greedy
+    means; see the diagnostics below) train the actor in proportion to their shares of the batch, not
+    to how many of their rows pass ``δ > 0`` or how large their weights are: each type's passing rows
+    are rescaled to the batch's mean weight, and the types' means are combined by their row counts.
+    A critic that rates MBAE's actions far better than the Gaussian ones (MBAE climbs the same critic)
+    then cannot let them dominate the actor's update by its optimism alone. With one row type in the
+    batch the loss is the unbalanced one.
+
     The critic's ``|δ|`` is written into the input tensordict under ``tensor_keys.priority``
     (``"td_error"``) for a prioritized replay buffer, and importance weights found under
     ``tensor_keys.priority_weight`` weight both losses, as in TorchRL's DDPG and TD3 losses.
@@ -62,6 +70,8 @@ class CACLALoss(LossModule):
             a key of this name, but its CACLA code (``A_CACLA.py``) never reads it: there the weight
             is ``δ / (1 − γ)`` on rewards scaled by their bounds, i.e. ``weighting="td"``.
         exploratory_only (bool): train the actor only on exploratory rows. Defaults to ``False``.
+        balance_row_groups (bool): weigh the row types by their shares of the batch (above). Defaults to
+            ``False``.
         reduction (str): ``"mean"``, ``"sum"`` or ``"none"``. With ``"none"``, ``loss_value`` holds
             one value per row and ``loss_actor`` one per row that trains the actor (TorchRL's
             ``_reduce_loss`` drops masked rows), so that their means are the ``"mean"`` reduction.
@@ -195,6 +205,7 @@ class CACLALoss(LossModule):
         var_beta: float = 0.001,
         normalize_advantage: bool = False,
         exploratory_only: bool = False,
+        balance_row_groups: bool = False,
         reduction: str = "mean",
     ) -> None:
         if weighting not in CACLA_WEIGHTINGS:
@@ -222,6 +233,7 @@ class CACLALoss(LossModule):
         self.var_beta = var_beta
         self.normalize_advantage = normalize_advantage
         self.exploratory_only = exploratory_only
+        self.balance_row_groups = balance_row_groups
         if weighting == "var":
             self.out_keys = [*self.out_keys, "td_error_var"]
         # CACLA+Var starts from var_δ = 1, as in van Hasselt & Wiering
@@ -355,10 +367,13 @@ class CACLALoss(LossModule):
         trains_actor = td_error > 0
         if self.exploratory_only:
             trains_actor = trains_actor & self._exploratory_rows(tensordict)
+        weight = self._actor_weight(td_error)
+        if self.balance_row_groups:
+            weight = weight * self._row_group_balance(tensordict, weight, trains_actor)
         # a masked reduction over the rows that train the actor: exactly zero, with zero gradient,
         # when there are none
         loss_actor = self._reduce_loss(
-            squared_error * self._actor_weight(td_error),
+            squared_error * weight,
             tensordict,
             mask=trains_actor,
             weights=self._maybe_get_priority_weight(tensordict),
@@ -386,6 +401,31 @@ class CACLALoss(LossModule):
         # one batch counts as its samples, each moving the variance by var_beta
         keep = (1.0 - self.var_beta) ** td_error.numel()
         self.td_error_var.mul_(keep).add_((1.0 - keep) * td_error.pow(2).mean())
+
+    def _row_group_balance(
+        self, tensordict: TensorDictBase, weight: torch.Tensor, trains_actor: torch.Tensor
+    ) -> torch.Tensor:
+        """Per-row factors with which the masked mean of ``weight · error`` over ``trains_actor`` becomes
+        ``Σ_g share_g · mean_{g, trains}(weight · m / m_g · error)``: ``m_g`` the mean weight of type ``g``'s
+        training rows, ``m`` that of all training rows, and ``share_g`` type ``g``'s rows among the rows of
+        the types that train at all."""
+        groups = self._row_groups(tensordict)
+        if self._row_mask(tensordict, self.tensor_keys.exploratory) is None:
+            # without the exploration mask the types are MBAE's rows and the rest
+            groups = {"mbae": groups["mbae"], "other": ~groups["mbae"]}
+        factor = torch.zeros_like(weight)
+        num_training = trains_actor.sum()
+        if not num_training:
+            return factor
+        mean_weight = weight[trains_actor].mean()
+        training_groups = [(rows, rows & trains_actor) for rows in groups.values() if (rows & trains_actor).any()]
+        rows_of_training_groups = sum(rows.sum() for rows, _ in training_groups)
+        for rows, training in training_groups:
+            share = rows.sum() / rows_of_training_groups
+            factor = torch.where(
+                rows, share * num_training / training.sum() * mean_weight / weight[training].mean(), factor
+            )
+        return factor.detach()
 
     def _exploratory_rows(self, tensordict: TensorDictBase) -> torch.Tensor:
         exploratory = self._row_mask(tensordict, self.tensor_keys.exploratory)
