@@ -66,6 +66,7 @@ def make_cacla_agent(cfg: DictConfig, env: EnvBase) -> Agent:
         var_beta=cfg.algo.var_beta,
         normalize_advantage=cfg.algo.normalize_advantage,
         exploratory_only=cfg.algo.exploratory_only,
+        balance_row_groups=cfg.algo.balance_row_groups,
         delay_value=not on_policy,
     )
     if on_policy:
