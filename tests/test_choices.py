@@ -5,7 +5,7 @@ import sys
 import pytest
 
 from torchrl_mbae import choices
-from torchrl_mbae.modules import MBAEExploration, TemperatureGateModule
+from torchrl_mbae.modules import MBAEExploration, TemperatureSchedule
 from torchrl_mbae.objectives import CACLALoss
 from torchrl_mbae.pipeline import collector
 from torchrl_mbae.pipeline.builders import LEARNERS
@@ -28,8 +28,8 @@ def test_the_mappings_name_every_choice_and_no_other():
 
 
 def test_a_component_refuses_a_value_outside_the_choices():
-    with pytest.raises(ValueError, match=r"^schedule='cosine': expected one of log, inverse_log$"):
-        TemperatureGateModule(schedule="cosine")
+    with pytest.raises(ValueError, match=r"^kind='cosine': expected one of log, inverse_log$"):
+        TemperatureSchedule("cosine")
 
 
 def test_the_choices_import_nothing():

@@ -19,7 +19,7 @@ from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import ProbabilisticActor
 
-from torchrl_mbae.modules import MBAEExploration
+from torchrl_mbae.modules import MBAEExploration, TemperatureSchedule
 
 
 class LinearWorld(nn.Module):
@@ -388,17 +388,17 @@ def test_linear_annealing_and_state_dict_round_trip():
 
 
 def test_temperature_annealing_and_state_dict_round_trip():
-    options = dict(
-        schedule="temperature", action_lr_init=2.0, annealing_num_steps=1000,
-        temperature_exponent=4.0, temperature_min=0.35,
-    )
-    mbae = make_mbae(**options)
+    def options():
+        return dict(schedule="temperature", action_lr_init=2.0,
+                    temperature_schedule=TemperatureSchedule(annealing_num_steps=1000, exponent=4.0, minimum=0.35))
+
+    mbae = make_mbae(**options())
     assert mbae.temperature.item() == 1.0 and mbae.action_lr.item() == 2.0
     mbae.step(100)
     tau = (1 - math.log(1.1)) ** 4
     assert mbae.temperature.item() == pytest.approx(tau)
     assert mbae.action_lr.item() == pytest.approx(2.0 * tau)
-    restored = make_mbae(**options)
+    restored = make_mbae(**options())
     restored.load_state_dict(mbae.state_dict())
     assert restored.temperature.item() == pytest.approx(tau)
     assert restored.action_lr.item() == pytest.approx(2.0 * tau)
@@ -510,7 +510,7 @@ def test_batch_shapes(batch):
         ({"annealing_num_steps": 0}, "annealing_num_steps must be a positive int"),
         ({"action_lr_init": -1.0}, "action_lr_init must be"),
         ({"gamma": 2.0}, "gamma must be in"),
-        ({"temperature_exponent": 0.0}, "temperature_exponent must be"),
+        ({"temperature_schedule": TemperatureSchedule()}, "temperature_schedule is read by schedule='temperature' only"),
     ],
 )
 def test_bad_arguments_are_named(kwargs, message):

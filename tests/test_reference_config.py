@@ -37,7 +37,7 @@ def agent_for(*overrides: str):
 def test_exploration_gate_and_mbae_on_the_exploring_rows():
     agent = agent_for("exploration.gate=temperature", "mbae.exploring_only=true", "collector.total_frames=1000",
                       "collector.init_random_frames=500")
-    assert isinstance(agent.gate, TemperatureGateModule) and agent.gate.annealing_num_steps == 1000
+    assert isinstance(agent.gate, TemperatureGateModule) and agent.gate.schedule.annealing_num_steps == 1000
     assert agent.modules["gate"] is agent.gate
     assert agent.mbae.mask_key == "exploratory"
     # the collector runs actor -> gate -> MBAE

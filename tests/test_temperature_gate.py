@@ -16,6 +16,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl_mbae.modules import (
     MBAEExploration,
     TemperatureGateModule,
+    TemperatureSchedule,
     log_temperature,
     make_gaussian_actor,
 )
@@ -36,21 +37,36 @@ def test_log_temperature_values():
     assert log_temperature(10_000, 1000, exponent=1.25, minimum=0.0) == 0.0
 
 
-def test_gate_and_mbae_share_the_schedule():
-    gate = TemperatureGateModule(annealing_num_steps=500, temperature_exponent=2.0, temperature_min=0.3)
-    mbae = MBAEExploration(
-        make_world(), make_value(), schedule="temperature", annealing_num_steps=500,
-        temperature_exponent=2.0, temperature_min=0.3, action_lr_init=1.0,
-    )
+def test_gate_and_mbae_share_one_schedule_object():
+    schedule = TemperatureSchedule(annealing_num_steps=500, exponent=2.0, minimum=0.3)
+    gate = TemperatureGateModule(schedule=schedule)
+    mbae = MBAEExploration(make_world(), make_value(), schedule="temperature", temperature_schedule=schedule,
+                           action_lr_init=1.0)
+    assert gate.schedule is mbae.temperature_schedule
+    total = 0
     for frames in (0, 37, 100, 250, 1000):
+        # the trainer steps both with each batch's frames: τ is the schedule's at those frames, once
         gate.step(frames)
         mbae.step(frames)
-        assert gate.temperature.item() == mbae.temperature.item()
-        assert mbae.action_lr.item() == pytest.approx(gate.temperature.item())
+        total += frames
+        tau = log_temperature(total, 500, exponent=2.0, minimum=0.3)
+        assert gate.temperature.item() == mbae.temperature.item() == pytest.approx(tau)
+        assert mbae.action_lr.item() == pytest.approx(tau)
+    # and one buffer in both state dicts
+    assert torch.equal(gate.state_dict()["schedule.temperature"], mbae.state_dict()["temperature_schedule.temperature"])
+
+
+def test_a_temperature_schedule_is_for_the_temperature_step_size_only():
+    with pytest.raises(ValueError, match="temperature_schedule is read by schedule='temperature' only, not "
+                                         "schedule='linear'"):
+        MBAEExploration(make_world(), make_value(), temperature_schedule=TemperatureSchedule())
+    with pytest.raises(TypeError, match="schedule must be a TemperatureSchedule, got str"):
+        TemperatureGateModule(schedule="log")
 
 
 def make_gate(**kwargs) -> TemperatureGateModule:
-    options = dict(spec=Bounded(-1.0, 1.0, shape=(DIM,)), annealing_num_steps=100, temperature_min=0.35)
+    options = dict(spec=Bounded(-1.0, 1.0, shape=(DIM,)), schedule=TemperatureSchedule(annealing_num_steps=100,
+                                                                                       minimum=0.35))
     options.update(kwargs)
     return TemperatureGateModule(**options)
 
@@ -91,7 +107,8 @@ def test_gate_keeps_sample_with_probability_tau_else_projected_mean():
 
 def test_gate_without_bounds_takes_the_mean_as_it_is():
     torch.manual_seed(0)
-    gate = TemperatureGateModule(spec=Unbounded(shape=(DIM,)), annealing_num_steps=1, temperature_min=0.0)
+    gate = TemperatureGateModule(spec=Unbounded(shape=(DIM,)),
+                                 schedule=TemperatureSchedule(annealing_num_steps=1, minimum=0.0))
     gate.step(10)
     assert gate.temperature.item() == 0.0
     td = make_rows(50)
@@ -142,13 +159,14 @@ def test_gate_batch_shape_and_state_dict_round_trip():
     "kwargs, message",
     [
         ({"annealing_num_steps": 0}, "annealing_num_steps must be a positive int, got 0."),
-        ({"temperature_exponent": 0.0}, "temperature_exponent must be > 0, got 0.0."),
-        ({"temperature_min": 1.5}, "temperature_min must be in [0.0, 1.0], got 1.5."),
+        ({"round_frames": -1}, "round_frames must be a positive int, got -1."),
+        ({"exponent": 0.0}, "exponent must be > 0, got 0.0."),
+        ({"minimum": 1.5}, "minimum must be in [0.0, 1.0], got 1.5."),
     ],
 )
-def test_gate_rejects_bad_options(kwargs, message):
+def test_the_schedule_rejects_bad_options(kwargs, message):
     with pytest.raises(ValueError) as error:
-        make_gate(**kwargs)
+        TemperatureSchedule(**kwargs)
     assert str(error.value) == message
 
 
@@ -184,7 +202,7 @@ def make_reference_mbae(**kwargs) -> MBAEExploration:
     options = dict(
         spec=Unbounded(shape=(DIM,)), p=0.25, mask_key="exploratory", start_from="mean",
         schedule="temperature", random_length=True, normalize="std", policy_scale_key="scale",
-        annealing_num_steps=100, temperature_min=0.35,
+        temperature_schedule=TemperatureSchedule(annealing_num_steps=100, minimum=0.35),
     )
     options.update(kwargs)
     return MBAEExploration(make_world(), make_value(), **options)
@@ -265,7 +283,8 @@ def test_reference_scheme_in_a_collector_reaches_the_replay_buffer():
     torch.manual_seed(0)
     env = ParticleEnv(n_dims=DIM, batch_size=[4], seed=0)
     actor = make_gaussian_actor(DIM, env.action_spec_unbatched, hidden_sizes=(16,), std=0.1)
-    gate = TemperatureGateModule(spec=env.action_spec_unbatched, annealing_num_steps=100, temperature_min=0.35)
+    gate = TemperatureGateModule(spec=env.action_spec_unbatched,
+                                 schedule=TemperatureSchedule(annealing_num_steps=100, minimum=0.35))
     gate.step(1_000)
     mbae = make_reference_mbae(spec=env.action_spec_unbatched, p=0.5)
     collector = Collector(
@@ -293,8 +312,8 @@ def test_reference_scheme_in_a_collector_reaches_the_replay_buffer():
 
 
 def test_inverse_log_schedule_follows_the_reference_rounds():
-    gate = TemperatureGateModule(schedule="inverse_log", initial_temperature=1.25, round_frames=1000,
-                                 temperature_min=0.35)
+    gate = TemperatureGateModule(schedule=TemperatureSchedule("inverse_log", initial=1.25, round_frames=1000,
+                                                              minimum=0.35))
     taus = []
     for _ in range(40):
         taus.append(float(gate.temperature))
@@ -310,5 +329,5 @@ def test_inverse_log_schedule_follows_the_reference_rounds():
 
 
 def test_unknown_schedule_is_one_line():
-    with pytest.raises(ValueError, match=r"^schedule='cosine': expected one of log, inverse_log$"):
-        TemperatureGateModule(schedule="cosine")
+    with pytest.raises(ValueError, match=r"^kind='cosine': expected one of log, inverse_log$"):
+        TemperatureSchedule("cosine")

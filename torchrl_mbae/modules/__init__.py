@@ -12,7 +12,7 @@ from torchrl_mbae.modules.generator import ConditionalGANGenerator
 from torchrl_mbae.modules.mbae import MBAEExploration
 from torchrl_mbae.modules.policy_value import PolicyStateValue
 from torchrl_mbae.modules.reward_model import RewardModel
-from torchrl_mbae.modules.schedules import log_temperature
+from torchrl_mbae.modules.schedules import TemperatureSchedule, log_temperature
 from torchrl_mbae.modules.temperature_gate import TemperatureGateModule
 from torchrl_mbae.modules.value import make_qvalue_network, make_value_network
 
@@ -28,6 +28,7 @@ __all__ = [
     "PolicyStateValue",
     "RewardModel",
     "TemperatureGateModule",
+    "TemperatureSchedule",
     "action_delta",
     "log_temperature",
     "make_gaussian_actor",

@@ -18,7 +18,7 @@ from torchrl_mbae.modules._checks import (
 )
 from torchrl_mbae.modules.action_delta import action_delta, compiled_action_delta
 from torchrl_mbae.modules.action_spec import ActionSpecMixin
-from torchrl_mbae.modules.schedules import log_temperature
+from torchrl_mbae.modules.schedules import TemperatureSchedule
 
 __all__ = ["MBAEExploration"]
 
@@ -132,13 +132,15 @@ class MBAEExploration(ActionSpecMixin, TensorDictModuleBase):
             ``action_lr_init`` to ``action_lr_end`` over ``annealing_num_steps``
             frames, like :class:`~torchrl.modules.AdditiveGaussianModule`.
             ``"temperature"`` is the reference code's schedule:
-            ``action_lr = action_lr_init * τ`` with
-            ``τ(k) = clamp((1 - log(1 + k / K))^c, temperature_min, 1)``, ``k``
-            the frames seen and ``K = annealing_num_steps``; ``action_lr_end``
-            is then unused. Defaults to ``"linear"``.
-        temperature_exponent (float): ``c``. Defaults to ``3.0``.
-        temperature_min (float): ``τ_min`` (the reference code used 0.35 on the
-            particle task and 0.25 on membrane-target). Defaults to ``0.25``.
+            ``action_lr = action_lr_init * τ``, ``τ`` the ``temperature_schedule``
+            at the frames seen (the reference's
+            ``τ(k) = clamp((1 - log(1 + k / K))^c, τ_min, 1)``); ``action_lr_end`` and
+            ``annealing_num_steps`` are then unused. Defaults to ``"linear"``.
+        temperature_schedule (TemperatureSchedule, optional): ``τ`` of
+            ``schedule="temperature"``; give it the exploration gate's
+            (:class:`~torchrl_mbae.modules.TemperatureGateModule`), and MBAE's step
+            and the gate follow one ``τ``. Defaults to ``TemperatureSchedule()``
+            (``"log"``, ``K = 100_000``, ``c = 3``, ``τ_min = 0.25``).
         mask_key (NestedKey, optional): a bool ``[*batch, 1]`` entry; when given,
             only samples where it is True can be chosen, each with probability
             ``p``. After :class:`~torchrl_mbae.modules.TemperatureGateModule`
@@ -155,9 +157,8 @@ class MBAEExploration(ActionSpecMixin, TensorDictModuleBase):
     Attributes:
         frames (Tensor): buffer, frames passed to :meth:`step` so far.
         action_lr (Tensor): buffer, the current step size.
-        temperature (Tensor): buffer, the current ``τ`` (1 under the linear
-            schedule). A pipeline can also use it to scale its other
-            exploration, as the reference code did.
+        temperature (Tensor): the current ``τ`` (the schedule's buffer; 1 under the
+            linear schedule).
         num_nonfinite (Tensor): buffer, samples left unchanged because something
             was non-finite, summed over all calls.
         num_zero_delta (Tensor): buffer, chosen samples whose ``Δ`` was exactly 0,
@@ -221,8 +222,7 @@ class MBAEExploration(ActionSpecMixin, TensorDictModuleBase):
         loc_key: NestedKey = "loc",
         policy_scale_key: NestedKey | None = None,
         schedule: str = "linear",
-        temperature_exponent: float = 3.0,
-        temperature_min: float = 0.25,
+        temperature_schedule: TemperatureSchedule | None = None,
         mask_key: NestedKey | None = None,
         use_compile: bool = False,
     ) -> None:
@@ -232,14 +232,14 @@ class MBAEExploration(ActionSpecMixin, TensorDictModuleBase):
         check_choice("schedule", schedule, MBAE_SCHEDULES)
         check_interval("p", p, 0.0, 1.0)
         check_interval("gamma", gamma, 0.0, 1.0)
-        check_interval("temperature_min", temperature_min, 0.0, 1.0)
         check_non_negative_finite("action_lr_init", action_lr_init)
         check_non_negative_finite("action_lr_end", action_lr_end)
         annealing_num_steps = check_positive_int("annealing_num_steps", annealing_num_steps)
         num_samples = check_positive_int("num_samples", num_samples)
         if max_step is not None:
             check_positive("max_step", max_step)
-        check_positive("temperature_exponent", temperature_exponent)
+        if temperature_schedule is not None and schedule != "temperature":
+            raise ValueError(f"temperature_schedule is read by schedule='temperature' only, not schedule={schedule!r}")
 
         self.action_key = action_key
         self.observation_key = observation_key
@@ -272,13 +272,14 @@ class MBAEExploration(ActionSpecMixin, TensorDictModuleBase):
         self.start_from = start_from
         self.gamma = gamma
         self.schedule = schedule
-        self.temperature_exponent = temperature_exponent
-        self.temperature_min = temperature_min
+        if schedule == "temperature":
+            self.temperature_schedule = TemperatureSchedule() if temperature_schedule is None else temperature_schedule
+        else:
+            self.temperature_schedule = None
         self.use_compile = use_compile
 
         self.register_buffer("frames", torch.zeros((), dtype=torch.long))
         self.register_buffer("action_lr", torch.tensor(float(action_lr_init)))
-        self.register_buffer("temperature", torch.ones(()))
         self.register_buffer("num_nonfinite", torch.zeros((), dtype=torch.long))
         self.register_buffer("num_zero_delta", torch.zeros((), dtype=torch.long))
         self.register_buffer("last_changed_fraction", torch.zeros(()))
@@ -316,15 +317,15 @@ class MBAEExploration(ActionSpecMixin, TensorDictModuleBase):
             fraction = min(progress, 1.0)
             lr = self.action_lr_init + (self.action_lr_end - self.action_lr_init) * fraction
         else:
-            tau = log_temperature(
-                int(self.frames),
-                self.annealing_num_steps,
-                exponent=self.temperature_exponent,
-                minimum=self.temperature_min,
-            )
-            self.temperature.fill_(tau)
-            lr = self.action_lr_init * tau
+            lr = self.action_lr_init * self.temperature_schedule.at(int(self.frames))
         self.action_lr.fill_(lr)
+
+    @property
+    def temperature(self) -> torch.Tensor:
+        """The current ``τ`` of ``schedule="temperature"`` (1 under the linear schedule)."""
+        if self.temperature_schedule is None:
+            return torch.ones(())
+        return self.temperature_schedule.temperature
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get(self.action_key)

@@ -8,10 +8,8 @@ from tensordict.utils import NestedKey
 from torchrl.data.tensor_specs import TensorSpec
 from torchrl.envs.utils import exploration_type, ExplorationType
 
-from torchrl_mbae.choices import TEMPERATURE_SCHEDULES
-from torchrl_mbae.modules._checks import check_interval, check_positive, check_positive_int
 from torchrl_mbae.modules.action_spec import ActionSpecMixin
-from torchrl_mbae.modules.schedules import inverse_log_temperature, log_temperature
+from torchrl_mbae.modules.schedules import TemperatureSchedule
 
 __all__ = ["TemperatureGateModule"]
 
@@ -22,14 +20,14 @@ class TemperatureGateModule(ActionSpecMixin, TensorDictModuleBase):
     Placed after a stochastic actor that writes its sample under ``action_key`` and its
     mean under ``loc_key`` (e.g. :func:`~torchrl_mbae.modules.make_gaussian_actor`), it
     keeps the sample for each row with probability ``τ`` and replaces it by the mean
-    otherwise, as the reference code of MBAE did. With ``schedule="log"`` ``τ`` follows
-    :func:`~torchrl_mbae.modules.schedules.log_temperature`,
-    ``τ(k) = clamp((1 - log(1 + k / K))^c, τ_min, 1)`` with ``k`` the frames passed to
-    :meth:`step`, the same schedule as :class:`~torchrl_mbae.modules.MBAEExploration`'s
-    ``schedule="temperature"``. With ``schedule="inverse_log"`` it follows
-    :func:`~torchrl_mbae.modules.schedules.inverse_log_temperature`,
-    ``τ = clamp(initial_temperature / ln(⌊k / round_frames⌋ + 2), τ_min, 1)``, what the
-    reference code ran when a settings file named no schedule (its CACLA baseline's).
+    otherwise, as the reference code of MBAE did. ``τ`` is its
+    :class:`~torchrl_mbae.modules.schedules.TemperatureSchedule` at the frames passed to
+    :meth:`step`: the reference code's ``τ(k) = clamp((1 - log(1 + k / K))^c, τ_min, 1)``
+    (``"log"``), or ``clamp(c / ln(⌊k / round_frames⌋ + 2), τ_min, 1)`` (``"inverse_log"``,
+    what the reference code ran when a settings file named no schedule, its CACLA
+    baseline's). Give the same schedule object to
+    :class:`~torchrl_mbae.modules.MBAEExploration` (``schedule="temperature"``), and the two
+    follow one ``τ``.
 
     Every call writes ``tensordict[exploratory_key]``, a bool of shape ``[*batch, 1]``:
     True where the row explores (keeps the sample). It reaches the replay buffer, so a
@@ -45,7 +43,7 @@ class TemperatureGateModule(ActionSpecMixin, TensorDictModuleBase):
     * A row that takes the mean gets ``loc`` projected into a bounded spec, so a policy
       whose mean is not squashed (a linear output layer) still acts inside the bounds;
       without a spec, or with an unbounded one, ``loc`` is taken as it is.
-    * ``τ = 1`` (``k = 0``, or ``temperature_min=1``) keeps every sample: the module then
+    * ``τ = 1`` (``k = 0``, or a schedule with ``minimum=1``) keeps every sample: the module then
       only writes an all-True mask.
     * The batch may have any shape; the action's last dimension is its only event
       dimension. A log-probability written by the actor refers to the sample, also on
@@ -55,15 +53,9 @@ class TemperatureGateModule(ActionSpecMixin, TensorDictModuleBase):
         spec (TensorSpec, optional): the action spec; a
             :class:`~torchrl.data.Bounded` spec bounds the mean on the rows that take it.
             Defaults to ``None``.
-        schedule (str): ``"log"`` or ``"inverse_log"``. Defaults to ``"log"``.
-        annealing_num_steps (int): ``K``, in frames (``"log"``). Defaults to ``100_000``.
-        temperature_exponent (float): ``c`` (``"log"``; the reference code's
-            ``initial_temperature``). Defaults to ``3.0``.
-        initial_temperature (float): the numerator (``"inverse_log"``; the reference
-            code's ``initial_temperature``). Defaults to ``1.25``.
-        round_frames (int): frames per round (``"inverse_log"``). Defaults to ``1000``.
-        temperature_min (float): ``τ_min`` (the reference code's ``min_epsilon``).
-            Defaults to ``0.25``.
+        schedule (TemperatureSchedule, optional): ``τ`` as a function of the frames.
+            Defaults to ``TemperatureSchedule()`` (``"log"``, ``K = 100_000``, ``c = 3``,
+            ``τ_min = 0.25``).
         action_key (NestedKey): Defaults to ``"action"``.
         loc_key (NestedKey): the policy mean. Defaults to ``"loc"``.
         exploratory_key (NestedKey): where the mask is written. Defaults to
@@ -71,7 +63,7 @@ class TemperatureGateModule(ActionSpecMixin, TensorDictModuleBase):
 
     Attributes:
         frames (Tensor): buffer, frames passed to :meth:`step` so far.
-        temperature (Tensor): buffer, the current ``τ``.
+        temperature (Tensor): the current ``τ`` (the schedule's buffer).
         last_exploratory_fraction (Tensor): buffer, the share of rows that explored in
             the last exploring call.
 
@@ -84,9 +76,9 @@ class TemperatureGateModule(ActionSpecMixin, TensorDictModuleBase):
         >>> import torch
         >>> from tensordict import TensorDict
         >>> from torchrl.data import Bounded
-        >>> from torchrl_mbae.modules import TemperatureGateModule
-        >>> gate = TemperatureGateModule(spec=Bounded(-1.0, 1.0, shape=(2,)), annealing_num_steps=100,
-        ...                              temperature_min=0.35)
+        >>> from torchrl_mbae.modules import TemperatureGateModule, TemperatureSchedule
+        >>> gate = TemperatureGateModule(spec=Bounded(-1.0, 1.0, shape=(2,)),
+        ...                              schedule=TemperatureSchedule(annealing_num_steps=100, minimum=0.35))
         >>> gate.step(10_000)  # far past K: tau is at its floor
         >>> gate.temperature
         tensor(0.3500)
@@ -104,40 +96,29 @@ class TemperatureGateModule(ActionSpecMixin, TensorDictModuleBase):
         self,
         *,
         spec: TensorSpec | None = None,
-        schedule: str = "log",
-        annealing_num_steps: int = 100_000,
-        temperature_exponent: float = 3.0,
-        initial_temperature: float = 1.25,
-        round_frames: int = 1000,
-        temperature_min: float = 0.25,
+        schedule: TemperatureSchedule | None = None,
         action_key: NestedKey = "action",
         loc_key: NestedKey = "loc",
         exploratory_key: NestedKey = "exploratory",
     ) -> None:
-        if schedule not in TEMPERATURE_SCHEDULES:
-            raise ValueError(f"schedule={schedule!r}: expected one of {', '.join(TEMPERATURE_SCHEDULES)}")
-        annealing_num_steps = check_positive_int("annealing_num_steps", annealing_num_steps)
-        round_frames = check_positive_int("round_frames", round_frames)
-        check_positive("temperature_exponent", temperature_exponent)
-        check_positive("initial_temperature", initial_temperature)
-        check_interval("temperature_min", temperature_min, 0.0, 1.0)
+        if schedule is not None and not isinstance(schedule, TemperatureSchedule):
+            raise TypeError(f"schedule must be a TemperatureSchedule, got {type(schedule).__name__}")
         self.action_key = action_key
         self.loc_key = loc_key
         self.exploratory_key = exploratory_key
         self.in_keys = [action_key, loc_key]
         self.out_keys = [action_key, exploratory_key]
         super().__init__()
-        self.schedule = schedule
-        self.annealing_num_steps = annealing_num_steps
-        self.temperature_exponent = temperature_exponent
-        self.initial_temperature = initial_temperature
-        self.round_frames = round_frames
-        self.temperature_min = temperature_min
+        self.schedule = TemperatureSchedule() if schedule is None else schedule
         self.register_buffer("frames", torch.zeros((), dtype=torch.long))
-        self.register_buffer("temperature", torch.ones(()))
         self.register_buffer("last_exploratory_fraction", torch.zeros(()))
-        self._set_temperature()
+        self.schedule.at(0)
         self.spec = spec
+
+    @property
+    def temperature(self) -> torch.Tensor:
+        """The current ``τ``."""
+        return self.schedule.temperature
 
     def step(self, frames: int = 1) -> None:
         """Advances the temperature schedule by ``frames`` frames.
@@ -146,20 +127,7 @@ class TemperatureGateModule(ActionSpecMixin, TensorDictModuleBase):
             frames (int, optional): frames since the last call. Defaults to ``1``.
         """
         self.frames.add_(frames)
-        self._set_temperature()
-
-    def _set_temperature(self) -> None:
-        if self.schedule == "log":
-            tau = log_temperature(
-                int(self.frames), self.annealing_num_steps, exponent=self.temperature_exponent,
-                minimum=self.temperature_min,
-            )
-        else:
-            tau = inverse_log_temperature(
-                int(self.frames), self.round_frames, initial=self.initial_temperature,
-                minimum=self.temperature_min,
-            )
-        self.temperature.fill_(tau)
+        self.schedule.at(int(self.frames))
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get(self.action_key)

@@ -16,6 +16,7 @@ from torchrl_mbae.pipeline.builders.common import (
     make_adam,
     make_exploration_gate,
     make_target_updater,
+    make_temperature_schedule,
 )
 from torchrl_mbae.pipeline.builders.model_based import make_model_based_parts
 from torchrl_mbae.pipeline.loss_step import LossStep
@@ -83,8 +84,10 @@ def make_cacla_agent(cfg: DictConfig, env: EnvBase) -> Agent:
     )
     loss_steps = {"cacla": step}
     modules = {"actor": actor, "value": value, "cacla": loss}
-    # exploration.gate=temperature: the actor's sample with probability τ, else its mean
-    gate = make_exploration_gate(cfg, action_spec)
+    # exploration.gate=temperature: the actor's sample with probability τ, else its mean; MBAE's
+    # mbae.schedule=temperature follows the same τ
+    temperature = make_temperature_schedule(cfg)
+    gate = make_exploration_gate(cfg, action_spec, temperature)
     if gate is not None:
         modules["gate"] = gate
     agent = Agent(
@@ -108,5 +111,6 @@ def make_cacla_agent(cfg: DictConfig, env: EnvBase) -> Agent:
         target_value_params=loss.target_value_network_params,
         observation_dim=observation_dim,
         action_spec=action_spec,
+        temperature_schedule=temperature,
     )
     return agent.with_model_based_parts(parts)

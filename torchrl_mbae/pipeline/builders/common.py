@@ -12,12 +12,13 @@ from torchrl.envs import RewardScaling
 from torchrl.objectives import HardUpdate, LossModule, SoftUpdate
 from torchrl.objectives.utils import TargetNetUpdater
 
-from torchrl_mbae.modules import DenseNetMLP, TemperatureGateModule
+from torchrl_mbae.modules import DenseNetMLP, TemperatureGateModule, TemperatureSchedule
 from torchrl_mbae.transforms import reward_scaling_from_bounds
 from torchrl_mbae.pipeline.loss_step import trainable_parameters
 
 __all__ = [
     "ACTIVATIONS",
+    "make_temperature_schedule",
     "make_adam",
     "make_target_updater",
     "make_densenet",
@@ -74,29 +75,33 @@ def make_densenet(
     )
 
 
-def make_exploration_gate(cfg: DictConfig, action_spec: TensorSpec) -> TemperatureGateModule | None:
-    """The ``exploration.gate=temperature`` module that explores with probability τ, else ``None``.
+def make_temperature_schedule(cfg: DictConfig) -> TemperatureSchedule:
+    """The exploration temperature τ of the ``exploration`` section, which the gate and MBAE's
+    ``mbae.schedule=temperature`` share.
 
     Examples:
-        >>> from torchrl.data import Bounded
         >>> from torchrl_mbae.pipeline.config import compose_config
-        >>> cfg = compose_config([])  # the particle world's CACLA settings (the reference's) have the gate
-        >>> gate = make_exploration_gate(cfg, Bounded(-1.0, 1.0, shape=(2,)))
-        >>> gate.annealing_num_steps, gate.temperature_min
-        (500000, 0.35)
+        >>> make_temperature_schedule(compose_config([]))  # the particle world's reference settings
+        TemperatureSchedule(log, annealing_num_steps=500000, exponent=3.0, minimum=0.35)
     """
     explore = cfg.exploration
-    if explore.gate == "always":
-        return None
-    return TemperatureGateModule(
-        spec=action_spec,
-        schedule=explore.schedule,
+    return TemperatureSchedule(
+        explore.schedule,
         annealing_num_steps=explore.annealing_num_steps or cfg.collector.total_frames,
-        temperature_exponent=explore.temperature_exponent,
-        initial_temperature=explore.initial_temperature,
+        exponent=explore.temperature_exponent,
+        initial=explore.initial_temperature,
         round_frames=explore.round_frames,
-        temperature_min=explore.temperature_min,
+        minimum=explore.temperature_min,
     )
+
+
+def make_exploration_gate(
+    cfg: DictConfig, action_spec: TensorSpec, schedule: TemperatureSchedule
+) -> TemperatureGateModule | None:
+    """The ``exploration.gate=temperature`` module that explores with probability τ of ``schedule``, else ``None``."""
+    if cfg.exploration.gate == "always":
+        return None
+    return TemperatureGateModule(spec=action_spec, schedule=schedule)
 
 
 def make_reward_scaling(cfg: DictConfig) -> RewardScaling | None:

@@ -17,11 +17,12 @@ from torchrl_mbae.modules import (
     MBAEExploration,
     PolicyStateValue,
     RewardModel,
+    TemperatureSchedule,
 )
 from torchrl_mbae.modules.held import Held
 from torchrl_mbae.objectives import ConditionalGANLoss, DynaValueLoss, RewardModelLoss, WorldModelLoss
 from torchrl_mbae.pipeline.agent import Agent, ModelBasedParts
-from torchrl_mbae.pipeline.builders.common import make_adam, make_densenet
+from torchrl_mbae.pipeline.builders.common import make_adam, make_densenet, make_temperature_schedule
 from torchrl_mbae.pipeline.loss_step import LossStep
 
 __all__ = [
@@ -103,6 +104,7 @@ def make_model_based_parts(
     exploration_value: TensorDictModuleBase | None = None,
     observation_dim: int,
     action_spec: TensorSpec,
+    temperature_schedule: TemperatureSchedule | None = None,
 ) -> ModelBasedParts:
     """The world model, the reward model (``mbae.use_reward_model``), DYNA (``dyna.every``) and MBAE.
 
@@ -119,6 +121,8 @@ def make_model_based_parts(
             SAC's :class:`~torchrl_mbae.modules.PolicyStateValue`, PPO's critic.
         observation_dim: the observation size.
         action_spec: the unbatched action spec (MBAE's bounds and step scale).
+        temperature_schedule: the exploration gate's τ, which ``mbae.schedule=temperature`` follows; by
+            default one made from the ``exploration`` section (a learner without a gate).
     """
     action_dim = action_spec.shape[-1]
     world_model, world_model_step, modules = make_world_model(cfg, observation_dim, action_dim)
@@ -176,8 +180,9 @@ def make_model_based_parts(
         gamma=cfg.algo.gamma,
         policy_scale_key="scale" if mbae_cfg.step_scale == "policy_std" else None,
         schedule=mbae_cfg.schedule,
-        temperature_exponent=mbae_cfg.temperature_exponent,
-        temperature_min=mbae_cfg.temperature_min,
+        # one τ with the exploration gate's
+        temperature_schedule=(temperature_schedule or make_temperature_schedule(cfg))
+        if mbae_cfg.schedule == "temperature" else None,
         # only the rows the exploration gate let explore (the reference's ω of the exploring actions)
         mask_key="exploratory" if mbae_cfg.exploring_only else None,
         use_compile=mbae_cfg.compile,
