@@ -442,3 +442,50 @@ def test_balanced_row_groups_with_one_row_type_is_the_plain_loss():
         torch.testing.assert_close(balanced, plain)
     # no row trains the actor: still exactly zero
     assert make_loss(0.0, balance_row_groups=True)(batch([-1.0, -2.0]))["loss_actor"].item() == 0.0
+
+
+def _constant_scoring_critic(loss: CACLALoss, value: float) -> None:
+    """The scoring critic (and its target) output ``value`` everywhere."""
+    for params in (loss.scoring_network_params, loss.target_scoring_network_params):
+        for name, tensor in params.items(True, True):
+            tensor.data.fill_(value if name[-1] == "bias" else 0.0)
+
+
+def test_decoupled_scoring_trains_the_actor_on_the_second_critic_s_td_error():
+    # the first critic is 0, so its δ = r > 0 everywhere; the second is 5, so its δ = r + 0.9·5 − 5 = r − 0.5
+    loss = make_loss(0.0, decoupled_scoring=True)
+    _constant_scoring_critic(loss, 5.0)
+    data = batch([0.3, 1.0, 2.0, 0.1])
+    out = loss(data)
+    error = per_sample_squared_error(loss, data)
+    assert out["positive_td_fraction"].item() == pytest.approx(0.5)
+    assert out["loss_actor"].item() == pytest.approx(error[1:3].mean().item(), rel=1e-5)
+    # both critics regress on their own targets: 0 + 0.9·0 and 0.9·5 from the targets, r added
+    rewards = torch.tensor([0.3, 1.0, 2.0, 0.1])
+    first = (rewards - 0.0).pow(2).mean()
+    second = (rewards + GAMMA * 5.0 - 5.0).pow(2).mean()
+    assert out["loss_value"].item() == pytest.approx((first + second).item(), rel=1e-5)
+    # the public actor loss says the same
+    torch.testing.assert_close(loss.actor_loss(data)[0], out["loss_actor"])
+
+
+def test_the_scoring_critic_starts_independent_and_its_target_follows_the_updates():
+    torch.manual_seed(0)
+    value = TensorDictModule(nn.Linear(OBS, 1), in_keys=["observation"], out_keys=["state_value"])
+    loss = CACLALoss(linear_actor(), value, decoupled_scoring=True)
+    first = loss.value_network_params.flatten_keys()
+    second = loss.scoring_network_params.flatten_keys()
+    assert not any(torch.equal(first[key], second[key]) for key in first.keys())
+    updater = HardUpdate(loss, value_network_update_interval=1)
+    with torch.no_grad():
+        for tensor in loss.scoring_network_params.values(True, True):
+            tensor.add_(1.0)
+    updater.step()
+    torch.testing.assert_close(loss.target_scoring_network_params.flatten_keys().to_dict(),
+                               loss.scoring_network_params.flatten_keys().detach().to_dict())
+    # the summed critic loss trains both critics
+    out = loss(batch([1.0, -1.0]))
+    first_grads = torch.autograd.grad(out["loss_value"], list(loss.value_network_params.values(True, True)),
+                                      retain_graph=True)
+    second_grads = torch.autograd.grad(out["loss_value"], list(loss.scoring_network_params.values(True, True)))
+    assert all(grad.abs().sum() > 0 for grad in (*first_grads, *second_grads))

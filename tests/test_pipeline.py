@@ -370,3 +370,19 @@ def test_optional_logger_backends_need_their_package(backend, tmp_path):
 @pytest.mark.parametrize("mbae", ["on", "off"])
 def test_every_shipped_config_validates(env, mbae):
     validate_config(compose_config([f"env={env}", f"mbae={mbae}"]))
+
+
+def test_decoupled_scoring_trains_a_second_critic_that_mbae_does_not_climb(tmp_path):
+    trainer = Trainer(compose_config([*SHORT, "algo.decoupled_scoring=true"]), tmp_path)
+    loss = trainer.agent.loss_steps["cacla"].loss
+    start = loss.scoring_network_params.flatten_keys().clone()
+    # the optimiser has the actor's group and one per critic
+    assert len(trainer.agent.loss_steps["cacla"].optimizer.param_groups) == 3
+    trainer.train()
+    trained = loss.scoring_network_params.flatten_keys()
+    assert any(not torch.equal(start[key], trained[key]) for key in start.keys())
+    # MBAE climbs the first critic (its target, as the preset says), not the scoring one
+    climbed = {id(tensor) for tensor in trainer.agent.mbae.value_network.parameters()}
+    assert not climbed & {id(tensor) for tensor in loss.scoring_network_params.values(True, True)}
+    saved = torch.load(tmp_path / "checkpoints" / "last.pt", weights_only=True)["modules"]["cacla"]
+    assert any(key.startswith("scoring_network_params") for key in saved)

@@ -1,6 +1,7 @@
 """CACLA: Continuous Actor Critic Learning Automaton (van Hasselt & Wiering, 2007)."""
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import torch
@@ -50,6 +51,13 @@ class CACLALoss(LossModule):
     then cannot let them dominate the actor's update by its optimism alone. With one row type in the
     batch the loss is the unbalanced one.
 
+    With ``decoupled_scoring=True`` a second critic, of the same architecture but initialised
+    independently, with its own target network, is regressed on its own TD target beside the first, and
+    its ``δ`` alone trains the actor. The first critic, ``value_network``, is the one the caller's
+    exploration climbs (MBAE, DYNA): the actions chosen because the first critic over-rates them are
+    then scored by one whose errors they were not chosen for, as double Q-learning decouples the choice
+    of an action from its evaluation. ``loss_value`` is the sum of the two critics' losses.
+
     The critic's ``|δ|`` is written into the input tensordict under ``tensor_keys.priority``
     (``"td_error"``) for a prioritized replay buffer, and importance weights found under
     ``tensor_keys.priority_weight`` weight both losses, as in TorchRL's DDPG and TD3 losses.
@@ -72,6 +80,8 @@ class CACLALoss(LossModule):
         exploratory_only (bool): train the actor only on exploratory rows. Defaults to ``False``.
         balance_row_groups (bool): weigh the row types by their shares of the batch (above). Defaults to
             ``False``.
+        decoupled_scoring (bool): score the actions for the actor with a second critic (above). Defaults
+            to ``False``.
         reduction (str): ``"mean"``, ``"sum"`` or ``"none"``. With ``"none"``, ``loss_value`` holds
             one value per row and ``loss_actor`` one per row that trains the actor (TorchRL's
             ``_reduce_loss`` drops masked rows), so that their means are the ``"mean"`` reduction.
@@ -193,6 +203,9 @@ class CACLALoss(LossModule):
     value_network_params: TensorDictParams
     target_actor_network_params: TensorDictParams
     target_value_network_params: TensorDictParams
+    scoring_network: TensorDictModule
+    scoring_network_params: TensorDictParams
+    target_scoring_network_params: TensorDictParams
 
     def __init__(
         self,
@@ -206,6 +219,7 @@ class CACLALoss(LossModule):
         normalize_advantage: bool = False,
         exploratory_only: bool = False,
         balance_row_groups: bool = False,
+        decoupled_scoring: bool = False,
         reduction: str = "mean",
     ) -> None:
         if weighting not in CACLA_WEIGHTINGS:
@@ -227,6 +241,18 @@ class CACLALoss(LossModule):
             create_target_params=delay_value,
             compare_against=list(actor_network.parameters()),
         )
+        self.decoupled_scoring = decoupled_scoring
+        if decoupled_scoring:
+            scoring_network = copy.deepcopy(value_network)
+            for module in scoring_network.modules():
+                if hasattr(module, "reset_parameters"):
+                    module.reset_parameters()
+            self.convert_to_functional(
+                scoring_network,
+                "scoring_network",
+                create_target_params=delay_value,
+                compare_against=[*actor_network.parameters(), *value_network.parameters()],
+            )
         self.weighting = weighting
         self.loss_function = loss_function
         self.reduction = check_reduction(reduction)
@@ -294,6 +320,12 @@ class CACLALoss(LossModule):
             return self.target_value_network_params
         return self._cached_detached_value_params
 
+    @property
+    def _scoring_target_params(self) -> TensorDictBase:
+        if self.delay_value:
+            return self.target_scoring_network_params
+        return self.scoring_network_params.detach()
+
     @dispatch
     def forward(self, tensordict: TensorDictBase) -> TensorDict:
         """Computes the CACLA losses on a batch of transitions (for example a replay-buffer sample).
@@ -304,6 +336,9 @@ class CACLALoss(LossModule):
         prediction = self._state_value(tensordict, self.value_network_params)
         td_error, value_target = self._td_error(tensordict, prediction)
         loss_value, metadata = self._value_loss(tensordict, prediction, td_error, value_target)
+        if self.decoupled_scoring:
+            loss_scoring, td_error = self._scoring_loss(tensordict)
+            loss_value = loss_value + loss_scoring
         loss_actor, actor_metadata = self._actor_loss(tensordict, td_error)
         return TensorDict(
             {"loss_actor": loss_actor, "loss_value": loss_value, **metadata, **actor_metadata},
@@ -311,17 +346,29 @@ class CACLALoss(LossModule):
         )
 
     def value_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-        """The critic's loss and ``{"value_target_mean": ...}``; writes ``|δ|`` under ``tensor_keys.priority``."""
+        """The critic's loss (both critics' with ``decoupled_scoring``) and ``{"value_target_mean": ...}``;
+        writes the first critic's ``|δ|`` under ``tensor_keys.priority``."""
         prediction = self._state_value(tensordict, self.value_network_params)
         td_error, value_target = self._td_error(tensordict, prediction)
-        return self._value_loss(tensordict, prediction, td_error, value_target)
+        loss_value, metadata = self._value_loss(tensordict, prediction, td_error, value_target)
+        if self.decoupled_scoring:
+            loss_value = loss_value + self._scoring_loss(tensordict)[0]
+        return loss_value, metadata
 
     def actor_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """The actor's loss and the ``δ`` diagnostics (every output but the losses and ``value_target_mean``)."""
+        params = self.scoring_network_params if self.decoupled_scoring else self._cached_detached_value_params
+        target = self._scoring_target_params if self.decoupled_scoring else self._value_target_params
         with torch.no_grad():
-            prediction = self._state_value(tensordict, self._cached_detached_value_params)
-        td_error, _ = self._td_error(tensordict, prediction)
+            prediction = self._state_value(tensordict, params)
+        td_error, _ = self._td_error(tensordict, prediction, target_params=target)
         return self._actor_loss(tensordict, td_error)
+
+    def _scoring_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
+        """The scoring critic's loss and its ``δ``."""
+        prediction = self._state_value(tensordict, self.scoring_network_params)
+        td_error, value_target = self._td_error(tensordict, prediction, target_params=self._scoring_target_params)
+        return self._critic_loss(tensordict, prediction, value_target), td_error
 
     def _state_value(self, tensordict: TensorDictBase, params: TensorDictBase) -> torch.Tensor:
         """``V(s)`` of the batch's states with ``params``."""
@@ -329,7 +376,9 @@ class CACLALoss(LossModule):
         with params.to_module(self.value_network):
             return self.value_network(td_value).get(self.tensor_keys.value)
 
-    def _td_error(self, tensordict: TensorDictBase, prediction: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def _td_error(
+        self, tensordict: TensorDictBase, prediction: torch.Tensor, *, target_params: TensorDictBase | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """``δ`` (shaped like the batch) and the TD target, without gradient, from ``prediction = V(s)``.
 
         Only the target comes from the value estimator (its ``value_estimate``: ``V_target`` at the
@@ -338,7 +387,7 @@ class CACLALoss(LossModule):
         """
         with torch.no_grad():
             value_target = self.value_estimator.value_estimate(
-                tensordict.copy(), target_params=self._value_target_params
+                tensordict.copy(), target_params=self._value_target_params if target_params is None else target_params
             )
         td_error = (value_target - prediction.detach()).reshape(tensordict.batch_size)
         return td_error, value_target
@@ -350,11 +399,13 @@ class CACLALoss(LossModule):
         td_error: torch.Tensor,
         value_target: torch.Tensor,
     ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        tensordict.set(self.tensor_keys.priority, td_error.abs(), inplace=True)
+        return self._critic_loss(tensordict, prediction, value_target), {"value_target_mean": value_target.mean()}
+
+    def _critic_loss(self, tensordict: TensorDictBase, prediction: torch.Tensor, value_target: torch.Tensor) -> torch.Tensor:
         loss = distance_loss(prediction, value_target, loss_function=self.loss_function)
         loss = loss.reshape(*tensordict.batch_size, -1).mean(-1)
-        tensordict.set(self.tensor_keys.priority, td_error.abs(), inplace=True)
-        loss_value = self._reduce_loss(loss, tensordict, weights=self._maybe_get_priority_weight(tensordict))
-        return loss_value, {"value_target_mean": value_target.mean()}
+        return self._reduce_loss(loss, tensordict, weights=self._maybe_get_priority_weight(tensordict))
 
     def _actor_loss(
         self, tensordict: TensorDictBase, td_error: torch.Tensor

@@ -68,14 +68,16 @@ def make_cacla_agent(cfg: DictConfig, env: EnvBase) -> Agent:
         normalize_advantage=cfg.algo.normalize_advantage,
         exploratory_only=cfg.algo.exploratory_only,
         balance_row_groups=cfg.algo.balance_row_groups,
+        decoupled_scoring=cfg.algo.decoupled_scoring,
         delay_value=not on_policy,
     )
     if on_policy:
         loss.make_value_estimator(ValueEstimators.TDLambda, gamma=cfg.algo.gamma, lmbda=cfg.algo.gae_lambda)
     else:
         loss.make_value_estimator(gamma=cfg.algo.gamma)
+    critics = [loss.value_network_params] + ([loss.scoring_network_params] if cfg.algo.decoupled_scoring else [])
     optimizer = make_adam(
-        [(loss.actor_network_params, cfg.optim.actor_lr), (loss.value_network_params, cfg.optim.value_lr)],
+        [(loss.actor_network_params, cfg.optim.actor_lr), *((critic, cfg.optim.value_lr) for critic in critics)],
         weight_decay=cfg.optim.weight_decay,
     )
     step = LossStep(

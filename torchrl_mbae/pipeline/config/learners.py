@@ -63,6 +63,10 @@ class CACLALossConfig(GaussianActorConfig):
     # many pass δ > 0 or how large their δ is: a critic optimistic about MBAE's actions cannot let them
     # dominate the actor's update (not in the reference)
     balance_row_groups: bool = key(False)
+    # a second critic, initialised independently, scores the actions for the actor; the first (which MBAE
+    # and DYNA climb) trains as before, so MBAE's choice of actions does not bias the δ that trains the
+    # actor towards them (double Q-learning's decoupling; not in the reference)
+    decoupled_scoring: bool = key(False)
 
 
 @dataclass
