@@ -1,7 +1,9 @@
 # torchrl-mbae training configuration. The keys, their defaults, types and allowed values are the
-# schema in torchrl_mbae/pipeline/config/schema.py; `python train.py --cfg job` prints the composed config.
-# The groups below set what differs from the schema's defaults. The env group comes last so that an
-# env file can set its own defaults for any section; command-line overrides win over everything.
+# schema in torchrl_mbae/pipeline/config/ (schema.py, learners.py); `python train.py --cfg job` prints
+# the composed config and `python train.py --explain` each value with the file it comes from.
+# Each group below sets what differs from the schema's defaults, in this order: the learner's own
+# defaults, the env's keys (env.*, its budget and its evaluation), then a preset, the learner settings
+# chosen for one env and one learner; command-line overrides win over everything.
 defaults:
   - train_schema
   - _self_
@@ -10,8 +12,9 @@ defaults:
   - world_model: gan
   - logger: csv
   - env: particle
-  # an env's settings for one learner, where conf/env_algo/<env>_<algo>.yaml exists
-  - optional env_algo: ${env}_${algo}
+  # by default the env's own preset, conf/preset/<env>_default.yaml; preset=<name> chooses another
+  # (conf/preset/), preset=none none
+  - preset: ${env}_default
 
 hydra:
   # at a sweep's end: sweep_summary.json and a table of every job's summary

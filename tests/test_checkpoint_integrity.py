@@ -95,7 +95,7 @@ def test_a_log_missing_from_a_copied_run_is_one_line(tmp_path):
 
 def test_non_finite_observation_statistics_never_reach_a_checkpoint(tmp_path):
     # one step of statistics measured (not the reference preset's given bounds): the std of one sample is NaN
-    cfg = compose_config(["~env_algo", *short_run({"mbae.enabled": "false", "collector.num_envs": 1,
+    cfg = compose_config(["preset=none", *short_run({"mbae.enabled": "false", "collector.num_envs": 1,
                                                    "env.obs_norm_init_steps": 1, "collector.init_random_frames": 1500, "collector.total_frames": 2000,
                                                    "eval.every_frames": 0})])
     with pytest.raises(DivergenceError, match=r"is non-finite at frame 500 \(update 0\) \(\d+ non-finite tensors: .*obs_stats\.1"):

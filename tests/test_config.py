@@ -32,7 +32,7 @@ def group_options(group: str) -> list[str]:
          "num_envs, init_random_frames, kind, num_workers"),
         (["+foo=1"],
          "foo is not a config key: the config has seed, device, resume, init_from, resume_force, progress_bar, num_threads, "
-         "env, algo, exploration, mbae, world_model, dyna, collector, replay_buffer, optim, network, eval, checkpoint, "
+         "preset, env, algo, exploration, mbae, world_model, dyna, collector, replay_buffer, optim, network, eval, checkpoint, "
          "logger, guard"),
         (["+mbae.q=1"], "mbae.q is not a config key: the mbae section has enabled, p, action_lr_init, action_lr_end, "
          "annealing_num_steps, schedule, temperature_exponent, temperature_min, normalize, random_length, "
@@ -62,16 +62,16 @@ def group_options(group: str) -> list[str]:
         # each learner has its own algo keys: another learner's is an error, not ignored
         (["algo.policy_noise=0.3"],
          "algo.policy_noise is a key of algo=td3, not of algo=cacla, which has name, gamma, loss_function, std, "
-         "learn_std, weighting, var_beta, normalize_advantage, exploratory_only, target_update, "
+         "learn_std, weighting, var_beta, normalize_advantage, exploratory_only, balance_row_groups, target_update, "
          "target_update_interval, tau"),
-        (["~env_algo", "algo=cacla_on_policy", "algo.tau=0.1"],
+        (["algo=cacla_on_policy", "preset=none", "algo.tau=0.1"],
          "algo.tau is a key of algo=cacla and algo=sac and algo=td3, not of algo=cacla_on_policy, which has name, "
          "gamma, loss_function, std, learn_std, weighting, var_beta, normalize_advantage, exploratory_only, "
-         "gae_lambda, num_epochs"),
-        (["~env_algo", "algo=sac", "algo.std=abc"],
+         "balance_row_groups, gae_lambda, num_epochs"),
+        (["algo=sac", "preset=none", "algo.std=abc"],
          "algo.std is a key of algo=cacla and algo=cacla_on_policy and algo=ppo and algo=td3, not of algo=sac, which "
          "has name, gamma, loss_function, tau, alpha_init"),
-        (["~env_algo", "algo=td3", "algo.std=abc"], "algo.std='abc' is invalid: must be a number"),
+        (["algo=td3", "preset=none", "algo.std=abc"], "algo.std='abc' is invalid: must be a number"),
         (["algo.name=td3"], "algo.name='td3' is invalid: algo=cacla chose the learner: choose it with algo=td3"),
         (["algo.weighting=none", "algo.normalize_advantage=true"],
          "algo.normalize_advantage=True is invalid: needs algo.weighting='td', not 'none'"),
@@ -87,7 +87,7 @@ def test_each_bad_key_or_value_is_one_exact_line(overrides, message):
 def test_every_range_rejects_non_finite_numbers():
     """inf and nan fail every numeric range of the schema, every learner's algo keys too, with the key named."""
     sections = [(section.name, section_schema([section.name]), []) for section in fields(TrainConfig)]
-    sections += [("algo", schema, ["~env_algo", f"algo={learner}"]) for learner, schema in ALGO_SCHEMAS.items()]
+    sections += [("algo", schema, [f"algo={learner}", "preset=none"]) for learner, schema in ALGO_SCHEMAS.items()]
     checked = 0
     for name, schema, overrides in sections:
         if schema is None:
@@ -111,11 +111,16 @@ def test_every_combination_of_the_shipped_groups_composes_and_validates():
         group_options("env"), group_options("algo"), group_options("mbae"), group_options("world_model"), loggers
     )
     for env, algo, mbae, world_model, logger in combinations:
+        # each env's own preset is CACLA's; with no preset, every learner goes with every env
         cfg = compose_config([f"env={env}", f"algo={algo}", f"mbae={mbae}", f"world_model={world_model}",
-                              f"logger={logger}"])
+                              f"logger={logger}", *([] if algo == "cacla" else ["preset=none"])])
         validate_config(cfg)
         assert (cfg.env.name, cfg.algo.name, cfg.mbae.enabled, cfg.world_model.type, cfg.logger.backend) == (
             env, algo, mbae == "on", world_model, logger)
+    # a preset by name chooses its env; an env's own (<env>_default) comes with the env
+    for preset in group_options("preset"):
+        if not preset.endswith("_default"):
+            validate_config(compose_config([f"preset={preset}"]))
     for experiment in group_options("experiment"):
         validate_config(compose_config([f"+experiment={experiment}"]))
 

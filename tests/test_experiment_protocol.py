@@ -15,7 +15,7 @@ PROTOCOL = {
     "name": "tiny",
     "common": TINY,
     "arms": {"cacla": ["mbae.enabled=false"]},
-    "settings": {"defaults": ["~env_algo"], "gamma08": ["~env_algo", "algo.gamma=0.8"]},
+    "settings": {"defaults": ["preset=none"], "gamma08": ["preset=none", "algo.gamma=0.8"]},
     "tuning_seeds": [0],
     "heldout_seeds": [100],
     "last_k": 2,

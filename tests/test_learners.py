@@ -55,7 +55,7 @@ def logged(run_dir: Path, name: str) -> list[float]:
 @pytest.mark.parametrize("algo", sorted(LEARNERS))
 def test_learner_trains_with_and_without_mbae(algo, mbae, tmp_path):
     extra, update_scalar = LEARNERS[algo]
-    cfg = compose_config([f"algo={algo}", f"mbae.enabled={mbae}", *SMOKE, *extra])
+    cfg = compose_config([f"algo={algo}", "preset=none", f"mbae.enabled={mbae}", *SMOKE, *extra])
     trainer = Trainer(cfg, tmp_path)
     before = {name: param.detach().clone() for name, param in trainer.agent.actor.named_parameters()}
     summary = trainer.train()
@@ -85,7 +85,7 @@ def test_learner_trains_with_and_without_mbae(algo, mbae, tmp_path):
 
 
 def test_a_resumed_on_policy_run_keeps_counting_its_steps(tmp_path):
-    overrides = ["algo=ppo", "mbae.enabled=false", *SMOKE, *PPO, "collector.total_frames=400"]
+    overrides = ["algo=ppo", "preset=none", "mbae.enabled=false", *SMOKE, *PPO, "collector.total_frames=400"]
     first = Trainer(compose_config(overrides), tmp_path / "first")
     assert first.train()["on_policy_steps"] == 2 * 2 * 2  # batches x epochs x minibatches
     resumed = Trainer(compose_config([*overrides, "collector.total_frames=600", f"resume={tmp_path / 'first'}"]),
@@ -95,7 +95,7 @@ def test_a_resumed_on_policy_run_keeps_counting_its_steps(tmp_path):
 
 
 def test_td3_explores_with_gaussian_noise_then_mbae_on_min_q_of_the_policy():
-    cfg = compose_config(["algo=td3", "env.obs_norm=false"])
+    cfg = compose_config(["algo=td3", "preset=none", "env.obs_norm=false"])
     agent = make_agent(cfg, make_env(cfg.env))
     explore, mbae = agent.policy.module
     actor, noise = explore.module
@@ -110,7 +110,7 @@ def test_td3_explores_with_gaussian_noise_then_mbae_on_min_q_of_the_policy():
 def test_off_policy_mbae_nudges_the_action_by_about_the_noise_std_not_across_the_box(algo):
     # the particle world's actions are in [-1, 1]^10; TD3's noise std is 0.1
     torch.manual_seed(0)
-    cfg = compose_config([f"algo={algo}", "env.obs_norm=false", "mbae.p=1.0"])
+    cfg = compose_config([f"algo={algo}", "preset=none", "env.obs_norm=false", "mbae.p=1.0"])
     env = make_env(cfg.env, num_envs=64, seed=0)
     agent = make_agent(cfg, env)
     mbae = agent.policy.module[-1]
@@ -126,7 +126,7 @@ def test_off_policy_mbae_nudges_the_action_by_about_the_noise_std_not_across_the
 
 
 def test_ppo_with_mbae_collects_batches_whose_ratio_is_one():
-    cfg = compose_config(["algo=ppo", "env.obs_norm=false", "collector.num_envs=4", "mbae.p=0.5"])
+    cfg = compose_config(["algo=ppo", "preset=none", "env.obs_norm=false", "collector.num_envs=4", "mbae.p=0.5"])
     env = make_env(cfg.env, num_envs=4, seed=0)
     agent = make_agent(cfg, env)
     assert isinstance(list(agent.policy.module)[-1], BehaviourLogProb)
@@ -143,15 +143,15 @@ def test_ppo_with_mbae_collects_batches_whose_ratio_is_one():
 @pytest.mark.parametrize(
     ("overrides", "message"),
     [
-        (["algo=td3", "dyna.every=5"],
+        (["algo=td3", "preset=none", "dyna.every=5"],
          "dyna.every=5 is invalid: DYNA trains a state-value network against its target; algo=td3 has none: "
          "set dyna.every=0"),
-        (["algo=cacla_on_policy", "dyna.every=5"],
+        (["algo=cacla_on_policy", "preset=none", "dyna.every=5"],
          "dyna.every=5 is invalid: DYNA trains a state-value network against its target; algo=cacla_on_policy "
          "has none: set dyna.every=0"),
-        (["algo=sac", "mbae.step_scale=policy_std"],
+        (["algo=sac", "preset=none", "mbae.step_scale=policy_std"],
          "mbae.step_scale='policy_std' is invalid: algo=sac's policy has no action-space std: use mbae.step_scale=range"),
-        (["algo=ppo", "mbae.value_use_target=true"],
+        (["algo=ppo", "preset=none", "mbae.value_use_target=true"],
          "mbae.value_use_target=True is invalid: algo=ppo has no target value network"),
     ],
 )

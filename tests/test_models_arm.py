@@ -14,7 +14,7 @@ from torchrl_mbae.pipeline.trainer import Trainer
 from conftest import short_run
 
 # the reference preset (the default: the gate, MBAE among the exploring actions) and the schema's defaults
-PRESETS = {"reference": [], "defaults": ["~env_algo"]}
+PRESETS = {"reference": [], "defaults": ["preset=none"]}
 
 
 def _policy_actions(overrides: list[str], observations: TensorDict) -> TensorDict:

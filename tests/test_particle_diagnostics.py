@@ -168,7 +168,7 @@ def test_diagnose_a_cacla_mbae_run(particle2d_mbae_run):
 @pytest.mark.parametrize("algo", ["td3", "sac"])
 def test_diagnose_an_off_policy_mbae_run(tmp_path, algo):
     # their actors write the deterministic action and no mean: MBAE's direction is taken at that action
-    run = train_tiny_2d(tmp_path / algo, f"algo={algo}", "mbae=on", "network.actor_hidden=[16]",
+    run = train_tiny_2d(tmp_path / algo, f"algo={algo}", "preset=none", "mbae=on", "network.actor_hidden=[16]",
                         "network.value_hidden=[16]")
     result = diagnose(run, episodes=8, seed=3)
     _check_bounds(result)

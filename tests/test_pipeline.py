@@ -320,7 +320,7 @@ def test_an_exception_in_training_still_writes_the_checkpoint(tmp_path, monkeypa
 @pytest.mark.parametrize("world_model", ["gan", "mse"])
 def test_mbae_pipeline_logs_its_metrics(tmp_path, world_model):
     # the schema's MBAE, on every action (the particle world's preset, on the exploring ones, is in test_reference_config)
-    cfg = compose_config([*SHORT, "~env_algo", "mbae=on", f"world_model={world_model}", "dyna.every=2"])
+    cfg = compose_config([*SHORT, "preset=none", "mbae=on", f"world_model={world_model}", "dyna.every=2"])
     trainer = Trainer(cfg, tmp_path)
     trainer.train()
     fractions = [value for _, value in read_scalar(tmp_path, "mbae/fraction")]

@@ -45,7 +45,7 @@ def test_a_state_drawn_video_holds_one_frame_per_step_of_the_episode(membrane_ru
 
 
 def test_a_particle_run_has_no_pictures_and_says_so_in_one_line(tmp_path):
-    Trainer(compose_config(["~env_algo", *TINY, "env.n_dims=2"]), tmp_path).train()
+    Trainer(compose_config(["preset=none", *TINY, "env.n_dims=2"]), tmp_path).train()
     with pytest.raises(SystemExit, match=r"^record: env 'particle' \(env.backend=particle\) has no pictures"):
         main([str(tmp_path)])
 

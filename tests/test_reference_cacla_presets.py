@@ -1,17 +1,22 @@
-"""The reference code's CACLA files as presets (conf/experiment/<task>_reference_cacla.yaml) and the protocols
+"""The reference code's CACLA files as presets (conf/preset/<task>_reference_cacla.yaml) and the protocols
 that search over them (docs/results/<task>_protocol/protocol.yaml): each preset composes, validates and sets
 its own file's values where they differ from the task's MBAE preset, and every protocol's runs compose."""
 from functools import lru_cache
 from pathlib import Path
 
 import pytest
+import yaml
 from omegaconf import OmegaConf
 
 from torchrl_mbae.experiments.protocol import load_protocol
 from torchrl_mbae.pipeline.config import compose_config, validate_config
 
 REPO = Path(__file__).resolve().parents[1]
-PROTOCOLS = sorted((REPO / "docs" / "results").glob("*_protocol/protocol.yaml"))
+RESULTS = REPO / "docs" / "results"
+PROTOCOLS = sorted(RESULTS.glob("*_protocol/protocol.yaml"))
+# a protocol whose report section names a commit runs in that commit's checkout, and keeps its syntax
+_RAN = {RESULTS / section["protocol"] for section in yaml.safe_load((RESULTS / "report.yaml").read_text())["sections"].values()
+        if section["commit"] is not None}
 
 # each CACLA preset's values (docs/reference/<task>_settings.md, the CACLA file's column); the keys in
 # DIFFERS are those where its MBAE preset (<task>_reference) has another value
@@ -93,24 +98,27 @@ def _value(cfg, key: str):
 
 @pytest.mark.parametrize("task", sorted(EXPECTED))
 def test_preset_sets_its_files_values(task):
-    cfg = _composed("~env_algo", f"+experiment={task}_reference_cacla")
+    cfg = _composed(f"preset={task}_reference_cacla")
     for key, expected in EXPECTED[task].items():
         assert _value(cfg, key) == pytest.approx(expected), key
     # the reference code's MBAE: a branch of the exploring actions, behind its temperature gate
     assert cfg.exploration.gate == "temperature" and cfg.mbae.exploring_only
     for arm in (["mbae.enabled=false"], ["mbae.enabled=true", "mbae.p=0"]):
-        _composed("~env_algo", f"+experiment={task}_reference_cacla", *arm)
+        _composed(f"preset={task}_reference_cacla", *arm)
 
 
 @pytest.mark.parametrize("task", sorted(EXPECTED))
 def test_preset_differs_from_the_mbae_preset_where_its_file_does(task):
-    cacla = _composed("~env_algo", f"+experiment={task}_reference_cacla")
-    mbae = _composed("~env_algo", f"+experiment={task}_reference")
+    cacla = _composed(f"preset={task}_reference_cacla")
+    mbae = _composed(f"preset={task}_reference")
     assert (cacla.env.name, cacla.env.id) == (mbae.env.name, mbae.env.id)
     for key in DIFFERS[task]:
         assert _value(cacla, key) != _value(mbae, key), key
     if not DIFFERS[task]:
-        assert OmegaConf.to_container(cacla, resolve=True) == OmegaConf.to_container(mbae, resolve=True)
+        # the same config under two names
+        cacla, mbae = (OmegaConf.to_container(cfg, resolve=True) for cfg in (cacla, mbae))
+        assert cacla.pop("preset")["name"] == f"{task}_reference_cacla" and mbae.pop("preset")["name"] == f"{task}_reference"
+        assert cacla == mbae
 
 
 def test_every_protocol_is_found():
@@ -118,7 +126,7 @@ def test_every_protocol_is_found():
     assert {f"{task}_protocol" for task in EXPECTED} <= names
 
 
-@pytest.mark.parametrize("path", PROTOCOLS, ids=lambda path: path.parent.name)
+@pytest.mark.parametrize("path", [path for path in PROTOCOLS if path not in _RAN], ids=lambda path: path.parent.name)
 def test_protocol_runs_compose(path):
     protocol = load_protocol(path)
     assert set(protocol.arms) == {"cacla", "cacla_models", "cacla_mbae"}

@@ -13,7 +13,7 @@ from torchrl_mbae.pipeline.config import ConfigError, compose_config, validate_c
 from torchrl_mbae.pipeline.env import make_env
 from torchrl_mbae.pipeline.trainer import Trainer
 
-PRESET = "+experiment=particle10d_reference"
+PRESET = "preset=particle10d_reference"
 # the preset's settings, in a run of four 500-frame batches, the first of random actions
 TINY = [
     "collector.total_frames=2000",
@@ -28,8 +28,8 @@ TINY = [
 
 
 def agent_for(*overrides: str):
-    # from the schema's defaults, without the particle world's preset (env_algo)
-    cfg = compose_config(["~env_algo", "env.obs_norm=false", *overrides])
+    # from the schema's defaults, without the particle world's preset
+    cfg = compose_config(["preset=none", "env.obs_norm=false", *overrides])
     validate_config(cfg)
     return make_agent(cfg, make_env(cfg.env))
 
@@ -54,7 +54,7 @@ def test_by_the_schemas_defaults_every_action_explores_and_mbae_chooses_among_al
 @pytest.mark.parametrize("key", ["algo.exploratory_only", "mbae.exploring_only"])
 def test_the_exploratory_options_need_the_gate(key):
     with pytest.raises(ConfigError) as error:
-        validate_config(compose_config(["~env_algo", f"{key}=true"]))
+        validate_config(compose_config(["preset=none", f"{key}=true"]))
     assert str(error.value) == f"{key}=True is invalid: needs exploration.gate='temperature', not 'always'"
 
 
@@ -134,8 +134,8 @@ def test_the_particle_worlds_cacla_default_is_the_preset_and_its_arms_are_one_ov
     cacla_arm = resolved(compose_config(["mbae=off"]))
     cacla_arm["mbae"]["enabled"] = True
     assert cacla_arm == resolved(compose_config([]))
-    # another learner, another env, or ~env_algo: the schema's and the env's own defaults
-    for overrides in (["algo=td3"], ["env=membrane_target"], ["~env_algo"]):
+    # another env, or no preset: the schema's and the env's own defaults
+    for overrides in (["env=membrane_target"], ["preset=none"], ["algo=td3", "preset=none"]):
         cfg = compose_config(overrides)
         assert (cfg.algo.gamma, cfg.exploration.gate, cfg.replay_buffer.batch_size) == (0.99, "always", 256), overrides
 
@@ -143,14 +143,14 @@ def test_the_particle_worlds_cacla_default_is_the_preset_and_its_arms_are_one_ov
 @pytest.mark.parametrize("env", ["biped2d", "halfcheetah", "reacher", "membrane_target", "membrane_stack"])
 def test_every_env_preset_runs_the_shared_scheme_and_its_cacla_arm_differs_in_mbae_alone(env):
     resolved = functools.partial(OmegaConf.to_container, resolve=True)
-    mbae_arm = resolved(compose_config([f"+experiment={env}_reference"]))
+    mbae_arm = resolved(compose_config([f"preset={env}_reference"]))
     assert mbae_arm["env"]["name"] == env
     assert (mbae_arm["exploration"]["gate"], mbae_arm["mbae"]["exploring_only"], mbae_arm["algo"]["exploratory_only"],
             mbae_arm["mbae"]["start_from"], mbae_arm["replay_buffer"]["batch_size"]) == ("temperature", True, True, "mean", 32)
     # MBAE's step anneals with the exploration temperature it shares
     assert mbae_arm["mbae"]["temperature_min"] == mbae_arm["exploration"]["temperature_min"]
     # the group choice, not only a value override, turns MBAE off: no preset may set mbae.enabled
-    cacla_arm = resolved(compose_config([f"+experiment={env}_reference", "mbae=off"]))
+    cacla_arm = resolved(compose_config([f"preset={env}_reference", "mbae=off"]))
     assert cacla_arm["mbae"]["enabled"] is False
     cacla_arm["mbae"]["enabled"] = True
     assert cacla_arm == mbae_arm

@@ -280,7 +280,7 @@ def test_a_damaged_checkpoint_is_named_in_one_line(finished_run, tmp_path, damag
 @pytest.mark.parametrize(
     "overrides, named",
     [
-        # the particle world's CACLA settings (env_algo) drop out too: more than four keys, the rest named
+        # the particle world's preset drops out too: more than four keys, the rest named
         (["env=membrane_target"], "env.name"),
         (["mbae=off"], "mbae.enabled: True -> False"),
         (["network.actor_hidden=[32]"], "network.actor_hidden: [128, 64, 32] -> [32]"),

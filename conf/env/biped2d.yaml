@@ -15,13 +15,6 @@ env:
   # random actions fall within ~1 s: about forty short episodes from random start phases
   obs_norm_init_steps: 2_000
   parallel: false
-algo:
-  # DeepMimic's discount for motion imitation (Peng et al. 2018); the paper does not state one
-  gamma: 0.95
-network:
-  # as for the other 6-actuator locomotion tasks: SAC's sizes, benchmarked in docs/design.md, "Platform facts"
-  actor_hidden: [256, 256]
-  value_hidden: [256, 256]
 collector:
   total_frames: 1_000_000
 eval:

@@ -18,13 +18,6 @@ env:
   obs_norm_init_steps: 10_000
   # SerialEnv: a cheetah step is cheap next to ParallelEnv's inter-process overhead
   parallel: false
-algo:
-  # the usual discount on dm_control state-based benchmarks; the paper has no dm_control task
-  gamma: 0.99
-network:
-  # as for halfcheetah: SAC's sizes, benchmarked in docs/design.md, "Platform facts"
-  actor_hidden: [256, 256]
-  value_hidden: [256, 256]
 collector:
   # the customary 1M-step budget for dm_control state-based tasks
   total_frames: 1_000_000

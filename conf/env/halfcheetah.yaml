@@ -16,13 +16,6 @@ env:
   obs_norm_init_steps: 10_000
   # SerialEnv: a HalfCheetah step is ~50 us, far below ParallelEnv's inter-process overhead
   parallel: false
-algo:
-  # the usual discount on Gymnasium locomotion (TD3, SAC); the paper does not state one
-  gamma: 0.99
-network:
-  # the hidden sizes SAC used on every MuJoCo task, and that docs/design.md, "Platform facts" benchmarks
-  actor_hidden: [256, 256]
-  value_hidden: [256, 256]
 collector:
   # the customary 1M-step budget on Gymnasium MuJoCo tasks
   total_frames: 1_000_000

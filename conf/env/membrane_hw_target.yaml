@@ -73,9 +73,6 @@ collector:
 replay_buffer:
   # every batch is on disk as soon as it is collected
   transition_log: true
-optim:
-  # the reference code's one update per 8 env steps
-  utd_ratio: 0.125
 checkpoint:
   every_frames: 256
 # the evaluation env shares the robot with the training env
@@ -83,9 +80,3 @@ eval:
   every_frames: 2_560
   episodes: 2
   num_envs: 1
-# as membrane_target, so that its checkpoints load
-algo:
-  gamma: 0.99
-network:
-  actor_hidden: [128, 64]
-  value_hidden: [128, 64]

@@ -16,13 +16,6 @@ env:
   # about 8 random episodes (random play almost never stacks, so episodes run to 256 steps)
   obs_norm_init_steps: 2_048
   parallel: false
-algo:
-  # the +10 for stacking comes at the end of a long manoeuvre: look ~100 steps (2 s) ahead
-  gamma: 0.99
-network:
-  # the pipeline's default sizes; not tuned for this task
-  actor_hidden: [128, 64]
-  value_hidden: [128, 64]
 collector:
   # the same budget as membrane_target; on MembraneStack-v0's reward a 600k-frame CACLA run stacked in
   # 18 % of 50 evaluation episodes, zero actions in 16 % (docs/membrane.md)

@@ -16,14 +16,6 @@ env:
   # 8 random episodes, enough to see pin and ball velocities over their range
   obs_norm_init_steps: 2_048
   parallel: false
-algo:
-  # CACLA's defaults (conf/algo/cacla.yaml, from the reference code) learn this task as they are:
-  # a 1M-frame run goes from about -340 (random actions) to about +800 (docs/membrane.md)
-  gamma: 0.99
-network:
-  # the pipeline's default sizes, which learn this task; not tuned further
-  actor_hidden: [128, 64]
-  value_hidden: [128, 64]
 collector:
   # about 17 minutes on one shared core; the eval return still rises slowly at the end
   total_frames: 1_000_000

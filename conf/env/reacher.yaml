@@ -15,14 +15,6 @@ env:
   # forty random episodes
   obs_norm_init_steps: 2_000
   parallel: false
-algo:
-  # dense reward (minus the distance) and 50-step episodes: an effective horizon of 20 steps covers
-  # a reach and keeps the critic's targets small; the paper does not state a discount
-  gamma: 0.95
-network:
-  # the pipeline's default sizes (conf/config.yaml): a 10-D input needs no more
-  actor_hidden: [128, 64]
-  value_hidden: [128, 64]
 collector:
   # 4000 episodes of a short task; a fifth of the locomotion budget
   total_frames: 200_000

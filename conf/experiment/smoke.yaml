@@ -1,6 +1,6 @@
 # @package _global_
 # A smoke test of the whole pipeline in a few seconds: `python train.py +experiment=smoke`.
-# An experiment file sets any keys of any section, like an env file, and is applied after it.
+# An experiment file (`+experiment=<name>`) is applied last, after the preset, and may set any key.
 collector:
   total_frames: 400
   frames_per_batch: 200

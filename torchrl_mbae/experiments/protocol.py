@@ -10,12 +10,15 @@ tuning seeds and the held-out seeds::
       cacla_models: [mbae.enabled=true, mbae.p=0]
       cacla_mbae: [mbae.enabled=true]
     settings:                                      # the search: the same for every arm
-      defaults: [~env_algo]
-      reference_mbae: [~env_algo, +experiment=particle10d_reference]
+      defaults: [preset=none]
+      reference_mbae: [preset=particle10d_reference]
     tuning_seeds: [0, 1, 2]
     heldout_seeds: [100, 101, 102]
     last_k: 3                                      # evals averaged into a run's final score
     early_up_to: 100000                            # the report's learning-speed score: mean eval up to here
+
+The overrides are those of the checkout that runs the protocol: a report's runs all ran the commit its
+section names (:mod:`torchrl_mbae.experiments.report`), so a protocol file keeps that commit's syntax.
 
 Each arm runs every setting on the tuning seeds. Its setting is then the one with the highest IQM of
 the tuning runs' final scores (with 3 seeds, their mean), and the arm runs it once more on the held-out

@@ -33,7 +33,7 @@ def run_config(path: str | Path, *, overrides: Sequence[str] = ()) -> DictConfig
         >>> import pathlib, tempfile
         >>> run = pathlib.Path(tempfile.mkdtemp())  # what train.py leaves in a run directory
         >>> (run / ".hydra").mkdir()
-        >>> _ = (run / ".hydra" / "overrides.yaml").write_text("- algo=td3\\n- seed=3\\n")
+        >>> _ = (run / ".hydra" / "overrides.yaml").write_text("- algo=td3\\n- preset=none\\n- seed=3\\n")
         >>> cfg = run_config(run, overrides=["algo.gamma=0.8"])
         >>> cfg.algo.name, cfg.algo.gamma, cfg.seed
         ('td3', 0.8, 3)

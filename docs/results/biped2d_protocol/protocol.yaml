@@ -14,9 +14,9 @@ arms:
 # the search, the same for every arm: the env's defaults, the reference code's CACLA file
 # (A_CACLA_PD.json) and its MBAE file (SMBAE_GAN.json); the MBAE arm keeps each setting's own p
 settings:
-  defaults: ['~env_algo', 'env=biped2d']
-  reference_cacla: ['~env_algo', '+experiment=biped2d_reference_cacla']
-  reference_mbae: ['~env_algo', '+experiment=biped2d_reference']
+  defaults: ['env=biped2d']
+  reference_cacla: ['preset=biped2d_reference_cacla']
+  reference_mbae: ['preset=biped2d_reference']
 tuning_seeds: [0, 1, 2]
 heldout_seeds: [100, 101, 102, 103, 104, 105, 106, 107, 108, 109]
 # a run's final score: the mean of its last 3 evaluations (250k-300k frames)

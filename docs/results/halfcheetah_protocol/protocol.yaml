@@ -4,7 +4,7 @@
 # presets' annealing lengths stay their files'. The budget, 300k frames, is 12 % of the reference MBAE
 # file's 1,000 rounds of 5 episodes of 512 steps (2.56M frames) and 12 % of its CACLA file's, the same
 # 2.56M. The CACLA file composes the same config as the MBAE file (the two differ only in keys this
-# schema maps alike; conf/experiment/halfcheetah_reference_cacla.yaml), so one setting, reference, stands
+# schema maps alike; conf/preset/halfcheetah_reference_cacla.yaml), so one setting, reference, stands
 # for both.
 name: halfcheetah
 common: [collector.total_frames=300000, eval.every_frames=25000]
@@ -16,8 +16,8 @@ arms:
 # the search, the same for every arm: the env's defaults, and the reference code's CACLA file
 # (RoboschoolHalfCheetah-v1.json), which is its MBAE file (SMBAE_GAN.json) here; the MBAE arm keeps its p
 settings:
-  defaults: ['~env_algo', 'env=halfcheetah']
-  reference: ['~env_algo', '+experiment=halfcheetah_reference']
+  defaults: ['env=halfcheetah']
+  reference: ['preset=halfcheetah_reference']
 tuning_seeds: [0, 1, 2]
 heldout_seeds: [100, 101, 102, 103, 104, 105, 106, 107, 108, 109]
 # a run's final score: the mean of its last 3 evaluations (250k-300k frames)

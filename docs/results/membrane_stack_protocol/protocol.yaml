@@ -14,9 +14,9 @@ arms:
 # the search, the same for every arm: the env's defaults, the reference code's CACLA file
 # (Stack2.json) and its MBAE file (SMBAE_GAN_Worked.json); the MBAE arm keeps each setting's own p
 settings:
-  defaults: ['~env_algo', 'env=membrane_stack']
-  reference_cacla: ['~env_algo', '+experiment=membrane_stack_reference_cacla']
-  reference_mbae: ['~env_algo', '+experiment=membrane_stack_reference']
+  defaults: ['env=membrane_stack']
+  reference_cacla: ['preset=membrane_stack_reference_cacla']
+  reference_mbae: ['preset=membrane_stack_reference']
 tuning_seeds: [0, 1, 2]
 heldout_seeds: [100, 101, 102, 103, 104]
 # a run's final score: the mean of its last 3 evaluations (450k-500k frames)

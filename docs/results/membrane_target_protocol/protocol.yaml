@@ -14,9 +14,9 @@ arms:
 # the search, the same for every arm: the env's defaults, the reference code's CACLA file
 # (MoveToTarget.json) and its MBAE file (SMBAE_GAN.json); the MBAE arm keeps each setting's own p
 settings:
-  defaults: ['~env_algo', 'env=membrane_target']
-  reference_cacla: ['~env_algo', '+experiment=membrane_target_reference_cacla']
-  reference_mbae: ['~env_algo', '+experiment=membrane_target_reference']
+  defaults: ['env=membrane_target']
+  reference_cacla: ['preset=membrane_target_reference_cacla']
+  reference_mbae: ['preset=membrane_target_reference']
 tuning_seeds: [0, 1, 2]
 heldout_seeds: [100, 101, 102, 103, 104, 105, 106, 107, 108, 109]
 # a run's final score: the mean of its last 3 evaluations (250k-300k frames)

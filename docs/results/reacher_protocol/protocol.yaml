@@ -4,7 +4,7 @@
 # presets' annealing lengths stay their files'. The budget, 200k frames, is 16 % of the reference MBAE
 # file's 500 rounds of 10 episodes of 256 steps (1.28M frames) and 16 % of its CACLA file's, the same
 # 1.28M. The reference CACLA file trains the forward model and takes MBAE actions itself
-# (conf/experiment/reacher_reference_cacla.yaml); here its setting is one point of the search, as the
+# (conf/preset/reacher_reference_cacla.yaml); here its setting is one point of the search, as the
 # others.
 name: reacher
 common: [collector.total_frames=200000, eval.every_frames=10000]
@@ -16,9 +16,9 @@ arms:
 # the search, the same for every arm: the env's defaults, the reference code's CACLA file
 # (CACLA_RoboSchoolReacher-v1.json) and its MBAE file (SMBAE_GAN.json); the MBAE arm keeps each setting's own p
 settings:
-  defaults: ['~env_algo', 'env=reacher']
-  reference_cacla: ['~env_algo', '+experiment=reacher_reference_cacla']
-  reference_mbae: ['~env_algo', '+experiment=reacher_reference']
+  defaults: ['env=reacher']
+  reference_cacla: ['preset=reacher_reference_cacla']
+  reference_mbae: ['preset=reacher_reference']
 tuning_seeds: [0, 1, 2]
 heldout_seeds: [100, 101, 102, 103, 104]
 # a run's final score: the mean of its last 3 evaluations (180k-200k frames)

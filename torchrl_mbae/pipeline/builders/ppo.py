@@ -27,7 +27,7 @@ def make_ppo_agent(cfg: DictConfig, env: EnvBase) -> Agent:
     Examples:
         >>> from torchrl_mbae.pipeline.config import compose_config
         >>> from torchrl_mbae.pipeline.env import make_env
-        >>> cfg = compose_config(["algo=ppo", "env.obs_norm=false", "mbae.enabled=false"])
+        >>> cfg = compose_config(["algo=ppo", "preset=none", "env.obs_norm=false", "mbae.enabled=false"])
         >>> agent = make_ppo_agent(cfg, make_env(cfg.env))
         >>> agent.on_policy.name, agent.on_policy.num_epochs, agent.on_policy.minibatch_size
         ('ppo', 10, 64)

@@ -25,7 +25,7 @@ def make_sac_agent(cfg: DictConfig, env: EnvBase) -> Agent:
     Examples:
         >>> from torchrl_mbae.pipeline.config import compose_config
         >>> from torchrl_mbae.pipeline.env import make_env
-        >>> cfg = compose_config(["algo=sac", "env.obs_norm=false", "mbae.enabled=false"])
+        >>> cfg = compose_config(["algo=sac", "preset=none", "env.obs_norm=false", "mbae.enabled=false"])
         >>> agent = make_sac_agent(cfg, make_env(cfg.env))
         >>> sorted(agent.loss_steps)
         ['sac']

@@ -45,7 +45,7 @@ def make_td3_agent(cfg: DictConfig, env: EnvBase) -> Agent:
     Examples:
         >>> from torchrl_mbae.pipeline.config import compose_config
         >>> from torchrl_mbae.pipeline.env import make_env
-        >>> cfg = compose_config(["algo=td3", "env.obs_norm=false", "mbae.enabled=false"])
+        >>> cfg = compose_config(["algo=td3", "preset=none", "env.obs_norm=false", "mbae.enabled=false"])
         >>> agent = make_td3_agent(cfg, make_env(cfg.env))
         >>> sorted(agent.loss_steps), agent.loss_steps["td3_actor"].every
         (['td3_actor', 'td3_critic'], 2)

@@ -278,7 +278,7 @@ def known_not_to_learn(cfg: DictConfig) -> str | None:
 
     Examples:
         >>> from torchrl_mbae.pipeline.config import compose_config
-        >>> known_not_to_learn(compose_config(["algo=td3"]))  # doctest: +ELLIPSIS
+        >>> known_not_to_learn(compose_config(["algo=td3", "preset=none"]))  # doctest: +ELLIPSIS
         'warning: algo=td3 on env=particle has not learned in the runs measured (docs/learners.md, ...)'
         >>> known_not_to_learn(compose_config()) is None
         True

@@ -15,11 +15,12 @@ from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from hydra.core.global_hydra import GlobalHydra
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.errors import HydraException, MissingConfigException
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException, ValidationError
 
 from torchrl_mbae.pipeline.config.checks import ConfigError, validate_config
 from torchrl_mbae.pipeline.config.learners import learner_of, learners_with
+from torchrl_mbae.pipeline.config.presets import preset_problem, renamed_override
 from torchrl_mbae.pipeline.config.resolvers import register_resolvers
 from torchrl_mbae.pipeline.config.schema import register_schema, section_schema
 
@@ -78,12 +79,17 @@ def _unknown_key(cause: ConfigKeyError | ConfigAttributeError) -> ConfigError:
     return ConfigError(f"{cause.full_key} is {owner} algo={learner}, which has {keys}")
 
 
-def _one_line(error: Exception) -> ConfigError:
-    """The cause of a failed composition, as one line."""
+def _causes(error: BaseException | None) -> list[BaseException]:
     causes = []
     while error is not None:
         causes.append(error)
         error = error.__cause__ or error.__context__
+    return causes
+
+
+def _one_line(error: Exception) -> ConfigError:
+    """The cause of a failed composition, as one line."""
+    causes = _causes(error)
     for cause in causes:
         if isinstance(cause, MissingConfigException) and cause.missing_cfg_file and cause.options is not None:
             group, _, option = cause.missing_cfg_file.rpartition("/")
@@ -101,28 +107,71 @@ def _one_line(error: Exception) -> ConfigError:
     return ConfigError(" ".join(line.strip() for line in str(message).splitlines() if line.strip()))
 
 
+def _compose(overrides: Sequence[str]) -> DictConfig:
+    if GlobalHydra.instance().is_initialized():
+        return compose(config_name="config", overrides=list(overrides))
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base=None):
+        return compose(config_name="config", overrides=list(overrides))
+
+
+def _preset_for_another_learner(overrides: Sequence[str], error: Exception) -> ConfigError | None:
+    """The preset's one line, where a preset file sets an algo key the chosen learner lacks.
+
+    That merge fails before the preset can be checked; composed with a learner that has the key, the
+    preset says which learners it is for.
+    """
+    if not str(error).startswith("In 'preset/"):
+        return None
+    cause = next((cause for cause in _causes(error) if isinstance(cause, (ConfigKeyError, ConfigAttributeError))), None)
+    learner = learner_of(cause.object_type) if cause is not None else None
+    if learner is None:
+        return None
+    others = [override for override in overrides if override.partition("=")[0].lstrip("+~") != "algo"]
+    for other in learners_with(cause.full_key.rpartition(".")[2]):
+        try:
+            cfg = _compose([*others, f"algo={other}"])
+        except (HydraException, OmegaConfBaseException):
+            continue
+        problem = preset_problem(cfg.preset, env=cfg.env.name, algo=learner)
+        if problem is not None:
+            return ConfigError(problem)
+    return None
+
+
 def compose_config(overrides: Sequence[str] = ()) -> DictConfig:
     """The training config for these command-line style overrides.
 
-    Raises :class:`ConfigError` (one line) for an unknown key or group option or a wrong type;
-    ranges and cross-field rules are :func:`validate_config`'s.
+    Raises :class:`ConfigError` (one line) for an unknown key or group option, a wrong type, a preset
+    composed with another env or learner than it is for (:mod:`.presets`), or a spelling that was
+    replaced; ranges and cross-field rules are :func:`validate_config`'s.
 
     Examples:
         >>> cfg = compose_config(["env=particle", "collector.total_frames=1000"])
-        >>> cfg.env.backend, cfg.collector.total_frames
-        ('particle', 1000)
+        >>> cfg.env.backend, cfg.collector.total_frames, cfg.preset.name
+        ('particle', 1000, 'particle10d_reference')
         >>> compose_config(["collector.total_frame=1000"])
         Traceback (most recent call last):
         ...
         torchrl_mbae.pipeline.config.checks.ConfigError: collector.total_frame is not a config key: the collector section has total_frames, frames_per_batch, num_envs, init_random_frames, kind, num_workers
+        >>> compose_config(["algo=td3"])
+        Traceback (most recent call last):
+        ...
+        torchrl_mbae.pipeline.config.checks.ConfigError: preset=particle10d_reference is for algo=cacla, not algo=td3: add preset=none for td3's own defaults, or choose algo=cacla
     """
+    presets = {path.stem for path in (CONFIG_DIR / "preset").glob("*.yaml")}
+    for override in overrides:
+        renamed = renamed_override(override, presets=presets)
+        if renamed is not None:
+            raise ConfigError(renamed)
     try:
-        if GlobalHydra.instance().is_initialized():
-            return compose(config_name="config", overrides=list(overrides))
-        with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base=None):
-            return compose(config_name="config", overrides=list(overrides))
+        cfg = _compose(overrides)
     except (HydraException, OmegaConfBaseException) as error:
-        raise _one_line(error) from None
+        raise _preset_for_another_learner(overrides, error) or _one_line(error) from None
+    # the learner is the algo group's, whose schema the config has (algo.name=<other> is validate_config's error)
+    problem = preset_problem(cfg.preset, env=cfg.env.name, algo=learner_of(OmegaConf.get_type(cfg.algo)))
+    if problem is not None:
+        raise ConfigError(problem)
+    return cfg
 
 
 def check_overrides(overrides: Sequence[str], *, multirun: bool = False) -> None:

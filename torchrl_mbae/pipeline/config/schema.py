@@ -63,6 +63,19 @@ def _section(cls: type) -> Any:
 
 
 @dataclass
+class PresetConfig:
+    """The preset (``preset=<name>``, ``conf/preset/<name>.yaml``): the env and the learners it is for, which
+    composing checks."""
+
+    # its file's name; none: no preset, the schema's, the learner's and the env's defaults alone
+    name: str = key("none")
+    # the env it is for (null: any)
+    env: Optional[str] = key(None)
+    # the learners it is for (null: any)
+    algos: Optional[List[str]] = key(None, optional=True)
+
+
+@dataclass
 class EnvConfig:
     """The environment (each ``conf/env/<name>.yaml`` fills it in; see docs/environments.md)."""
 
@@ -322,6 +335,7 @@ class TrainConfig:
     progress_bar: bool = key(True)
     # torch intra-op threads; small nets run fastest on one thread
     num_threads: int = key(1, POSITIVE_INT)
+    preset: PresetConfig = _section(PresetConfig)
     env: EnvConfig = _section(EnvConfig)
     algo: AlgoConfig = _section(AlgoConfig)
     exploration: ExplorationConfig = _section(ExplorationConfig)

@@ -1,6 +1,6 @@
 # @package _global_
 # The reference code's CACLA settings on the Membrane move-to-target task, its CACLA baseline's file as
-# a preset: `python train.py '~env_algo' +experiment=membrane_target_reference_cacla mbae.enabled=false`.
+# a preset: `python train.py preset=membrane_target_reference_cacla mbae.enabled=false`.
 # Each value names the key of FracturedPlane/SMBAE's
 # settings/openAIGym/Membrane/MoveToTarget/CACLA/MoveToTarget.json (data folder "Normal") it comes from,
 # or says what that code did where the file leaves the key out (docs/reference/membrane_target_settings.md
@@ -12,6 +12,10 @@
 defaults:
   - override /env: membrane_target
   - _self_
+preset:
+  name: membrane_target_reference_cacla
+  env: membrane_target
+  algos: [cacla]
 algo:
   gamma: 0.95                  # discount_factor
   std: 0.5                     # exploration_rate (of the action half-range; action_bounds ±1)

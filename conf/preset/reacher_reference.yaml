@@ -1,6 +1,6 @@
 # @package _global_
 # The reference code's CACLA + MBAE settings on Reacher:
-#   python train.py +experiment=reacher_reference   (mbae.enabled=false: its CACLA arm, which differs in MBAE alone)
+#   python train.py preset=reacher_reference   (mbae.enabled=false: its CACLA arm, which differs in MBAE alone)
 # Facts from FracturedPlane/SMBAE settings/openAIGym/Reacher2D/CACLA/SMBAE_GAN.json (docs/reference/reacher_settings.md); each comment names
 # the original key. reference_mbae_scheme.yaml holds the values every MBAE
 # file shares. The original ran Roboschool's Reacher-v1 (256-step episodes); this env keeps
@@ -9,6 +9,10 @@ defaults:
   - reference_mbae_scheme
   - override /env: reacher
   - _self_
+preset:
+  name: reacher_reference
+  env: reacher
+  algos: [cacla]
 algo:
   gamma: 0.95                  # discount_factor
   std: 0.15                    # exploration_rate, the Gaussian std per action half-range

@@ -1,6 +1,6 @@
 # @package _global_
 # The reference code's CACLA + MBAE settings on the 2D biped:
-#   python train.py +experiment=biped2d_reference   (mbae.enabled=false: its CACLA arm, which differs in MBAE alone)
+#   python train.py preset=biped2d_reference   (mbae.enabled=false: its CACLA arm, which differs in MBAE alone)
 # Facts from FracturedPlane/SMBAE settings/biped2dImitation/CACLA/SMBAE_GAN.json (docs/reference/biped2d_settings.md); each comment names
 # the original key. reference_mbae_scheme.yaml holds the values every MBAE
 # file shares. The original ran the authors' own simulator (80-D state, 7-D action, 512-step episodes),
@@ -9,6 +9,10 @@ defaults:
   - reference_mbae_scheme
   - override /env: biped2d
   - _self_
+preset:
+  name: biped2d_reference
+  env: biped2d
+  algos: [cacla]
 algo:
   gamma: 0.95                  # discount_factor
   std: 0.15                    # exploration_rate, the Gaussian std per action half-range

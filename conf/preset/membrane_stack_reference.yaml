@@ -1,6 +1,6 @@
 # @package _global_
 # The reference code's CACLA + MBAE settings on the Membrane stack task:
-#   python train.py +experiment=membrane_stack_reference   (mbae.enabled=false: its CACLA arm, which differs in MBAE alone)
+#   python train.py preset=membrane_stack_reference   (mbae.enabled=false: its CACLA arm, which differs in MBAE alone)
 # Facts from FracturedPlane/SMBAE settings/openAIGym/Membrane/Stack/CACLA/SMBAE_GAN_Worked.json (docs/reference/membrane_stack_settings.md); each comment names
 # the original key. reference_mbae_scheme.yaml holds the values every MBAE
 # file shares. The original ran robotic-drl's Box2D task, which envs/membrane/ models.
@@ -8,6 +8,10 @@ defaults:
   - reference_mbae_scheme
   - override /env: membrane_stack
   - _self_
+preset:
+  name: membrane_stack_reference
+  env: membrane_stack
+  algos: [cacla]
 algo:
   gamma: 0.975                 # discount_factor
   std: 0.2                     # exploration_rate, the Gaussian std per action half-range

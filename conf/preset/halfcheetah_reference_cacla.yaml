@@ -1,6 +1,6 @@
 # @package _global_
 # The reference code's CACLA settings on HalfCheetah, its CACLA baseline's file as a preset:
-# `python train.py '~env_algo' +experiment=halfcheetah_reference_cacla mbae.enabled=false`. Each value
+# `python train.py preset=halfcheetah_reference_cacla mbae.enabled=false`. Each value
 # names the key of FracturedPlane/SMBAE's settings/openAIGym/HalfCheeta2D/CACLA/RoboschoolHalfCheetah-v1.json
 # (data folder "Normal") it comes from, or says what that code did where the file leaves the key out
 # (docs/reference/halfcheetah_settings.md lists both files; halfcheetah_reference.yaml is the MBAE file,
@@ -15,6 +15,10 @@
 defaults:
   - override /env: halfcheetah
   - _self_
+preset:
+  name: halfcheetah_reference_cacla
+  env: halfcheetah
+  algos: [cacla]
 algo:
   gamma: 0.95                  # discount_factor
   std: 0.5                     # exploration_rate (of the action half-range)

@@ -1,6 +1,6 @@
 # @package _global_
 # The reference code's CACLA settings on the 2D biped, its CACLA baseline's file as a preset:
-# `python train.py '~env_algo' +experiment=biped2d_reference_cacla mbae.enabled=false`. Each value names
+# `python train.py preset=biped2d_reference_cacla mbae.enabled=false`. Each value names
 # the key of FracturedPlane/SMBAE's settings/biped2dImitation/CACLA/A_CACLA_PD.json it comes from, or says
 # what that code did where the file leaves the key out (docs/reference/biped2d_settings.md lists both
 # biped files; biped2d_reference.yaml is the MBAE file, SMBAE_GAN.json). The file trains no forward model
@@ -12,6 +12,10 @@
 defaults:
   - override /env: biped2d
   - _self_
+preset:
+  name: biped2d_reference_cacla
+  env: biped2d
+  algos: [cacla]
 algo:
   gamma: 0.95                  # discount_factor
   std: 0.15                    # exploration_rate (of the action half-range)

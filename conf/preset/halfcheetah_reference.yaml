@@ -1,6 +1,6 @@
 # @package _global_
 # The reference code's CACLA + MBAE settings on HalfCheetah:
-#   python train.py +experiment=halfcheetah_reference   (mbae.enabled=false: its CACLA arm, which differs in MBAE alone)
+#   python train.py preset=halfcheetah_reference   (mbae.enabled=false: its CACLA arm, which differs in MBAE alone)
 # Facts from FracturedPlane/SMBAE settings/openAIGym/HalfCheeta2D/CACLA/SMBAE_GAN.json (docs/reference/halfcheetah_settings.md); each comment names
 # the original key. reference_mbae_scheme.yaml holds the values every MBAE
 # file shares. The original ran Roboschool's HalfCheetah-v1 (512-step episodes); this env keeps
@@ -10,6 +10,10 @@ defaults:
   - reference_mbae_scheme
   - override /env: halfcheetah
   - _self_
+preset:
+  name: halfcheetah_reference
+  env: halfcheetah
+  algos: [cacla]
 algo:
   gamma: 0.95                  # discount_factor
   std: 0.5                     # exploration_rate, the Gaussian std per action half-range

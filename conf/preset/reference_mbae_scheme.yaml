@@ -3,6 +3,9 @@
 # choices that are the same in all of FracturedPlane/SMBAE's MBAE settings files. Each preset
 # composes this file first and then sets its own file's values (γ, the std, τ's schedule, p, the
 # networks, ...). Not meant to be used alone: it sets no env and no schedule lengths.
+preset:
+  name: reference_mbae_scheme
+  algos: [cacla]
 algo:
   # A_CACLA.trainActor weights the δ > 0 rows by δ / (1 − γ) where a file has dont_use_advantage: false
   # (every MBAE file but the biped's); its normalize_advantage: true is never read, so it stays off

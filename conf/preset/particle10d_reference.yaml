@@ -1,6 +1,6 @@
 # @package _global_
 # The reference code's CACLA + MBAE settings on the 10-D particle world:
-# `python train.py +experiment=particle10d_reference` (the paper's own CACLA file, which differs in more
+# `python train.py preset=particle10d_reference` (the paper's own CACLA file, which differs in more
 # than MBAE, is particle10d_reference_cacla.yaml). Each value names the key of FracturedPlane/SMBAE's
 # settings/particleSim/CACLA/10D/SMBAE_GAN_10D.json it comes from (all of them:
 # docs/reference/particle10d_settings.md); reference_mbae_scheme.yaml holds the values every
@@ -9,6 +9,10 @@
 defaults:
   - reference_mbae_scheme
   - _self_
+preset:
+  name: particle10d_reference
+  env: particle
+  algos: [cacla]
 algo:
   gamma: 0.8                   # discount_factor
   std: 0.1                     # exploration_rate (of the action half-range; action_bounds ±1)

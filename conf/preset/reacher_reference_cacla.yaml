@@ -1,6 +1,6 @@
 # @package _global_
 # The reference code's CACLA settings on Reacher, its CACLA baseline's file as a preset:
-# `python train.py '~env_algo' +experiment=reacher_reference_cacla mbae.enabled=false`. Each value names
+# `python train.py preset=reacher_reference_cacla mbae.enabled=false`. Each value names
 # the key of FracturedPlane/SMBAE's settings/openAIGym/Reacher2D/CACLA/CACLA_RoboSchoolReacher-v1.json it
 # comes from, or says what that code did where the file leaves the key out
 # (docs/reference/reacher_settings.md lists both files; reacher_reference.yaml is the MBAE file,
@@ -13,6 +13,10 @@
 defaults:
   - override /env: reacher
   - _self_
+preset:
+  name: reacher_reference_cacla
+  env: reacher
+  algos: [cacla]
 algo:
   gamma: 0.975                 # discount_factor
   std: 0.15                    # exploration_rate (of the action half-range)

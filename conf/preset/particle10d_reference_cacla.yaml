@@ -1,12 +1,16 @@
 # @package _global_
 # The reference code's CACLA settings on the 10-D particle world, the paper's own CACLA baseline:
-# `python train.py ~env_algo +experiment=particle10d_reference_cacla mbae.enabled=false`. Each value names
+# `python train.py preset=particle10d_reference_cacla mbae.enabled=false`. Each value names
 # the key of FracturedPlane/SMBAE's settings/particleSim/CACLA/A_CACLA_10D.json it comes from, or says
 # what that code did where the file leaves the key out (docs/reference/particle10d_settings.md lists
 # both particle files). The file also holds MBAE keys (model_based_action_omega: 0.2,
 # action_learning_rate: 0.2) that its run never used, since it trains no forward model
 # (train_forward_dynamics: false); they are set here for the arms that do train one, and the world model
 # and DYNA are the arm's, not the file's.
+preset:
+  name: particle10d_reference_cacla
+  env: particle
+  algos: [cacla]
 algo:
   gamma: 0.8                   # discount_factor
   std: 0.1                     # exploration_rate (of the action half-range; action_bounds ±1)

@@ -1,6 +1,6 @@
 # @package _global_
 # The reference code's CACLA settings on the Membrane stack task, its CACLA baseline's file as a preset:
-# `python train.py '~env_algo' +experiment=membrane_stack_reference_cacla mbae.enabled=false`. Each value
+# `python train.py preset=membrane_stack_reference_cacla mbae.enabled=false`. Each value
 # names the key of FracturedPlane/SMBAE's settings/openAIGym/Membrane/Stack/CACLA/Stack2.json (data folder
 # "Normal") it comes from, or says what that code did where the file leaves the key out
 # (docs/reference/membrane_stack_settings.md lists both files; membrane_stack_reference.yaml is the MBAE
@@ -11,6 +11,10 @@
 defaults:
   - override /env: membrane_stack
   - _self_
+preset:
+  name: membrane_stack_reference_cacla
+  env: membrane_stack
+  algos: [cacla]
 algo:
   gamma: 0.975                 # discount_factor
   std: 0.2                     # exploration_rate (of the action half-range)
