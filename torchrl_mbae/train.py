@@ -1,8 +1,9 @@
 """Train an agent from any directory: ``python -m torchrl_mbae.train env=membrane_target mbae.p=0.25``.
 
 The installed entry point ``torchrl-mbae-train`` and the repository's ``train.py`` run this. Every
-option is in the config (``--cfg job`` prints it, ``--help`` lists the groups); ``-m`` runs a sweep,
-which is resumable (:mod:`torchrl_mbae.pipeline.multirun`, docs/guide.md).
+option is in the config (``--cfg job`` prints it, ``--explain`` prints each value with the file it comes
+from, ``--help`` lists the groups and keys); ``-m`` runs a sweep, which is resumable
+(:mod:`torchrl_mbae.pipeline.multirun`, docs/guide.md).
 """
 from __future__ import annotations
 
@@ -88,6 +89,8 @@ def _arguments() -> argparse.ArgumentParser:
                   ("--config-dir", "-cd"), ("--experimental-rerun",)):
         parser.add_argument(*flags)
     parser.add_argument("--info", "-i", nargs="?", const="all")
+    # ours, not Hydra's: each value of the composed config with the file it comes from
+    parser.add_argument("--explain", action="store_true")
     parser.add_argument("overrides", nargs="*")
     return parser
 
@@ -148,6 +151,14 @@ def _main() -> None:
         if overrides != args.overrides:
             sys.argv = [sys.argv[0], *(arg for arg in sys.argv[1:] if arg not in args.overrides), *overrides]
             args.overrides = overrides
+    if args.explain:
+        from torchrl_mbae.pipeline.config.sources import explain_config
+
+        try:
+            print("\n".join(explain_config(args.overrides)))
+        except ConfigError as error:
+            sys.exit(f"config error: {error}")
+        return
     if not (args.help or args.hydra_help or args.info or args.shell_completion):
         try:
             check_overrides(args.overrides, multirun=args.multirun)

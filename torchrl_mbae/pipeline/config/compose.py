@@ -5,8 +5,9 @@ one line naming the key, the value and what is allowed (a :class:`ConfigError`).
 """
 from __future__ import annotations
 
+import contextlib
 import importlib.resources
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import fields, is_dataclass
 from pathlib import Path
 
@@ -24,7 +25,7 @@ from torchrl_mbae.pipeline.config.presets import preset_problem, renamed_overrid
 from torchrl_mbae.pipeline.config.resolvers import register_resolvers
 from torchrl_mbae.pipeline.config.schema import register_schema, section_schema
 
-__all__ = ["CONFIG_DIR", "compose_config", "check_overrides"]
+__all__ = ["CONFIG_DIR", "compose_config", "check_overrides", "hydra_initialized"]
 
 
 def _config_dir() -> Path:
@@ -107,10 +108,18 @@ def _one_line(error: Exception) -> ConfigError:
     return ConfigError(" ".join(line.strip() for line in str(message).splitlines() if line.strip()))
 
 
-def _compose(overrides: Sequence[str]) -> DictConfig:
+@contextlib.contextmanager
+def hydra_initialized() -> Iterator[None]:
+    """Hydra initialised on ``conf/`` for the block, unless it is already (under ``train.py``'s ``hydra.main``)."""
     if GlobalHydra.instance().is_initialized():
-        return compose(config_name="config", overrides=list(overrides))
+        yield
+        return
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base=None):
+        yield
+
+
+def _compose(overrides: Sequence[str]) -> DictConfig:
+    with hydra_initialized():
         return compose(config_name="config", overrides=list(overrides))
 
 
