@@ -1,12 +1,16 @@
 """The training config: its schema, its checks and its composition, importing nothing heavier than Hydra.
 
-- :mod:`.schema`: one dataclass per section, with each key's default, why and rule (:mod:`.rules`); the
-  allowed choices are :mod:`torchrl_mbae.choices`'s.
-- :mod:`.checks`: :func:`validate_config`, what a schema cannot say (rules between keys, paths, packages).
+- :mod:`.schema`: one dataclass per section, with each key's default, why and rule (:mod:`.rules`);
+  :mod:`.learners`, the algo section's, one per learner. The allowed choices are
+  :mod:`torchrl_mbae.choices`'s.
+- :mod:`.checks`: :func:`validate_config`, each value against its rule and what a schema cannot say
+  (rules between keys, paths, packages); :mod:`.preflight`, the machine a config names (its device,
+  its serial port).
 - :mod:`.compose`: :func:`compose_config`, the Hydra config of command-line style overrides, each bad one
-  a one-line :class:`ConfigError`; :mod:`.resolvers`, the resolvers ``conf/`` uses.
-- :mod:`.preflight`: checks of the machine a config names (its device, its serial port).
-- :mod:`.help`: ``python train.py --help``.
+  a one-line :class:`ConfigError`; :mod:`.presets`, what a preset is for; :mod:`.resolvers`, the
+  resolvers ``conf/`` uses.
+- :mod:`.sources`: where each value comes from (``python train.py --explain``); :mod:`.help`,
+  ``python train.py --help``.
 
 Examples:
     >>> from torchrl_mbae.pipeline.config import compose_config, validate_config
