@@ -256,6 +256,10 @@ def main() -> None:
           f"{summary['bit_flips_refused']}/{summary['bit_flips']} flipped checkpoints refused; "
           f"{summary['logged_runs']} runs with the transition log, {summary['logged_frames_off']} of them with "
           f"frames lost or doubled; {args.results}")
+    if args.faults and not hits:
+        # a soak that hit nothing tests nothing: the faults' moments come from the reference run's duration
+        sys.exit(f"no fault landed during training: the reference run took {train_seconds:.0f} s, longer than the "
+                 "runs that followed (a paused or loaded machine); run the soak again")
 
 
 if __name__ == "__main__":
