@@ -59,18 +59,6 @@ def group_options(group: str) -> list[str]:
         (["logger.backend=mlflow"], "logger.backend='mlflow' is invalid: must be one of csv, tensorboard, wandb"),
         (["eval.episodes=4", "eval.num_envs=8"], "eval.num_envs=8 is invalid: must not exceed eval.episodes=4"),
         (["env.backend=gym"], "env.id is missing: env.backend=gym needs a gymnasium id (env 'particle')"),
-        # each learner has its own algo keys: another learner's is an error, not ignored
-        (["algo.policy_noise=0.3"],
-         "algo.policy_noise is a key of algo=td3, not of algo=cacla, which has name, gamma, loss_function, std, "
-         "learn_std, weighting, var_beta, normalize_advantage, exploratory_only, balance_row_groups, target_update, "
-         "target_update_interval, tau"),
-        (["algo=cacla_on_policy", "preset=none", "algo.tau=0.1"],
-         "algo.tau is a key of algo=cacla and algo=sac and algo=td3, not of algo=cacla_on_policy, which has name, "
-         "gamma, loss_function, std, learn_std, weighting, var_beta, normalize_advantage, exploratory_only, "
-         "balance_row_groups, gae_lambda, num_epochs"),
-        (["algo=sac", "preset=none", "algo.std=abc"],
-         "algo.std is a key of algo=cacla and algo=cacla_on_policy and algo=ppo and algo=td3, not of algo=sac, which "
-         "has name, gamma, loss_function, tau, alpha_init"),
         (["algo=td3", "preset=none", "algo.std=abc"], "algo.std='abc' is invalid: must be a number"),
         (["algo.name=td3"], "algo.name='td3' is invalid: algo=cacla chose the learner: choose it with algo=td3"),
         (["algo.weighting=none", "algo.normalize_advantage=true"],
@@ -82,6 +70,21 @@ def test_each_bad_key_or_value_is_one_exact_line(overrides, message):
     with pytest.raises(ConfigError) as error:
         validate_config(compose_config(overrides))
     assert str(error.value) == message
+
+
+@pytest.mark.parametrize("overrides, owners, learner", [
+    (["algo.policy_noise=0.3"], "algo=td3", "cacla"),
+    (["algo=cacla_on_policy", "preset=none", "algo.tau=0.1"], "algo=cacla and algo=sac and algo=td3", "cacla_on_policy"),
+    (["algo=sac", "preset=none", "algo.std=abc"], "algo=cacla and algo=cacla_on_policy and algo=ppo and algo=td3",
+     "sac"),
+])
+def test_a_key_of_another_learner_is_one_line_naming_the_key_and_the_learner(overrides, owners, learner):
+    """Each learner has its own algo keys: another learner's is an error, not ignored."""
+    key = overrides[-1].split("=")[0]
+    keys = ", ".join(schema_field.name for schema_field in fields(ALGO_SCHEMAS[learner]))
+    with pytest.raises(ConfigError) as error:
+        compose_config(overrides)
+    assert str(error.value) == f"{key} is a key of {owners}, not of algo={learner}, which has {keys}"
 
 
 def test_every_range_rejects_non_finite_numbers():
