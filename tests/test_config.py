@@ -35,8 +35,13 @@ def group_options(group: str) -> list[str]:
          "preset, env, algo, exploration, mbae, world_model, dyna, collector, replay_buffer, optim, network, eval, checkpoint, "
          "logger, guard"),
         (["+mbae.q=1"], "mbae.q is not a config key: the mbae section has enabled, p, action_lr_init, action_lr_end, "
-         "annealing_num_steps, schedule, temperature_exponent, temperature_min, normalize, random_length, "
-         "num_samples, start_from, step_scale, use_reward_model, value_use_target, exploring_only, compile"),
+         "annealing_num_steps, schedule, max_step, normalize, random_length, "
+         "num_samples, start_from, step_scale, use_reward_model, value_use_target, gated, compile"),
+        (["mbae.exploring_only=true"], "mbae.exploring_only is now mbae.gated"),
+        (["algo.exploratory_only=true"], "algo.exploratory_only is now algo.actor_exploratory_only"),
+        (["mbae.temperature_min=0.3"], "mbae.temperature_min is now exploration.temperature_min (mbae.schedule=temperature "
+         "follows the exploration section's τ)"),
+        (["mbae.max_step=0"], "mbae.max_step=0.0 is invalid: must be a finite positive number"),
         (["env.kwargs.foo=1"], "env.kwargs.foo is not set in the config: add it with +env.kwargs.foo=..."),
         (["collector.total_frames=abc"], "collector.total_frames='abc' is invalid: must be an integer"),
         (["collector.total_frames=1.5"], "collector.total_frames=1.5 is invalid: must be an integer"),
@@ -193,7 +198,7 @@ def test_help_explains_every_key():
     assert len(keys) > 100
     # each with its type, default, allowed values and why
     assert ("mbae.p (float, default 0.25; a finite number in [0, 1]): the probability, per action (of the exploring "
-            "ones with exploring_only), that MBAE moves it") in keys
+            "ones with gated), that MBAE moves it") in keys
     assert not [line for line in keys if not re.match(r"^\S+ \(.*?\): \S", line)], "a key without its why"
     # each learner's own algo keys, with its own defaults, after its heading
     blocks = result.stdout.split("\n[")

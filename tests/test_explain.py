@@ -34,7 +34,7 @@ def test_train_py_explain_names_the_file_of_each_value(tmp_path):
         "eval.episodes: 50  # conf/env/particle.yaml",
         "mbae.enabled: true  # conf/mbae/on.yaml",
         "collector.total_frames: 300000  # torchrl_mbae/pipeline/config/schema.py (CollectorConfig)",
-        "mbae.temperature_min: 0.35  # conf/preset/reference_mbae_scheme.yaml, ${exploration.temperature_min}",
+        "mbae.annealing_num_steps: 500000  # conf/preset/reference_mbae_scheme.yaml, ${exploration.annealing_num_steps}",
     ):
         assert line in lines
     # nothing was written: it only composes

@@ -15,14 +15,14 @@ REPO = Path(__file__).resolve().parents[1]
 # setting measured there (docs/reference/particle10d_settings.md, the MBAE file's column)
 DEFAULT = {
     "preset.name": "particle10d_reference", "env.name": "particle", "env.n_dims": 10, "env.state_bounds": [-8.0, 8.0],
-    "algo.name": "cacla", "algo.gamma": 0.8, "algo.std": 0.1, "algo.weighting": "td", "algo.exploratory_only": True,
+    "algo.name": "cacla", "algo.gamma": 0.8, "algo.std": 0.1, "algo.weighting": "td", "algo.actor_exploratory_only": True,
     "algo.target_update": "hard", "algo.target_update_interval": 500,
     "exploration.gate": "temperature", "exploration.schedule": "log", "exploration.temperature_exponent": 3.0,
     "exploration.temperature_min": 0.35, "exploration.annealing_num_steps": 500_000,
     "mbae.enabled": True, "mbae.p": 0.25, "mbae.schedule": "temperature", "mbae.action_lr_init": 1.0,
-    "mbae.start_from": "mean", "mbae.step_scale": "policy_std", "mbae.exploring_only": True,
+    "mbae.start_from": "mean", "mbae.step_scale": "policy_std", "mbae.gated": True,
     "mbae.value_use_target": True, "mbae.use_reward_model": True, "mbae.random_length": True,
-    "mbae.temperature_exponent": 3.0, "mbae.temperature_min": 0.35, "mbae.annealing_num_steps": 500_000,
+    "mbae.annealing_num_steps": 500_000,
     "world_model.type": "gan", "world_model.lr": 1.0e-3, "dyna.every": 5, "dyna.lr": 1.0e-4,
     "replay_buffer.size": 10_000, "replay_buffer.batch_size": 32, "replay_buffer.reward_bounds": [-5.0, 5.0],
     "replay_buffer.reward_discount_scale": True, "optim.actor_lr": 1.0e-4, "optim.value_lr": 1.0e-3,

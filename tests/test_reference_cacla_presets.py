@@ -26,7 +26,7 @@ EXPECTED = {
         "exploration.schedule": "inverse_log", "exploration.initial_temperature": 1.25,
         "exploration.round_frames": 1000, "exploration.temperature_min": 0.35, "mbae.p": 0.2,
         "mbae.schedule": "linear", "mbae.action_lr_init": 0.2, "mbae.action_lr_end": 0.2, "mbae.step_scale": "range",
-        "world_model.lr": 1.0e-4, "world_model.reward_lr": 1.0e-4, "algo.exploratory_only": True,
+        "world_model.lr": 1.0e-4, "world_model.reward_lr": 1.0e-4, "algo.actor_exploratory_only": True,
     },
     "biped2d": {
         "env.name": "biped2d", "algo.gamma": 0.95, "algo.target_update_interval": 500, "algo.weighting": "none",
@@ -46,8 +46,8 @@ EXPECTED = {
         "env.name": "membrane_target", "algo.gamma": 0.95, "algo.std": 0.5, "algo.target_update_interval": 200,
         "exploration.schedule": "log", "exploration.temperature_exponent": 3.25, "exploration.temperature_min": 0.35,
         "exploration.annealing_num_steps": 640_000, "mbae.p": 0.25, "mbae.schedule": "temperature",
-        "mbae.action_lr_init": 1.0, "mbae.step_scale": "policy_std", "mbae.temperature_exponent": 3.25,
-        "mbae.temperature_min": 0.35, "mbae.value_use_target": False, "optim.value_lr": 2.0e-4,
+        "mbae.action_lr_init": 1.0, "mbae.step_scale": "policy_std",
+        "mbae.value_use_target": False, "optim.value_lr": 2.0e-4,
         "world_model.lr": 1.0e-3, "collector.total_frames": 640_000,
     },
     "membrane_stack": {
@@ -102,7 +102,7 @@ def test_preset_sets_its_files_values(task):
     for key, expected in EXPECTED[task].items():
         assert _value(cfg, key) == pytest.approx(expected), key
     # the reference code's MBAE: a branch of the exploring actions, behind its temperature gate
-    assert cfg.exploration.gate == "temperature" and cfg.mbae.exploring_only
+    assert cfg.exploration.gate == "temperature" and cfg.mbae.gated
     for arm in (["mbae.enabled=false"], ["mbae.enabled=true", "mbae.p=0"]):
         _composed(f"preset={task}_reference_cacla", *arm)
 

@@ -35,7 +35,7 @@ def agent_for(*overrides: str):
 
 
 def test_exploration_gate_and_mbae_on_the_exploring_rows():
-    agent = agent_for("exploration.gate=temperature", "mbae.exploring_only=true", "collector.total_frames=1000",
+    agent = agent_for("exploration.gate=temperature", "mbae.gated=true", "collector.total_frames=1000",
                       "collector.init_random_frames=500")
     assert isinstance(agent.gate, TemperatureGateModule) and agent.gate.schedule.annealing_num_steps == 1000
     assert agent.modules["gate"] is agent.gate
@@ -51,7 +51,7 @@ def test_by_the_schemas_defaults_every_action_explores_and_mbae_chooses_among_al
     assert agent.mbae.mask_key is None
 
 
-@pytest.mark.parametrize("key", ["algo.exploratory_only", "mbae.exploring_only"])
+@pytest.mark.parametrize("key", ["algo.actor_exploratory_only", "mbae.gated"])
 def test_the_exploratory_options_need_the_gate(key):
     with pytest.raises(ConfigError) as error:
         validate_config(compose_config(["preset=none", f"{key}=true"]))
@@ -108,13 +108,14 @@ def test_reward_bounds_scale_the_sampled_rewards_only(tmp_path):
 def test_preset_values_and_arms():
     cfg = compose_config([PRESET])
     validate_config(cfg)
-    assert (cfg.algo.gamma, cfg.algo.std, cfg.algo.weighting, cfg.algo.exploratory_only) == (0.8, 0.1, "td", True)
+    assert (cfg.algo.gamma, cfg.algo.std, cfg.algo.weighting, cfg.algo.actor_exploratory_only) == (0.8, 0.1, "td", True)
     assert (cfg.exploration.gate, cfg.exploration.temperature_exponent, cfg.exploration.temperature_min) == (
         "temperature", 3.0, 0.35)
-    assert (cfg.mbae.p, cfg.mbae.start_from, cfg.mbae.schedule, cfg.mbae.exploring_only) == (0.25, "mean", "temperature", True)
-    # MBAE's step anneals with the gate's temperature
-    for key in ("temperature_exponent", "temperature_min", "annealing_num_steps"):
-        assert cfg.mbae[key] == cfg.exploration[key]
+    assert (cfg.mbae.p, cfg.mbae.start_from, cfg.mbae.schedule, cfg.mbae.gated) == (0.25, "mean", "temperature", True)
+    # MBAE's step anneals with the gate's temperature: one schedule object
+    agent = make_agent(cfg, make_env(cfg.env))
+    assert agent.mbae.temperature_schedule is agent.gate.schedule
+    assert (agent.gate.schedule.kind, agent.gate.schedule.annealing_num_steps) == ("log", 500_000)
     assert (cfg.replay_buffer.size, cfg.replay_buffer.batch_size, cfg.algo.target_update_interval) == (10_000, 32, 500)
     assert (cfg.dyna.lr, list(cfg.env.state_bounds), list(cfg.replay_buffer.reward_bounds)) == (1e-4, [-8, 8], [-5, 5])
     assert list(cfg.network.actor_hidden) == [128, 64, 32] and list(cfg.network.value_hidden) == [128, 64, 32, 16]
@@ -145,10 +146,8 @@ def test_every_env_preset_runs_the_shared_scheme_and_its_cacla_arm_differs_in_mb
     resolved = functools.partial(OmegaConf.to_container, resolve=True)
     mbae_arm = resolved(compose_config([f"preset={env}_reference"]))
     assert mbae_arm["env"]["name"] == env
-    assert (mbae_arm["exploration"]["gate"], mbae_arm["mbae"]["exploring_only"], mbae_arm["algo"]["exploratory_only"],
+    assert (mbae_arm["exploration"]["gate"], mbae_arm["mbae"]["gated"], mbae_arm["algo"]["actor_exploratory_only"],
             mbae_arm["mbae"]["start_from"], mbae_arm["replay_buffer"]["batch_size"]) == ("temperature", True, True, "mean", 32)
-    # MBAE's step anneals with the exploration temperature it shares
-    assert mbae_arm["mbae"]["temperature_min"] == mbae_arm["exploration"]["temperature_min"]
     # the group choice, not only a value override, turns MBAE off: no preset may set mbae.enabled
     cacla_arm = resolved(compose_config([f"preset={env}_reference", "mbae=off"]))
     assert cacla_arm["mbae"]["enabled"] is False
@@ -185,3 +184,10 @@ def test_mbae_on_the_target_critic_leaves_its_parameters_to_the_loss_in_checkpoi
     before = {key: value.clone() for key, value in target.state_dict().items()}
     mbae.load_state_dict({**state, **moved})  # one that has them loads them
     assert all(torch.equal(value, before[key] + 1.0) for key, value in target.state_dict().items())
+
+
+def test_the_step_s_trust_region_and_the_critic_options_reach_the_components():
+    agent = agent_for("mbae.max_step=0.5", "algo.balance_row_groups=true", "algo.decoupled_scoring=true")
+    loss = agent.loss_steps["cacla"].loss
+    assert agent.mbae.max_step == 0.5 and loss.balance_row_groups and loss.decoupled_scoring
+    assert agent_for().mbae.max_step is None

@@ -26,7 +26,7 @@ algo:
   weighting: none
   # only_use_exp_actions_for_poli_updates: true; A_CACLA.trainActor keeps only the exploring rows
   # (exp_actions != 0) whatever the key says: its test of the key is commented out
-  exploratory_only: true
+  actor_exploratory_only: true
 exploration:
   gate: temperature            # with probability τ the Gaussian sample, else the policy mean
   # annealing_schedule: false: trainModel.py then runs τ = initial_temperature / ln(round + 2), one round
@@ -38,7 +38,7 @@ exploration:
   temperature_min: 0.25        # min_epsilon
 mbae:
   p: 0.3                       # model_based_action_omega (of the exploring actions)
-  exploring_only: true         # the reference code's MBAE is a branch of its exploring actions
+  gated: true                  # the reference code's MBAE is a branch of its exploring actions
   start_from: mean             # use_random_actions_for_MBAE: false (the step starts at the mean)
   # anneal_mbae: false and use_std_avg_as_mbae_learning_rate is not set: a constant step of
   # action_learning_rate in units of the action half-range
@@ -47,8 +47,6 @@ mbae:
   action_lr_end: 1.5
   step_scale: range
   # the reference code's MBAE τ is the exploration's (read with mbae.schedule=temperature only)
-  temperature_exponent: ${exploration.temperature_exponent}
-  temperature_min: ${exploration.temperature_min}
   annealing_num_steps: ${exploration.annealing_num_steps}
   normalize: std               # action_grads / np.std(action_grads), the same code for every file
   random_length: true          # randomize_MBAE_action_length

@@ -25,7 +25,7 @@ algo:
   weighting: td
   # only_use_exp_actions_for_poli_updates: true; A_CACLA.trainActor keeps only the exploring rows
   # (exp_actions != 0) whatever the key says: its test of the key is commented out
-  exploratory_only: true
+  actor_exploratory_only: true
 exploration:
   gate: temperature            # with probability τ the Gaussian sample, else the policy mean
   # annealing_schedule: log: τ = (1 − ln(1 + round / rounds))^initial_temperature, clamped to
@@ -36,7 +36,7 @@ exploration:
   annealing_num_steps: 1_280_000  # rounds · epochs · max_epoch_length = 1000 · 5 · 256
 mbae:
   p: 0.5                       # model_based_action_omega (of the exploring actions)
-  exploring_only: true         # the reference code's MBAE is a branch of its exploring actions
+  gated: true                  # the reference code's MBAE is a branch of its exploring actions
   start_from: mean             # use_random_actions_for_MBAE: false (the step starts at the mean)
   # anneal_mbae is not set and use_std_avg_as_mbae_learning_rate: true: a constant step of the policy's
   # mean std (action_learning_rate: 0.5 is then never read), σ · |N(0,1)| · g/std(g)
@@ -45,8 +45,6 @@ mbae:
   action_lr_end: 1.0
   step_scale: policy_std
   # the reference code's MBAE τ is the exploration's (read with mbae.schedule=temperature only)
-  temperature_exponent: ${exploration.temperature_exponent}
-  temperature_min: ${exploration.temperature_min}
   annealing_num_steps: ${exploration.annealing_num_steps}
   normalize: std               # action_grads / np.std(action_grads), the same code for every file
   random_length: true          # randomize_MBAE_action_length

@@ -20,7 +20,7 @@ algo:
   weighting: td
   # only_use_exp_actions_for_poli_updates is not set, but A_CACLA.trainActor never reads it (its test sits
   # in a string literal): the greedy rows never train the actor, whatever a file says
-  exploratory_only: true
+  actor_exploratory_only: true
 exploration:
   gate: temperature            # with probability τ the Gaussian sample, else the policy mean
   # annealing_schedule is not set: τ = initial_temperature / ln(round + 2), one round = 10 epochs of one
@@ -31,7 +31,7 @@ exploration:
   temperature_min: 0.35        # min_epsilon
 mbae:
   p: 0.2                       # model_based_action_omega (of the exploring actions)
-  exploring_only: true         # the reference code's MBAE is a branch of its exploring actions
+  gated: true                  # the reference code's MBAE is a branch of its exploring actions
   start_from: mean             # use_random_actions_for_MBAE is not set: the step starts at the mean
   # anneal_mbae and use_std_avg_as_mbae_learning_rate are not set: a constant step of
   # action_learning_rate in units of the action half-range

@@ -10,15 +10,13 @@ algo:
   # A_CACLA.trainActor weights the δ > 0 rows by δ / (1 − γ) where a file has dont_use_advantage: false
   # (every MBAE file but the biped's); its normalize_advantage: true is never read, so it stays off
   weighting: td
-  exploratory_only: true       # only_use_exp_actions_for_poli_updates
+  actor_exploratory_only: true # only_use_exp_actions_for_poli_updates
   target_update: hard          # steps_until_target_network_update (the interval is per env)
 exploration:
   gate: temperature            # exploration: with probability τ (epsilon · p), else the policy mean
 mbae:
-  exploring_only: true         # MBAE is a branch of the exploring actions only
+  gated: true                  # MBAE is a branch of the exploring actions only
   start_from: mean             # use_random_actions_for_MBAE: false (the step starts at the mean)
-  temperature_exponent: ${exploration.temperature_exponent}
-  temperature_min: ${exploration.temperature_min}
   annealing_num_steps: ${exploration.annealing_num_steps}
   normalize: std               # action_grads / np.std(action_grads)
   random_length: true          # randomize_MBAE_action_length

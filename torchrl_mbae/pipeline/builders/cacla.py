@@ -66,7 +66,7 @@ def make_cacla_agent(cfg: DictConfig, env: EnvBase) -> Agent:
         loss_function=cfg.algo.loss_function,
         var_beta=cfg.algo.var_beta,
         normalize_advantage=cfg.algo.normalize_advantage,
-        exploratory_only=cfg.algo.exploratory_only,
+        exploratory_only=cfg.algo.actor_exploratory_only,
         balance_row_groups=cfg.algo.balance_row_groups,
         decoupled_scoring=cfg.algo.decoupled_scoring,
         delay_value=not on_policy,

@@ -175,6 +175,7 @@ def make_model_based_parts(
         normalize=mbae_cfg.normalize,
         random_length=mbae_cfg.random_length,
         num_samples=mbae_cfg.num_samples,
+        max_step=mbae_cfg.max_step,
         start_from=mbae_cfg.start_from,
         reward_model=reward_model,
         gamma=cfg.algo.gamma,
@@ -184,7 +185,7 @@ def make_model_based_parts(
         temperature_schedule=(temperature_schedule or make_temperature_schedule(cfg))
         if mbae_cfg.schedule == "temperature" else None,
         # only the rows the exploration gate let explore (the reference's ω of the exploring actions)
-        mask_key="exploratory" if mbae_cfg.exploring_only else None,
+        mask_key="exploratory" if mbae_cfg.gated else None,
         use_compile=mbae_cfg.compile,
     )
     modules["mbae"] = mbae

@@ -124,9 +124,9 @@ def validate_config(cfg: DictConfig) -> None:
     if cfg.algo.get("normalize_advantage") and cfg.algo.weighting != "td":
         raise _fail("algo.normalize_advantage", True, f"needs algo.weighting='td', not {cfg.algo.weighting!r}")
     # the bool "exploratory" entry these read is written by the exploration gate
-    gated = (("algo.exploratory_only", cfg.algo.get("exploratory_only", False)),
-             ("mbae.exploring_only", cfg.mbae.exploring_only))
-    for name, value in gated:
+    needs_gate = (("algo.actor_exploratory_only", cfg.algo.get("actor_exploratory_only", False)),
+             ("mbae.gated", cfg.mbae.gated))
+    for name, value in needs_gate:
         if value and cfg.exploration.gate != "temperature":
             raise _fail(name, True, f"needs exploration.gate='temperature', not {cfg.exploration.gate!r}")
     for name, bounds in (("env.state_bounds", env.state_bounds), ("replay_buffer.reward_bounds", cfg.replay_buffer.reward_bounds)):

@@ -21,7 +21,8 @@ from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBase
 
 from torchrl_mbae.pipeline.config.checks import ConfigError, validate_config
 from torchrl_mbae.pipeline.config.learners import learner_of, learners_with
-from torchrl_mbae.pipeline.config.presets import preset_problem, renamed_override
+from torchrl_mbae.pipeline.config.presets import preset_problem
+from torchrl_mbae.pipeline.config.renamed import renamed_override
 from torchrl_mbae.pipeline.config.resolvers import register_resolvers
 from torchrl_mbae.pipeline.config.schema import register_schema, section_schema
 

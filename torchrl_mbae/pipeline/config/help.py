@@ -71,7 +71,7 @@ def key_help(cls: type = TrainConfig, prefix: str = "", *, skip: tuple[str, ...]
 
     Examples:
         >>> next(line for line in key_help() if line.startswith("mbae.p "))
-        'mbae.p (float, default 0.25; a finite number in [0, 1]): the probability, per action (of the exploring ones with exploring_only), that MBAE moves it'
+        'mbae.p (float, default 0.25; a finite number in [0, 1]): the probability, per action (of the exploring ones with mbae.gated), that MBAE moves it'
         >>> lines = key_help()
         >>> lines[lines.index("[algo=td3] TD3 with TorchRL's TD3Loss; TorchRL's sota-implementations/td3/config.yaml.") + 1]
         "algo.std (float, default 0.1; a finite positive number): AdditiveGaussianModule's std, absolute (td3/utils.py's 0.1; the action bounds here are [-1, 1])"

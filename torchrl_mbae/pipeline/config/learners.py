@@ -58,7 +58,7 @@ class CACLALossConfig(GaussianActorConfig):
     # weighting=td only: δ divided by its batch std (the reference sets it, its A_CACLA never reads it)
     normalize_advantage: bool = key(False)
     # the actor trains only on the rows whose action explored (the reference's A_CACLA always does)
-    exploratory_only: bool = key(False)
+    actor_exploratory_only: bool = key(False)
     # MBAE's, the Gaussian and the greedy rows train the actor by their shares of the batch, not by how
     # many pass δ > 0 or how large their δ is: a critic optimistic about MBAE's actions cannot let them
     # dominate the actor's update (not in the reference)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from omegaconf import DictConfig
 
-__all__ = ["preset_problem", "renamed_override"]
+__all__ = ["preset_problem"]
 
 
 def preset_problem(preset: DictConfig, *, env: str, algo: str) -> str | None:
@@ -30,24 +30,4 @@ def preset_problem(preset: DictConfig, *, env: str, algo: str) -> str | None:
         algos = " or ".join(f"algo={name}" for name in preset.algos)
         return (f"preset={preset.name} is for {algos}, not algo={algo}: add preset=none for {algo}'s own defaults, "
                 f"or choose {algos}")
-    return None
-
-
-def renamed_override(override: str, *, presets: set[str]) -> str | None:
-    """What replaced ``override``, if it is a spelling of the configs before presets had a group, or ``None``.
-
-    Examples:
-        >>> renamed_override("~env_algo", presets={"none"})
-        "~env_algo is gone: an env's own learner settings are its preset, preset=<env>_default; preset=none drops them"
-        >>> renamed_override("+experiment=membrane_target_reference", presets={"membrane_target_reference"})
-        '+experiment=membrane_target_reference is now preset=membrane_target_reference'
-        >>> renamed_override("+experiment=smoke", presets={"none"}) is None
-        True
-    """
-    key, _, value = override.partition("=")
-    name = key.lstrip("+~")
-    if name == "env_algo":
-        return f"{override} is gone: an env's own learner settings are its preset, preset=<env>_default; preset=none drops them"
-    if name == "experiment" and value in presets:
-        return f"{override} is now preset={value}"
     return None

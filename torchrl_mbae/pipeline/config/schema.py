@@ -141,16 +141,17 @@ class MBAEConfig:
 
     # MBAE, its world and reward models and DYNA on (false: the learner alone; p=0 keeps the models and DYNA)
     enabled: bool = key(True)
-    # the probability, per action (of the exploring ones with exploring_only), that MBAE moves it
+    # the probability, per action (of the exploring ones with mbae.gated), that MBAE moves it
     p: float = key(0.25, UNIT)
-    # step size, annealed over annealing_num_steps frames (null: the whole run)
+    # step size, annealed linearly over annealing_num_steps frames (null: the whole run)
     action_lr_init: float = key(1.0, NON_NEGATIVE)
     action_lr_end: float = key(0.1, NON_NEGATIVE)
     annealing_num_steps: Optional[int] = key(None, POSITIVE_INT, optional=True)
-    # linear | temperature (the reference code's τ = clamp((1 - log(1 + k/K))^c, τ_min, 1))
+    # linear | temperature: action_lr_init · τ, with the exploration section's τ, the one the gate follows
+    # (the reference code's)
     schedule: str = key("linear", OneOf(MBAE_SCHEDULES))
-    temperature_exponent: float = key(3.0, POSITIVE)
-    temperature_min: float = key(0.35, UNIT)
+    # a trust region: each component of the step at most max_step units of its scale (null: unbounded)
+    max_step: Optional[float] = key(None, POSITIVE, optional=True)
     # how the action gradient is normalised
     normalize: str = key("std", OneOf(NORMALIZATIONS))
     # multiply the step by |N(0, 1)|, one per sample ("positive Gaussian noise on the length")
@@ -165,9 +166,9 @@ class MBAEConfig:
     use_reward_model: bool = key(False)
     # differentiate the target value network instead of the online one (a reference-code option)
     value_use_target: bool = key(False)
-    # choose only among the exploring actions (needs exploration.gate=temperature): p is then the share
-    # of the exploring actions that MBAE sets (the reference's model_based_action_omega)
-    exploring_only: bool = key(False)
+    # MBAE chooses only among the actions the exploration gate let explore (needs exploration.gate=temperature):
+    # p is then the share of the exploring actions that MBAE sets (the reference's model_based_action_omega)
+    gated: bool = key(False)
     # compute MBAE's step in one torch.compile'd graph (compiles for tens of seconds at the start;
     # TORCHINDUCTOR_CACHE_DIR keeps the result for later runs); see docs/results.md, Speed
     compile: bool = key(False)
