@@ -167,7 +167,7 @@ def pending_jobs(protocol: Protocol, out: Path, selection: dict[str, dict]) -> l
 
 def _command(protocol: Protocol, job: Job, runs: Path) -> list[str]:
     arm_dir = runs / job.setting / job.arm
-    return [sys.executable, "-m", "torchrl_mbae.train", "-m", *protocol.common, *protocol.settings[job.setting],
+    return [sys.executable, "-m", "torchrl_mbae.cli", "-m", *protocol.common, *protocol.settings[job.setting],
             *protocol.arms[job.arm], f"seed={job.seed}", "progress_bar=false", f"hydra.sweep.dir={arm_dir}",
             "hydra.sweep.subdir=seed_${seed}"]
 

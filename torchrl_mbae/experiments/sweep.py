@@ -3,7 +3,7 @@
 Hydra's basic sweeper takes the product of its sweeps, so arms that differ in several keys at once
 (``mbae=on,world_model=gan`` against ``mbae=off``) are one multirun each::
 
-    python -m torchrl_mbae.train -m <common overrides> <arm overrides> seed=<s0>,<s1>,... \\
+    python -m torchrl_mbae.cli -m <common overrides> <arm overrides> seed=<s0>,<s1>,... \\
         hydra.sweep.dir=<runs>/<arm> hydra.sweep.subdir=seed_${seed}
 
 Each run therefore lives in ``<runs>/<arm>/seed_<s>`` and, like any multirun job, is skipped when it
@@ -42,13 +42,13 @@ def parse_arm(text: str) -> tuple[str, list[str]]:
 
 
 def multirun_command(arm_dir: Path, overrides: list[str], seeds: list[int], *, jobs: int = 1) -> list[str]:
-    """The ``python -m torchrl_mbae.train -m`` command of one arm.
+    """The ``python -m torchrl_mbae.cli -m`` command of one arm.
 
     Examples:
         >>> multirun_command(Path("runs/cacla"), ["mbae=off"], [0, 1], jobs=2)[2:]
-        ['torchrl_mbae.train', '-m', 'mbae=off', 'seed=0,1', 'progress_bar=false', 'hydra.sweep.dir=runs/cacla', 'hydra.sweep.subdir=seed_${seed}', 'hydra/launcher=joblib', 'hydra.launcher.n_jobs=2']
+        ['torchrl_mbae.cli', '-m', 'mbae=off', 'seed=0,1', 'progress_bar=false', 'hydra.sweep.dir=runs/cacla', 'hydra.sweep.subdir=seed_${seed}', 'hydra/launcher=joblib', 'hydra.launcher.n_jobs=2']
     """
-    command = [sys.executable, "-m", "torchrl_mbae.train", "-m", *overrides, f"seed={','.join(map(str, seeds))}",
+    command = [sys.executable, "-m", "torchrl_mbae.cli", "-m", *overrides, f"seed={','.join(map(str, seeds))}",
                "progress_bar=false", f"hydra.sweep.dir={arm_dir}", "hydra.sweep.subdir=seed_${seed}"]
     if jobs > 1:
         command += ["hydra/launcher=joblib", f"hydra.launcher.n_jobs={jobs}"]

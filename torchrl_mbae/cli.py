@@ -1,4 +1,4 @@
-"""Train an agent from any directory: ``python -m torchrl_mbae.train env=membrane_target mbae.p=0.25``.
+"""Train an agent from any directory: ``python -m torchrl_mbae.cli env=membrane_target mbae.p=0.25``.
 
 The installed entry point ``torchrl-mbae-train`` and the repository's ``train.py`` run this. Every
 option is in the config (``--cfg job`` prints it, ``--explain`` prints each value with the file it comes
