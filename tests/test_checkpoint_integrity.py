@@ -161,6 +161,22 @@ def test_a_full_disk_while_logging_is_one_line_and_keeps_the_last_checkpoint(tmp
     assert load_checkpoint(tmp_path / "checkpoints" / "last.pt")["frames"] == 500
 
 
+def test_a_disk_too_small_for_the_checkpoints_is_refused_before_any_work(tmp_path, monkeypatch):
+    from torchrl_mbae.pipeline.config import preflight
+
+    usage = preflight.shutil.disk_usage(tmp_path)
+    monkeypatch.setattr(preflight.shutil, "disk_usage", lambda path: usage._replace(free=100_000))
+    with pytest.raises(ConfigError, match=rf"^replay_buffer.size=600 is invalid: the run needs about [\d.]+ KiB on "
+                                          rf"{tmp_path}, and 97.7 KiB are free \(at least \d+ bytes a row of particle\)$"):
+        Trainer(logged(1000, "replay_buffer.transition_log=false"), tmp_path)
+    with pytest.raises(ConfigError, match=r"^collector.total_frames=1000 is invalid: the run needs about"):
+        Trainer(logged(1000), tmp_path)
+    assert not (tmp_path / "checkpoints").exists()
+    # room enough: the same run starts
+    monkeypatch.setattr(preflight.shutil, "disk_usage", lambda path: usage._replace(free=10**9))
+    Trainer(logged(1000, "replay_buffer.transition_log=false"), tmp_path)
+
+
 def test_a_resume_with_no_frames_left_keeps_the_env_carrier(tmp_path):
     cfg = logged(500, "replay_buffer.transition_log=false")
     Trainer(cfg, tmp_path / "first").train()

@@ -25,6 +25,7 @@ from torchrl_mbae.pipeline.builders.common import make_replay_buffer
 from torchrl_mbae.pipeline.checkpoint import load_checkpoint, load_modules, save_checkpoint
 from torchrl_mbae.pipeline.collector import make_collector
 from torchrl_mbae.pipeline.config import CHECKPOINT_NAME, ConfigError, checkpoint_path, robot_port, validate_config
+from torchrl_mbae.pipeline.config.preflight import disk_space_problem
 from torchrl_mbae.pipeline.env import make_env, make_robot_lease, observation_norm_stats
 from torchrl_mbae.pipeline.evaluate import evaluate
 from torchrl_mbae.pipeline.guard import DivergenceError, DivergenceGuard
@@ -98,6 +99,7 @@ class Trainer:
         self.guard = DivergenceGuard(check_parameters_every=cfg.guard.check_params_every,
                                      collapse_updates=cfg.guard.collapse_updates)
         self.replay_buffer = make_replay_buffer(cfg)
+        self._check_disk_space()
         self.transition_log = TransitionLog(self.run_dir / "transitions") if cfg.replay_buffer.transition_log else None
         if self.transition_log is not None and len(self.transition_log) and resume is None:
             raise ConfigError(
@@ -128,6 +130,24 @@ class Trainer:
                     step.target_updater.init_()
         # a resumed run logs into its own run directory, its steps continuing from the checkpoint's
         self.logger = make_logger(cfg.logger, self.run_dir, config=OmegaConf.to_container(cfg, resolve=True))
+
+    def _check_disk_space(self) -> None:
+        """Refuses, in one line, a run whose checkpoints (and transition log) the run directory's disk cannot
+        hold: the replay rows a checkpoint saves (twice while one replaces the last), or every collected row
+        with the log on. A row counts the env's entries alone, so this is a lower bound."""
+        cfg = self.cfg
+        row = self.env.fake_tensordict().reshape(-1)[0]
+        row_bytes = sum(value.numel() * value.element_size() for value in row.values(True, True))
+        frames = cfg.collector.total_frames
+        rows = frames if cfg.replay_buffer.transition_log else 2 * min(cfg.replay_buffer.size, frames)
+        # what this run directory holds already is rewritten or continued, not added
+        written = sum(path.stat().st_size for folder in ("checkpoints", "transitions")
+                      for path in (self.run_dir / folder).glob("**/*") if path.is_file())
+        problem = disk_space_problem(self.run_dir, bytes_needed=rows * row_bytes - written)
+        if problem is not None:
+            key = "collector.total_frames" if cfg.replay_buffer.transition_log else "replay_buffer.size"
+            raise ConfigError(f"{key}={OmegaConf.select(cfg, key)} is invalid: the run {problem} (at least {row_bytes} "
+                              f"bytes a row of {cfg.env.name})")
 
     def _make_eval_env(self) -> TransformedEnv:
         cfg = self.cfg

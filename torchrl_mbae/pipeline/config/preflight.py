@@ -7,11 +7,13 @@ from __future__ import annotations
 
 import os
 import re
+import shutil
 import stat
 from pathlib import Path
 from urllib.parse import urlsplit
 
-__all__ = ["EMULATOR_PORT", "device_problem", "serial_port_problem", "available_memory", "env_kwargs_problem"]
+__all__ = ["EMULATOR_PORT", "device_problem", "serial_port_problem", "available_memory", "disk_space_problem",
+           "env_kwargs_problem"]
 
 _DEVICE = re.compile(r"(cpu|cuda|mps)(:(\d+))?")
 # the serial-port value that starts the device emulator instead (torchrl_mbae_envs.membrane.hardware)
@@ -114,6 +116,35 @@ def available_memory() -> int | None:
         return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_AVPHYS_PAGES")
     except (ValueError, OSError):
         return None
+
+
+def disk_space_problem(run_dir: str | Path, *, bytes_needed: int) -> str | None:
+    """Why the disk of ``run_dir`` (or of its nearest existing parent) cannot take ``bytes_needed`` more bytes, or
+    ``None`` (also when the free space is unknown).
+
+    Examples:
+        >>> disk_space_problem("/tmp/a/run", bytes_needed=1) is None
+        True
+        >>> disk_space_problem("/tmp", bytes_needed=2**50)  # doctest: +ELLIPSIS
+        'needs about 1024.0 TiB on /tmp, and ... GiB are free'
+    """
+    path = Path(run_dir).resolve()
+    while not path.exists():
+        path = path.parent
+    try:
+        free = shutil.disk_usage(path).free
+    except OSError:
+        return None
+    if bytes_needed <= free:
+        return None
+    return f"needs about {_size(bytes_needed)} on {path}, and {_size(free)} are free"
+
+
+def _size(num_bytes: int) -> str:
+    for unit, scale in (("TiB", 2**40), ("GiB", 2**30), ("MiB", 2**20)):
+        if num_bytes >= scale:
+            return f"{num_bytes / scale:.1f} {unit}"
+    return f"{num_bytes / 2**10:.1f} KiB"
 
 
 def env_kwargs_problem(env_id: str, kwargs: dict) -> str | None:
