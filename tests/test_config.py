@@ -198,7 +198,7 @@ def test_help_explains_every_key():
     assert len(keys) > 100
     # each with its type, default, allowed values and why
     assert ("mbae.p (float, default 0.25; a finite number in [0, 1]): the probability, per action (of the exploring "
-            "ones with gated), that MBAE moves it") in keys
+            "ones with mbae.gated), that MBAE moves it") in keys
     assert not [line for line in keys if not re.match(r"^\S+ \(.*?\): \S", line)], "a key without its why"
     # each learner's own algo keys, with its own defaults, after its heading
     blocks = result.stdout.split("\n[")
