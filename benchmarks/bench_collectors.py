@@ -32,7 +32,8 @@ from typing import Any
 import torch
 
 from torchrl_mbae.pipeline.builders import make_agent
-from torchrl_mbae.pipeline.collector import COLLECTOR_KINDS, make_collector
+from torchrl_mbae.choices import COLLECTOR_KINDS
+from torchrl_mbae.pipeline.collector import make_collector
 from torchrl_mbae.pipeline.config import compose_config
 from torchrl_mbae.pipeline.env import make_env
 

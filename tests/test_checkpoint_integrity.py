@@ -224,3 +224,20 @@ def test_a_raw_pickle_is_named_as_a_python_object(tmp_path):
     with pytest.raises(CheckpointError, match=r"last.pt holds a Python object \(a raw pickle, not a torch file of plain "
                                               r"data\): it was not loaded, since loading it could run code$"):
         load_checkpoint(path)
+
+
+def test_a_checkpoint_from_before_a_learner_key_existed_resumes_at_its_default(tmp_path):
+    Trainer(logged(500, "replay_buffer.transition_log=false"), tmp_path / "first").train()
+    path = tmp_path / "first" / "checkpoints" / "last.pt"
+    state = load_checkpoint(path)
+    # as written before CACLA had the key; its default is what that run did
+    del state["config"]["algo"]["decoupled_scoring"]
+    save_checkpoint(path, {key: value for key, value in state.items() if key != "sha256"})
+    resumed = Trainer(logged(1000, "replay_buffer.transition_log=false", f"resume={tmp_path / 'first'}"),
+                      tmp_path / "resumed")
+    assert resumed.run.frames == 500
+    # a key set away from its default is still a change
+    state["config"]["algo"]["decoupled_scoring"] = True
+    save_checkpoint(path, {key: value for key, value in state.items() if key != "sha256"})
+    with pytest.raises(ConfigError, match=r"the config differs from the checkpoint's in algo.decoupled_scoring"):
+        Trainer(logged(1000, "replay_buffer.transition_log=false", f"resume={tmp_path / 'first'}"), tmp_path / "again")

@@ -7,7 +7,6 @@ import pytest
 from torchrl_mbae import choices
 from torchrl_mbae.modules import MBAEExploration, TemperatureSchedule
 from torchrl_mbae.objectives import CACLALoss
-from torchrl_mbae.pipeline import collector
 from torchrl_mbae.pipeline.builders import LEARNERS
 from torchrl_mbae.pipeline.builders.common import ACTIVATIONS
 
@@ -23,8 +22,6 @@ def test_the_components_take_the_choices_from_there():
 def test_the_mappings_name_every_choice_and_no_other():
     assert tuple(LEARNERS) == choices.LEARNERS
     assert tuple(ACTIVATIONS) == choices.ACTIVATIONS
-    # the collector module keeps its own tuple for now: it must be the same
-    assert collector.COLLECTOR_KINDS == choices.COLLECTOR_KINDS
 
 
 def test_a_component_refuses_a_value_outside_the_choices():

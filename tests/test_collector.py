@@ -20,7 +20,8 @@ from torchrl.envs.gym_like import default_info_dict_reader
 from torchrl_mbae.modules import MBAEExploration
 from torchrl_mbae.pipeline import collector as collector_module
 from torchrl_mbae.pipeline.builders import make_agent
-from torchrl_mbae.pipeline.collector import make_collector, ray_available
+from torchrl_mbae.pipeline.collector import make_collector
+from torchrl_mbae.pipeline.config.preflight import ray_available
 from torchrl_mbae.pipeline.config import ConfigError, compose_config, validate_config
 from torchrl_mbae.pipeline.env import make_env
 from torchrl_mbae.pipeline.trainer import Trainer

@@ -46,7 +46,6 @@ not identical.
 """
 from __future__ import annotations
 
-import importlib.util
 import os
 from collections.abc import Callable
 from typing import Any
@@ -58,16 +57,11 @@ from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType
 from torchrl.weight_update import SharedMemWeightSyncScheme
 
+from torchrl_mbae.choices import COLLECTOR_KINDS
 from torchrl_mbae.pipeline.checkpoint import tensordict_from_state, tensordict_state
+from torchrl_mbae.pipeline.config.preflight import ray_available
 
-__all__ = ["COLLECTOR_KINDS", "collector_env_state", "load_collector_env_state", "make_collector", "ray_available"]
-
-COLLECTOR_KINDS = ("single", "multi_sync", "multi_async", "ray")
-
-
-def ray_available() -> bool:
-    """Whether Ray is installed (the ``[ray]`` extra)."""
-    return importlib.util.find_spec("ray") is not None
+__all__ = ["collector_env_state", "load_collector_env_state", "make_collector"]
 
 
 def make_collector(
@@ -93,7 +87,7 @@ def make_collector(
             ``collector.update_policy_weights_()`` (see the module docstring).
 
     Keyword Args:
-        kind: one of :data:`COLLECTOR_KINDS`.
+        kind: one of :data:`torchrl_mbae.choices.COLLECTOR_KINDS`.
         num_workers: processes (or Ray actors) stepping envs; 1 for ``single``.
         frames_per_batch: frames in each yielded batch, whatever the kind (``multi_sync`` takes
             ``frames_per_batch / num_workers`` from each worker, so it must divide).

@@ -9,6 +9,7 @@ from torchrl.data import ReplayBuffer
 
 from torchrl_mbae.pipeline.checkpoint import config_changes
 from torchrl_mbae.pipeline.config import ConfigError, TrainConfig
+from torchrl_mbae.pipeline.config.learners import ALGO_SCHEMAS
 from torchrl_mbae.pipeline.replay_state import load_replay_state
 from torchrl_mbae.pipeline.transition_log import TransitionLog
 
@@ -36,7 +37,9 @@ def check_resumable(cfg: DictConfig, checkpoint: dict[str, Any]) -> None:
     :data:`RESUME_MAY_CHANGE` differs (unless ``resume_force``), or the frame budget is already spent."""
     if not cfg.resume_force:
         current = OmegaConf.to_container(cfg, resolve=True)
+        # the learner's own algo keys have defaults too: a checkpoint written before one was added resumes
         schema_defaults = OmegaConf.to_container(OmegaConf.structured(TrainConfig))
+        schema_defaults["algo"] = OmegaConf.to_container(OmegaConf.structured(ALGO_SCHEMAS[cfg.algo.name]))
         changes = config_changes(checkpoint["config"], current, may_change=RESUME_MAY_CHANGE, defaults=schema_defaults)
         if changes:
             more = [change.partition(":")[0] for change in changes[4:]]

@@ -13,7 +13,7 @@ from pathlib import Path
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from torchrl_mbae.pipeline.config.learners import learner_of
-from torchrl_mbae.pipeline.config.preflight import EMULATOR_PORT, available_memory, env_kwargs_problem
+from torchrl_mbae.pipeline.config.preflight import EMULATOR_PORT, available_memory, env_kwargs_problem, ray_available
 from torchrl_mbae.pipeline.config.rules import Rule
 from torchrl_mbae.pipeline.config.schema import TrainConfig, section_schema
 
@@ -175,7 +175,7 @@ def validate_config(cfg: DictConfig) -> None:
             f"must be a multiple of collector.num_workers × collector.num_envs = "
             f"{collector.num_workers * collector.num_envs} with collector.kind=multi_sync (an equal share per worker)",
         )
-    if collector.kind == "ray" and importlib.util.find_spec("ray") is None:
+    if collector.kind == "ray" and not ray_available():
         raise ConfigError("collector.kind=ray needs Ray: pip install 'torchrl-mbae[ray]'")
     for name, rows in (("replay_buffer.batch_size", cfg.replay_buffer.batch_size),
                        ("world_model.batch_size", cfg.world_model.batch_size)):

@@ -5,6 +5,7 @@ config validator puts after ``key=value is invalid:``.
 """
 from __future__ import annotations
 
+import importlib.util
 import os
 import re
 import shutil
@@ -13,7 +14,7 @@ from pathlib import Path
 from urllib.parse import urlsplit
 
 __all__ = ["EMULATOR_PORT", "device_problem", "serial_port_problem", "available_memory", "disk_space_problem",
-           "env_kwargs_problem"]
+           "env_kwargs_problem", "ray_available"]
 
 _DEVICE = re.compile(r"(cpu|cuda|mps)(:(\d+))?")
 # the serial-port value that starts the device emulator instead (torchrl_mbae_envs.membrane.hardware)
@@ -104,6 +105,11 @@ def serial_port_problem(port: object) -> str | None:
     return None
 
 
+def ray_available() -> bool:
+    """Whether Ray is installed (the ``[ray]`` extra), found without importing it."""
+    return importlib.util.find_spec("ray") is not None
+
+
 def available_memory() -> int | None:
     """The bytes of memory this machine can still give (Linux's ``MemAvailable``), or ``None`` if unknown."""
     try:
@@ -169,8 +175,6 @@ def env_kwargs_problem(env_id: str, kwargs: dict) -> str | None:
     entry_point = spec.entry_point
     if isinstance(entry_point, str):
         module, _, name = entry_point.partition(":")
-        import importlib
-
         entry_point = getattr(importlib.import_module(module), name)
     parameters = inspect.signature(entry_point).parameters
     if any(parameter.kind is inspect.Parameter.VAR_KEYWORD for parameter in parameters.values()):
