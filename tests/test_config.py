@@ -194,6 +194,11 @@ def test_help_explains_every_key():
     result = subprocess.run([sys.executable, str(repo / "train.py"), "--help"], capture_output=True, text=True,
                             timeout=120)
     assert result.returncode == 0, result.stderr
+    # the groups a user chooses from, not the per-learner schemas algo= selects
+    groups = result.stdout.split("== Config groups ==\n")[1].split("\n\n")[0].splitlines()
+    assert [line.split(":")[0] for line in groups] == ["algo", "env", "experiment", "logger", "mbae", "preset",
+                                                       "world_model"]
+    assert "algo: cacla, cacla_on_policy, ppo, sac, td3" in groups
     keys = [line.strip() for line in result.stdout.splitlines() if line.startswith("  ") and " (" in line]
     assert len(keys) > 100
     # each with its type, default, allowed values and why

@@ -144,7 +144,7 @@ def _main() -> None:
         # page this long makes every composition slower
         from torchrl_mbae.pipeline.config.help import HELP_NAME, register_help
 
-        register_help()
+        register_help(CONFIG_DIR)
         sys.argv.append(f"hydra/help={HELP_NAME}")
     if not (args.multirun or args.help or args.hydra_help or args.info or args.shell_completion):
         overrides = with_saved_overrides(args.overrides)

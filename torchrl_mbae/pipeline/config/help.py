@@ -4,6 +4,7 @@ from __future__ import annotations
 import dataclasses
 import inspect
 import re
+from pathlib import Path
 from typing import Any
 
 from hydra.core.config_store import ConfigStore
@@ -114,12 +115,26 @@ def _learner_help(prefix: str) -> list[str]:
     return lines
 
 
-def register_help() -> None:
+def group_help(config_dir: Path) -> list[str]:
+    """``<group>: <option>, ...`` for each config group a user chooses from (the folders of ``config_dir``;
+    Hydra's own listing also shows the per-learner schemas, which ``algo=`` selects).
+
+    Examples:
+        >>> from torchrl_mbae.pipeline.config import CONFIG_DIR
+        >>> [line for line in group_help(CONFIG_DIR) if line.startswith(("algo", "mbae"))]
+        ['algo: cacla, cacla_on_policy, ppo, sac, td3', 'mbae: off, on']
+    """
+    return [f"{folder.name}: {', '.join(sorted(path.stem for path in folder.glob('*.yaml')))}"
+            for folder in sorted(config_dir.iterdir()) if folder.is_dir() and any(folder.glob("*.yaml"))]
+
+
+def register_help(config_dir: Path) -> None:
     """Stores the help page as Hydra's ``hydra/help`` option ``torchrl_mbae`` (``train.py --help`` selects it)."""
     keys = "\n".join(f"  {line}" if not line.startswith("[") else f"\n{line}" for line in key_help())
+    groups = "\n".join(group_help(config_dir))
     template = (
         "torchrl-mbae: train an agent, `python train.py [group=option ...] [key=value ...]` "
-        "(docs/guide.md).\n\n== Config groups ==\n$APP_CONFIG_GROUPS\n== Config keys ==\n"
+        "(docs/guide.md).\n\n== Config groups ==\n" + groups + "\n\n== Config keys ==\n"
         "key (type, default; allowed): why\n" + keys + "\n\n== Flags ==\n$FLAGS_HELP"
     )
     ConfigStore.instance().store(group="hydra/help", name=HELP_NAME,
