@@ -25,11 +25,14 @@ RENDER_MODES = ("auto", "state_drawn", "rgb_array")
 
 
 def _render_mode(env_id: str, render: str) -> str:
-    import gymnasium as gym
+    from torchrl_mbae.pipeline.config.preflight import gym_entry_point
 
-    import torchrl_mbae_envs  # noqa: F401  (registers the project's gymnasium ids)
-
-    offered = gym.spec(env_id).make().metadata.get("render_modes", [])
+    found = gym_entry_point(env_id)
+    if found is None:
+        raise ValueError(f"env {env_id} is not a registered gymnasium id here")
+    _, entry_point = found
+    # the class's metadata: no env is made to read it
+    offered = getattr(entry_point, "metadata", {}).get("render_modes", [])
     mode = ("state_drawn" if "state_drawn" in offered else "rgb_array") if render == "auto" else render
     if mode not in offered:
         raise ValueError(f"--render {render}: env {env_id} draws {', '.join(offered) or 'no pictures'}")

@@ -10,11 +10,13 @@ import os
 import re
 import shutil
 import stat
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 from urllib.parse import urlsplit
 
 __all__ = ["EMULATOR_PORT", "device_problem", "serial_port_problem", "available_memory", "disk_space_problem",
-           "env_kwargs_problem", "ray_available"]
+           "env_kwargs_problem", "gym_entry_point", "ray_available"]
 
 _DEVICE = re.compile(r"(cpu|cuda|mps)(:(\d+))?")
 # the serial-port value that starts the device emulator instead (torchrl_mbae_envs.membrane.hardware)
@@ -153,6 +155,29 @@ def _size(num_bytes: int) -> str:
     return f"{num_bytes / 2**10:.1f} KiB"
 
 
+def gym_entry_point(env_id: str) -> tuple[Any, Callable[..., Any]] | None:
+    """The gymnasium spec of ``env_id`` and the class (or function) that makes it, without making one; ``None``
+    for an unknown id.
+
+    Examples:
+        >>> spec, entry_point = gym_entry_point("MembraneTarget-v0")
+        >>> spec.id, "state_drawn" in entry_point.metadata["render_modes"]
+        ('MembraneTarget-v0', True)
+    """
+    import gymnasium
+    import torchrl_mbae_envs  # noqa: F401  (registers the project's ids)
+
+    try:
+        spec = gymnasium.spec(env_id)
+    except gymnasium.error.Error:
+        return None
+    entry_point = spec.entry_point
+    if isinstance(entry_point, str):
+        module, _, name = entry_point.partition(":")
+        entry_point = getattr(importlib.import_module(module), name)
+    return spec, entry_point
+
+
 def env_kwargs_problem(env_id: str, kwargs: dict) -> str | None:
     """Why gymnasium env ``env_id`` takes none of some ``kwargs``, or ``None`` (also for an unknown id, or a
     constructor that takes any keyword).
@@ -165,17 +190,10 @@ def env_kwargs_problem(env_id: str, kwargs: dict) -> str | None:
     """
     import inspect
 
-    import gymnasium
-    import torchrl_mbae_envs  # noqa: F401  (registers the project's ids)
-
-    try:
-        spec = gymnasium.spec(env_id)
-    except gymnasium.error.Error:
+    found = gym_entry_point(env_id)
+    if found is None:
         return None
-    entry_point = spec.entry_point
-    if isinstance(entry_point, str):
-        module, _, name = entry_point.partition(":")
-        entry_point = getattr(importlib.import_module(module), name)
+    spec, entry_point = found
     parameters = inspect.signature(entry_point).parameters
     if any(parameter.kind is inspect.Parameter.VAR_KEYWORD for parameter in parameters.values()):
         return None
