@@ -106,6 +106,7 @@ class Trainer:
                 f"{self.transition_log.directory} already holds {len(self.transition_log)} batches of an earlier run, "
                 f"which a new run would add to: resume it (resume={self.run_dir}) or choose another hydra.run.dir"
             )
+        self._stop = StopSignals()
         on_policy = self.agent.on_policy
         self.replay_updates = ReplayUpdates(
             # an on-policy learner's own step runs on each collected batch, not on replay
@@ -114,7 +115,6 @@ class Trainer:
             waiting=self.agent.agent_steps, stop_requested=lambda: self._stop.requested,
         )
         self._collector: BaseCollector | None = None
-        self._stop = StopSignals()
         self._last_checkpoint: tuple[Path, int] | None = None
         if resume is not None:
             self._load_state(resume)
@@ -161,7 +161,7 @@ class Trainer:
         Only at a batch boundary, and from a single-process collector (which steps the run's own envs;
         the workers of the other kinds step theirs), does it hold the envs' state between two steps.
         """
-        carrier_from = self._collector if at_batch_boundary and self.cfg.collector.kind == "single" else None
+        carrier_from = self._collector_of_own_envs if at_batch_boundary else None
         return {
             **self.run.state_dict(carrier_from, keep_resumed_carrier=self._collector is None),
             "modules": {name: module.state_dict() for name, module in self.agent.modules.items()},
@@ -179,6 +179,11 @@ class Trainer:
             "obs_stats": observation_norm_stats(self.env),
             "config": OmegaConf.to_container(self.cfg, resolve=True),
         }
+
+    @property
+    def _collector_of_own_envs(self) -> BaseCollector | None:
+        """The collector when it steps this run's own envs (``single``); the other kinds' workers step theirs."""
+        return self._collector if self.cfg.collector.kind == "single" else None
 
     def _load_state(self, state: dict[str, Any]) -> None:
         load_modules(self.agent.modules, state, self.agent.modules)
@@ -293,7 +298,7 @@ class Trainer:
                     self.evaluate()
                 self.robot_lease.hand_over([self.env, self.eval_env])
             self._collector = self._make_collector()
-            self.run.restore_runtime(self._collector if self.cfg.collector.kind == "single" else None)
+            self.run.restore_runtime(self._collector_of_own_envs)
             try:
                 # TorchRL's log lines (the replay storage's first allocation, ...) print above the bar, not into it
                 with logging_redirect_tqdm(loggers=[logging.getLogger("torchrl")]):
