@@ -120,8 +120,9 @@ def action_delta(
         _objective, world_model, value_network, reward_model, gamma=gamma, num_samples=num_samples,
         observation_key=observation_key, action_key=action_key,
     )
-    if torch.compiler.is_compiling():
-        # traced, the functional gradient lets the forward and the backward fuse into one graph
+    if torch.compiler.is_compiling() or torch._C._functorch.is_batchedtensor(action):
+        # traced, the functional gradient lets the forward and the backward fuse into one graph; under vmap
+        # (a seed batch), torch.autograd.grad cannot run
         def total(action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
             values = objective(observation, action)
             return values.sum(), values

@@ -5,6 +5,7 @@ import math
 from collections.abc import Sequence
 
 import torch
+from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule
 from tensordict.utils import NestedKey
 from torch import nn
@@ -14,7 +15,7 @@ from torchrl.modules import MLP, IndependentNormal, ProbabilisticActor
 
 from torchrl_mbae.choices import MEAN_OUTPUTS
 
-__all__ = ["GaussianHead", "make_gaussian_actor"]
+__all__ = ["ClampedActor", "GaussianHead", "make_gaussian_actor"]
 
 
 class GaussianHead(nn.Module):
@@ -95,6 +96,52 @@ class GaussianHead(nn.Module):
         return loc, scale
 
 
+class _VmappableNormal(IndependentNormal):
+    """TorchRL's :class:`~torchrl.modules.IndependentNormal`, its noise drawn by ``torch.randn``: the numbers
+    ``torch.distributions`` draws in place (``empty(...).normal_()``), in a form vmap can draw per seed."""
+
+    def rsample(self, sample_shape: torch.Size = torch.Size()) -> torch.Tensor:
+        normal = self.base_dist
+        shape = normal._extended_shape(sample_shape)
+        return normal.loc + torch.randn(shape, dtype=normal.loc.dtype, device=normal.loc.device) * normal.scale
+
+
+class ClampedActor(ProbabilisticActor):
+    """A :class:`~torchrl.modules.ProbabilisticActor` whose action is clamped into its bounded spec.
+
+    This is ``safe=True``'s projection (the same values: a clamp leaves an action inside the bounds
+    as it is) without its test of the bounds first, a data-dependent branch that :func:`torch.vmap`
+    cannot run; a seed batch runs the actor under vmap. It takes ``ProbabilisticActor``'s arguments
+    but ``safe``, and its ``spec`` must be bounded.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from tensordict.nn import TensorDictModule
+        >>> from torchrl.data import Bounded
+        >>> from torchrl.modules import IndependentNormal
+        >>> net = TensorDictModule(lambda x: (x, torch.ones_like(x)), in_keys=["observation"], out_keys=["loc", "scale"])
+        >>> actor = ClampedActor(net, in_keys=["loc", "scale"], spec=Bounded(-1.0, 1.0, shape=(2,)),
+        ...                      distribution_class=IndependentNormal)
+        >>> actor(TensorDict(observation=torch.full((4, 2), 5.0), batch_size=[4]))["action"].max().item()
+        1.0
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs, safe=False)
+        # the sample's key (the entries before it are the distribution's parameters)
+        self._action_key = self.module[-1].out_keys[0]
+        spec = self.spec[self._action_key]
+        if not isinstance(spec, Bounded):
+            raise TypeError(f"ClampedActor clamps into a Bounded spec, got {type(spec).__name__}")
+
+    def forward(self, tensordict: TensorDictBase, *args, **kwargs) -> TensorDictBase:
+        tensordict = super().forward(tensordict, *args, **kwargs)
+        space = self.spec[self._action_key].space
+        tensordict.set(self._action_key, tensordict.get(self._action_key).clamp(space.low, space.high))
+        return tensordict
+
+
 def make_gaussian_actor(
     observation_dim: int,
     action_spec: TensorSpec,
@@ -163,13 +210,14 @@ def make_gaussian_actor(
         ),
         head,
     )
-    return ProbabilisticActor(
+    # a bounded action is clamped into the bounds
+    actor_class = ClampedActor if bounded else ProbabilisticActor
+    return actor_class(
         TensorDictModule(network, in_keys=list(in_keys), out_keys=[loc_key, scale_key]),
         in_keys={"loc": loc_key, "scale": scale_key},
         out_keys=[action_key],
         spec=action_spec,
-        safe=bounded,
-        distribution_class=IndependentNormal,
+        distribution_class=_VmappableNormal,
         default_interaction_type=ExplorationType.RANDOM,
         return_log_prob=return_log_prob,
     )

@@ -354,40 +354,51 @@ class MBAEExploration(ActionSpecMixin, TensorDictModuleBase):
                     f"MBAEExploration(mask_key={self.mask_key!r}) found no {self.mask_key!r} "
                     "entry; put the module that writes it (e.g. TemperatureGateModule) first."
                 )
-            chosen &= mask.reshape(num_total)
-        # the chosen rows, in batch order
-        rows = chosen.nonzero().squeeze(-1)
-        if rows.numel() == 0:
+            chosen = chosen & mask.reshape(num_total)
+        # under vmap (a seed batch), where a row count cannot depend on the data, Δ is computed at every row
+        # and kept at the chosen ones; otherwise at the chosen rows alone, in batch order
+        every_row = torch._C._functorch.is_batchedtensor(flat_action)
+        rows = None if every_row else chosen.nonzero().squeeze(-1)
+        if rows is not None and rows.numel() == 0:
             self.last_changed_fraction.zero_()
             self.last_mean_delta_norm.zero_()
             return action, chosen.reshape(batch_shape)
 
+        def of_rows(flat: torch.Tensor) -> torch.Tensor:
+            return (flat if rows is None else flat[rows]).detach()
+
         def chosen_rows(key: NestedKey) -> torch.Tensor:
             value = tensordict.get(key)
-            return value.reshape(num_total, *value.shape[len(batch_shape) :])[rows].detach()
+            return of_rows(value.reshape(num_total, *value.shape[len(batch_shape) :]))
 
         observation = chosen_rows(self.observation_key)
-        start = chosen_rows(self.loc_key) if self.start_from == "mean" else flat_action[rows].detach()
+        start = chosen_rows(self.loc_key) if self.start_from == "mean" else of_rows(flat_action)
         bounds = self._action_bounds(flat_action)
         if self.policy_scale_key is not None:
             step_scale = chosen_rows(self.policy_scale_key)
         else:
-            step_scale = None if bounds is None else ((bounds[1] - bounds[0]) / 2)[rows]
+            step_scale = None if bounds is None else of_rows((bounds[1] - bounds[0]) / 2)
         delta = self._delta(observation, start, step_scale)
         new_action = start + delta
         # a non-finite delta makes the sum non-finite too: one test covers both
         kept = new_action.isfinite().all(-1)
+        if rows is None:
+            kept = kept & chosen
         num_kept = kept.sum()
-        self.num_nonfinite.add_(rows.numel() - num_kept)
+        self.num_nonfinite.add_((chosen.sum() if rows is None else rows.numel()) - num_kept)
         self.num_zero_delta.add_((kept & (delta == 0).all(-1)).sum())
         self.last_changed_fraction.copy_(num_kept / num_total)
         # the mean norm over the kept rows, 0 if none was kept
         kept_norm = torch.where(kept, delta.norm(dim=-1), 0.0)
         self.last_mean_delta_norm.copy_(kept_norm.sum() / num_kept.clamp(min=1))
-        changed = torch.zeros_like(chosen).index_put((rows,), kept)
         unchanged = flat_action.detach()
-        set_rows = torch.where(kept.unsqueeze(-1), new_action.to(action.dtype), unchanged[rows])
-        proposal = unchanged.index_put((rows,), set_rows)
+        if rows is None:
+            changed = kept
+            proposal = torch.where(kept.unsqueeze(-1), new_action.to(action.dtype), unchanged)
+        else:
+            changed = torch.zeros_like(chosen).index_put((rows,), kept)
+            set_rows = torch.where(kept.unsqueeze(-1), new_action.to(action.dtype), unchanged[rows])
+            proposal = unchanged.index_put((rows,), set_rows)
         # Bounded.project's own clamp, without its bounds test, which costs more at these sizes
         if bounds is not None:
             proposal = proposal.clamp(*bounds)

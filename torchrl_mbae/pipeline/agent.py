@@ -87,6 +87,18 @@ class Agent:
             heldout_steps=(*self.heldout_steps, *parts.heldout_steps),
         )
 
+    @property
+    def tensor_holders(self) -> dict[str, nn.Module]:
+        """``modules`` and each loss step's loss module not among them: every module that holds a reference
+        to a parameter or buffer the agent's calls read (what a :class:`~torchrl_mbae.pipeline.seed_batch.SeedBatch`
+        stacks and swaps)."""
+        holders = dict(self.modules)
+        held = {id(module) for module in holders.values()}
+        for name, step in self.loss_steps.items():
+            if id(step.loss) not in held:
+                holders[f"{name}_loss"] = step.loss
+        return holders
+
     def metrics(self, batch: TensorDictBase) -> dict[str, float]:
         """What the agent's exploration did on a collected batch (flat), and its models' error on it.
 

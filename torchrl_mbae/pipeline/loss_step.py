@@ -1,6 +1,7 @@
 """One optimisation step of a TorchRL loss module."""
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 
 import torch
@@ -8,6 +9,8 @@ from tensordict import TensorDictBase
 from torch import nn
 from torchrl.objectives import LossModule
 from torchrl.objectives.utils import TargetNetUpdater
+
+from torchrl_mbae.pipeline.seed_batch import SeedBatch, clip_grad_norm_per_seed
 
 __all__ = ["LossStep", "trainable_parameters"]
 
@@ -75,18 +78,37 @@ class LossStep:
         self.target_updater = target_updater
         self.every = every
         self.batch_size = batch_size
+        # a seed batch's step (see batched): the batch, and the loss vmapped over it
+        self.seeds: SeedBatch | None = None
+        self._batched_loss = None
         self._parameters: Sequence[torch.Tensor] = [
             p for group in optimizer.param_groups for p in group["params"]
         ]
 
+    def batched(self, seeds: SeedBatch) -> LossStep:
+        """This step for a seed batch whose stacked tensors its loss and optimiser hold: it takes
+        ``[S, B]`` batches, runs the loss under ``seeds.vmap``, clips each seed's gradients on their own
+        and returns ``[S]`` outputs. The optimiser must not have stepped yet (its state would be one seed's).
+        """
+        if self.optimizer.state:
+            raise ValueError("LossStep.batched: the optimizer has stepped already, so its state is not stacked")
+        step = copy.copy(self)
+        step.seeds = seeds
+        step._batched_loss = seeds.vmap(self.loss, reads=self.loss)
+        return step
+
     def __call__(self, batch: TensorDictBase) -> TensorDictBase:
         """Runs one step on ``batch`` and returns the loss module's outputs, detached."""
-        output = self.loss(batch)
+        output = self.loss(batch) if self.seeds is None else self._batched_loss(batch)
         total = sum(value for key, value in output.items() if key.startswith("loss_"))
+        if self.seeds is not None:
+            # each seed's loss reaches its own slice of the parameters alone
+            total = total.sum()
         self.optimizer.zero_grad(set_to_none=True)
         total.backward()
         if self.grad_clip is not None:
-            torch.nn.utils.clip_grad_norm_(self._parameters, self.grad_clip)
+            clip = torch.nn.utils.clip_grad_norm_ if self.seeds is None else clip_grad_norm_per_seed
+            clip(self._parameters, self.grad_clip)
         self.optimizer.step()
         if self.target_updater is not None:
             self.target_updater.step()
