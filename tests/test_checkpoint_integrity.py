@@ -146,14 +146,14 @@ def test_a_failed_write_is_one_line_and_keeps_the_previous_checkpoint(tmp_path, 
 
 def test_a_full_disk_while_logging_is_one_line_and_keeps_the_last_checkpoint(tmp_path):
     trainer = Trainer(logged(1000, "replay_buffer.transition_log=false"), tmp_path)
-    log_scalar = trainer.logger.log_scalar
+    log_scalar = trainer.loggers[0].log_scalar
 
     def disk_fills_at_frame_750(name, value, step=None):
         if step == 750:
             raise OSError(errno.ENOSPC, "No space left on device", str(tmp_path / "logs" / f"{name}.csv"))
         log_scalar(name, value, step=step)
 
-    trainer.logger.log_scalar = disk_fills_at_frame_750
+    trainer.loggers[0].log_scalar = disk_fills_at_frame_750
     with pytest.raises(OutputError, match=(
             rf"^cannot write {tmp_path}/logs/train/collect_fps.csv: No space left on device; the last good checkpoint "
             rf"is {tmp_path}/checkpoints/last.pt \(frame 500\), and it was kept$")):

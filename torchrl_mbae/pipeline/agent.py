@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import torch
@@ -12,6 +13,7 @@ from torch import nn
 from torchrl_mbae.modules import MBAEExploration, TemperatureGateModule
 from torchrl_mbae.pipeline.loss_step import LossStep
 from torchrl_mbae.pipeline.on_policy import OnPolicyUpdate
+from torchrl_mbae.pipeline.seed_batch import SeedBatch, SeedBatchedPolicy
 
 __all__ = ["Agent", "ModelBasedParts"]
 
@@ -60,6 +62,7 @@ class Agent:
             (``exploration.gate=temperature``), or ``None``.
         heldout_steps: the names in ``loss_steps`` whose loss :meth:`metrics` reports on a batch not yet
             trained on.
+        seeds: for S seeds trained as one batch (:meth:`batched`), the batch; ``None`` for one seed.
     """
 
     actor: TensorDictModuleBase
@@ -73,6 +76,28 @@ class Agent:
     on_policy: OnPolicyUpdate | None = None
     gate: TemperatureGateModule | None = None
     heldout_steps: tuple[str, ...] = ()
+    seeds: SeedBatch | None = None
+
+    @property
+    def num_seeds(self) -> int:
+        return 1 if self.seeds is None else self.seeds.num_seeds
+
+    @classmethod
+    def batched(cls, agents: Sequence[Agent]) -> Agent:
+        """S agents of one config as one: the first, holding all their tensors stacked (a :class:`SeedBatch`),
+        whose policy and actor run on ``S · num_envs`` env rows and whose loss steps take ``[S, B]`` batches.
+        The others are read and can be dropped. Not for an on-policy learner."""
+        first = agents[0]
+        if first.on_policy is not None:
+            raise ValueError(f"Agent.batched: the on-policy update {first.on_policy.name!r} is not batched")
+        seeds = SeedBatch([agent.tensor_holders for agent in agents])
+        return dataclasses.replace(
+            first,
+            actor=SeedBatchedPolicy(first.actor, seeds),
+            policy=SeedBatchedPolicy(first.policy, seeds),
+            loss_steps={name: step.batched(seeds) for name, step in first.loss_steps.items()},
+            seeds=seeds,
+        )
 
     def with_model_based_parts(self, parts: ModelBasedParts) -> Agent:
         """This agent with MBAE after its policy and the world model's steps and modules added."""
@@ -98,6 +123,26 @@ class Agent:
             if id(step.loss) not in held:
                 holders[f"{name}_loss"] = step.loss
         return holders
+
+    def step_schedules(self, frames: int) -> None:
+        """Advances the exploration gate's and MBAE's schedules by ``frames`` frames (each seed's)."""
+
+        def step(seed: int | None = None) -> None:
+            for annealed in (self.gate, self.mbae):
+                if annealed is not None:
+                    annealed.step(frames)
+
+        if self.seeds is None:
+            step()
+        else:
+            self.seeds.per_seed(step)
+
+    def seed_metrics(self, batch: TensorDictBase) -> list[dict[str, float]]:
+        """:meth:`metrics` of each seed on its rows of a collected batch (flat, seed-major)."""
+        if self.seeds is None:
+            return [self.metrics(batch)]
+        rows = batch.reshape(self.num_seeds, -1)
+        return self.seeds.per_seed(lambda seed: self.metrics(rows[seed]))
 
     def metrics(self, batch: TensorDictBase) -> dict[str, float]:
         """What the agent's exploration did on a collected batch (flat), and its models' error on it.

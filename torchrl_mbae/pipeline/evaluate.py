@@ -8,10 +8,9 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-__all__ = ["evaluate"]
+__all__ = ["evaluate", "evaluate_seeds"]
 
 
-@torch.no_grad()
 def evaluate(
     env: EnvBase,
     policy: TensorDictModuleBase,
@@ -36,26 +35,53 @@ def evaluate(
         >>> sorted(result), result["episodes"]
         (['episode_length', 'episodes', 'reward', 'reward_std', 'terminated'], 6)
     """
+    return evaluate_seeds(env, policy, episodes=episodes, max_steps=max_steps, num_seeds=1)[0]
+
+
+@torch.no_grad()
+def evaluate_seeds(
+    env: EnvBase,
+    policy: TensorDictModuleBase,
+    *,
+    episodes: int,
+    max_steps: int,
+    num_seeds: int,
+) -> list[dict[str, float]]:
+    """:func:`evaluate` of each seed of a seed batch: ``env`` holds ``num_seeds`` equal shares of envs, seed
+    ``k``'s at rows ``k · share …``, and each seed's ``episodes`` episodes come from its own share.
+
+    Examples:
+        >>> from torchrl_mbae_envs.particle import ParticleEnv
+        >>> from torchrl.envs.utils import RandomPolicy
+        >>> env = ParticleEnv(n_dims=2, batch_size=[6], max_steps=20, seed=0)
+        >>> results = evaluate_seeds(env, RandomPolicy(env.action_spec), episodes=4, max_steps=20, num_seeds=3)
+        >>> len(results), results[2]["episodes"]
+        (3, 4)
+    """
     batch = max(env.batch_size.numel(), 1)
+    if batch % num_seeds:
+        raise ValueError(f"an env batch of {batch} envs cannot be split into {num_seeds} seeds' equal shares")
+    share = batch // num_seeds
     returns, lengths, terminated = [], [], []
     with set_exploration_type(ExplorationType.DETERMINISTIC):
-        for _ in range(math.ceil(episodes / batch)):
+        for _ in range(math.ceil(episodes / share)):
             rollout = env.rollout(max_steps, policy, break_when_any_done=False, auto_cast_to_device=True)
             reward = rollout.get(("next", "reward")).reshape(batch, -1)
             done = rollout.get(("next", "done")).reshape(batch, -1)
             # steps up to and including each env's first done
             before_done = (done.long().cumsum(-1) - done.long()) == 0
-            returns.append((reward * before_done).sum(-1))
-            lengths.append(before_done.sum(-1))
+            returns.append((reward * before_done).sum(-1).reshape(num_seeds, share))
+            lengths.append(before_done.sum(-1).reshape(num_seeds, share))
             ended_by = rollout.get(("next", "terminated")).reshape(batch, -1) & done & before_done
-            terminated.append(ended_by.any(-1))
-    returns = torch.cat(returns)[:episodes].float()
-    lengths = torch.cat(lengths)[:episodes].float()
-    terminated = torch.cat(terminated)[:episodes].float()
-    return {
-        "reward": returns.mean().item(),
-        "reward_std": returns.std().item() if episodes > 1 else 0.0,
-        "episode_length": lengths.mean().item(),
-        "episodes": episodes,
-        "terminated": terminated.mean().item(),
-    }
+            terminated.append(ended_by.any(-1).reshape(num_seeds, share))
+    results = []
+    for seed in range(num_seeds):
+        seed_returns = torch.cat([rows[seed] for rows in returns])[:episodes].float()
+        results.append({
+            "reward": seed_returns.mean().item(),
+            "reward_std": seed_returns.std().item() if episodes > 1 else 0.0,
+            "episode_length": torch.cat([rows[seed] for rows in lengths])[:episodes].float().mean().item(),
+            "episodes": episodes,
+            "terminated": torch.cat([rows[seed] for rows in terminated])[:episodes].float().mean().item(),
+        })
+    return results

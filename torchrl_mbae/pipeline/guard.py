@@ -64,41 +64,54 @@ class DivergenceGuard:
         self.check_parameters_every = check_parameters_every
         self.collapse_updates = collapse_updates
         self.collapse_keys = tuple(collapse_keys)
-        # consecutive all-zero updates, per "<step>/<key>"
-        self._zero_streaks: dict[str, int] = {}
+        # consecutive all-zero updates, per "<step>/<key>", of each seed
+        self._zero_streaks: dict[str, list[int]] = {}
 
     def check_losses(
         self, name: str, output: TensorDictBase, *, frames: int, updates: int, exploring: bool = True
     ) -> None:
         """Checks one loss step's output: every scalar entry must be finite.
 
+        A seed batch's step gives ``[S]`` outputs, a scalar per seed: a non-finite one stops the whole batch,
+        and the message names its seed (``seed_<k>``, the seed's log folder).
+
         ``exploring`` says whether the collection policy explores (a zero actor loss is only a
         collapse then).
         """
-        scalars = {key: value for key, value in output.items() if value.numel() == 1 and value.is_floating_point()}
+        num_seeds = output.batch_size.numel()
+        scalars = {key: value for key, value in output.items()
+                   if value.numel() == num_seeds and value.is_floating_point()}
         if not scalars:
             return
-        values = torch.stack([value.detach().reshape(()) for value in scalars.values()])
+        values = torch.stack([value.detach().reshape(-1) for value in scalars.values()])
         # one reduction per update; the per-key walk happens only on the rare bad update
         if not torch.isfinite(values).all():
             key, value = next((k, v) for k, v in scalars.items() if not torch.isfinite(v).all())
-            raise DivergenceError(f"{name}/{key} is {value.item()} at frame {frames} (update {updates})")
+            if num_seeds == 1:
+                raise DivergenceError(f"{name}/{key} is {value.item()} at frame {frames} (update {updates})")
+            seed = int((~torch.isfinite(value.reshape(-1))).nonzero()[0])
+            raise DivergenceError(f"seed_{seed}: {name}/{key} is {value.reshape(-1)[seed].item()} at frame {frames} "
+                                  f"(update {updates}); the batch of {num_seeds} seeds stops")
         if self.collapse_updates and exploring:
             for key in self.collapse_keys:
                 if key in scalars:
                     self._count_zero(f"{name}/{key}", scalars[key], frames=frames)
 
     def _count_zero(self, name: str, value: torch.Tensor, *, frames: int) -> None:
-        streak = self._zero_streaks.get(name, 0) + 1 if value.item() == 0 else 0
-        self._zero_streaks[name] = streak
-        if streak == self.collapse_updates:
-            _logger.warning(
-                "%s has been exactly 0 for %d updates at frame %d while exploring: the policy no longer learns "
-                "(no sample improves on the value estimate); check the learning rates and the value loss",
-                name,
-                streak,
-                frames,
-            )
+        values = value.reshape(-1).tolist()
+        streaks = [streak + 1 if value == 0 else 0
+                   for streak, value in zip(self._zero_streaks.get(name, [0] * len(values)), values)]
+        self._zero_streaks[name] = streaks
+        for seed, streak in enumerate(streaks):
+            if streak == self.collapse_updates:
+                _logger.warning(
+                    "%s%s has been exactly 0 for %d updates at frame %d while exploring: the policy no longer learns "
+                    "(no sample improves on the value estimate); check the learning rates and the value loss",
+                    f"seed_{seed}: " if len(streaks) > 1 else "",
+                    name,
+                    streak,
+                    frames,
+                )
 
     def parameters_due(self, updates: int) -> bool:
         """Whether :meth:`check_parameters` is due after ``updates`` updates."""

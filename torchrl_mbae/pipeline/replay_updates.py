@@ -50,6 +50,8 @@ class ReplayUpdates:
         waiting (tuple of str): the steps that wait while pretraining (the agent's own, while the world
             model pretrains). Defaults to none.
         stop_requested (callable): whether to stop between two updates. Defaults to never.
+        num_seeds (int): the seeds of a seed batch, whose steps take ``[S, B]`` samples and return ``[S]``
+            outputs. Defaults to 1.
 
     Examples:
         >>> import torch
@@ -70,7 +72,7 @@ class ReplayUpdates:
         >>> updates = ReplayUpdates({"cacla": LossStep(loss, torch.optim.Adam(loss.parameters()))}, buffer,
         ...                         DivergenceGuard(), modules={"cacla": loss}, batch_size=16)
         >>> run = RunState(update_credit=2.5)
-        >>> metrics = updates(run, pretraining=False)
+        >>> [metrics] = updates(run, pretraining=False)
         >>> run.updates, run.update_credit, "cacla/loss_value" in metrics
         (2, 0.5, True)
     """
@@ -85,6 +87,7 @@ class ReplayUpdates:
         batch_size: int,
         waiting: tuple[str, ...] = (),
         stop_requested: Callable[[], bool] = lambda: False,
+        num_seeds: int = 1,
     ) -> None:
         self.loss_steps = dict(loss_steps)
         self.replay_buffer = replay_buffer
@@ -93,9 +96,11 @@ class ReplayUpdates:
         self.batch_size = batch_size
         self.waiting = waiting
         self.stop_requested = stop_requested
+        self.num_seeds = num_seeds
 
-    def __call__(self, run: RunState, *, pretraining: bool) -> dict[str, float]:
-        """Runs the owed updates; returns each step's mean outputs (``"<step>/<key>"``) and the update rate."""
+    def __call__(self, run: RunState, *, pretraining: bool) -> list[dict[str, float]]:
+        """Runs the owed updates; returns each seed's mean outputs of each step (``"<step>/<key>"``) and the
+        update rate."""
         outputs: dict[str, list[TensorDictBase]] = defaultdict(list)
         updates_before, start = run.updates, time.perf_counter()
         while run.update_credit >= 1 and not self.stop_requested():
@@ -107,18 +112,24 @@ class ReplayUpdates:
             rows = {name: step.batch_size or self.batch_size for name, step in due.items()}
             batch = self.replay_buffer.sample(max(rows.values())) if due else None
             for name, step in due.items():
-                output = step(batch if rows[name] == batch.numel() else batch[: rows[name]])
+                # a seed batch's sample is [S, B]: each seed's first rows
+                output = step(batch if rows[name] == batch.shape[-1] else batch[..., : rows[name]])
                 self.guard.check_losses(name, output, frames=run.frames, updates=run.updates + 1)
                 outputs[name].append(output)
             run.updates += 1
             run.update_credit -= 1
             if self.guard.parameters_due(run.updates):
                 self.guard.check_parameters(self.modules, frames=run.frames, updates=run.updates)
-        metrics = {
-            f"{name}/{key}": value
-            for name, step_outputs in outputs.items()
-            for key, value in mean_outputs(step_outputs).items()
-        }
-        if run.updates > updates_before:
-            metrics["train/updates_per_s"] = (run.updates - updates_before) / max(time.perf_counter() - start, 1e-9)
-        return metrics
+        seed_metrics = []
+        for seed in range(self.num_seeds):
+            metrics = {
+                f"{name}/{key}": value
+                for name, step_outputs in outputs.items()
+                for key, value in mean_outputs(
+                    step_outputs if self.num_seeds == 1 else [output[seed] for output in step_outputs]
+                ).items()
+            }
+            if run.updates > updates_before:
+                metrics["train/updates_per_s"] = (run.updates - updates_before) / max(time.perf_counter() - start, 1e-9)
+            seed_metrics.append(metrics)
+        return seed_metrics

@@ -34,7 +34,8 @@ RESUME_MAY_CHANGE = (
 
 def check_resumable(cfg: DictConfig, checkpoint: dict[str, Any]) -> None:
     """Raises :class:`ConfigError` (one line) if ``cfg`` may not resume ``checkpoint``: a key outside
-    :data:`RESUME_MAY_CHANGE` differs (unless ``resume_force``), or the frame budget is already spent."""
+    :data:`RESUME_MAY_CHANGE` differs (unless ``resume_force``), ``num_seeds`` differs (even then), or the frame
+    budget is already spent."""
     if not cfg.resume_force:
         current = OmegaConf.to_container(cfg, resolve=True)
         # the learner's own algo keys have defaults too: a checkpoint written before one was added resumes
@@ -48,6 +49,11 @@ def check_resumable(cfg: DictConfig, checkpoint: dict[str, Any]) -> None:
                 f"resume={cfg.resume}: the config differs from the checkpoint's in {shown}. On resume only "
                 f"{', '.join(RESUME_MAY_CHANGE)} may change; resume_force=true resumes anyway"
             )
+    # a checkpoint's tensors are stacked over its seeds, even with resume_force
+    saved_seeds = checkpoint["config"].get("num_seeds", 1)
+    if cfg.num_seeds != saved_seeds:
+        raise ConfigError(f"num_seeds={cfg.num_seeds} is invalid: resume={cfg.resume} holds a batch of {saved_seeds} "
+                          f"seed{'s' if saved_seeds > 1 else ''}, and a resumed run keeps it")
     if cfg.collector.total_frames < checkpoint["frames"]:
         raise ConfigError(
             f"collector.total_frames={cfg.collector.total_frames} is below the {checkpoint['frames']} frames of the "

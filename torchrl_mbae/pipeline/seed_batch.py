@@ -114,13 +114,15 @@ class SeedBatch:
     @contextlib.contextmanager
     def _holding(self, tensors: TensorDictBase, stacked: TensorDictBase) -> Iterator[None]:
         """The modules hold ``tensors`` (one seed's) inside the block, and ``stacked`` (the same places') after it."""
-        tensors.to_module(self.modules, return_swap=False)
+        # the swap to_module returns is not used, but asking for it takes its fast path, which replaces a
+        # TensorDictParams' tensordict instead of updating it entry by entry
+        tensors.to_module(self.modules)
         try:
             yield
         finally:
             # put back from the stacked tensors, not from what each place held before: a place reached by
             # two keys (a loss's target parameters that MBAE reads too) would get the first key's slice back
-            stacked.to_module(self.modules, return_swap=False)
+            stacked.to_module(self.modules)
 
 
 class SeedBatchedPolicy(TensorDictModuleBase):

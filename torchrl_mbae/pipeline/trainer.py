@@ -6,6 +6,7 @@ import functools
 import logging
 import os
 import random
+import statistics
 import time
 from pathlib import Path
 from typing import Any
@@ -20,14 +21,14 @@ from torchrl.envs.utils import ExplorationType
 from tqdm.contrib.logging import logging_redirect_tqdm
 
 from torchrl_mbae.pipeline.agent import Agent
-from torchrl_mbae.pipeline.builders import make_agent
+from torchrl_mbae.pipeline.builders import make_seed_batch_agent
 from torchrl_mbae.pipeline.builders.common import make_replay_buffer
 from torchrl_mbae.pipeline.checkpoint import load_checkpoint, load_modules, save_checkpoint
 from torchrl_mbae.pipeline.collector import make_collector
 from torchrl_mbae.pipeline.config import CHECKPOINT_NAME, ConfigError, checkpoint_path, robot_port, validate_config
 from torchrl_mbae.pipeline.config.preflight import disk_space_problem
 from torchrl_mbae.pipeline.env import make_env, make_robot_lease, observation_norm_stats
-from torchrl_mbae.pipeline.evaluate import evaluate
+from torchrl_mbae.pipeline.evaluate import evaluate_seeds
 from torchrl_mbae.pipeline.guard import DivergenceError, DivergenceGuard
 from torchrl_mbae.pipeline.logger import drop_rows_after, make_logger
 from torchrl_mbae.pipeline.progress import TrainingProgress, frames_to_collect
@@ -36,6 +37,7 @@ from torchrl_mbae.pipeline.replay_state import replay_state
 from torchrl_mbae.pipeline.replay_updates import ReplayUpdates, mean_outputs
 from torchrl_mbae.pipeline.resume import check_resumable, restore_replay
 from torchrl_mbae.pipeline.run_state import RunState, env_generator
+from torchrl_mbae.pipeline.seed_sampler import seed_columns
 from torchrl_mbae.pipeline.stop import StopSignals
 from torchrl_mbae.pipeline.threads import keep_num_threads
 from torchrl_mbae.pipeline.transition_log import TransitionLog
@@ -60,6 +62,11 @@ def _next_multiple(every: int, frames: int) -> int:
 
 class Trainer:
     """A training run assembled from a composed config.
+
+    With ``num_seeds = S > 1`` it trains S agents (seeds ``seed … seed+S−1``) as one batch: S · num_envs envs,
+    one replay row per env step holding every seed's transition, one batched update for all of them. Frame
+    counts (``collector.total_frames``, the evaluation and checkpoint schedules, the logs' steps) are each
+    seed's, and each seed logs into ``<run dir>/seed_<k>/`` as a run of its own would into ``<run dir>``.
 
     Args:
         cfg (DictConfig): the composed config (see ``conf/config.yaml``); validated first.
@@ -91,10 +98,14 @@ class Trainer:
         if resume is not None:
             check_resumable(cfg, resume)
         saved = resume or init
-        self.env = make_env(cfg.env, num_envs=cfg.collector.num_envs, seed=cfg.seed, device=cfg.device,
-                            obs_stats=saved["obs_stats"] if saved else None)
+        self.num_seeds = cfg.num_seeds
+        # each seed's own directory: the run directory itself for one seed
+        self.seed_dirs = [self.run_dir] if self.num_seeds == 1 else [
+            self.run_dir / f"seed_{offset}" for offset in range(self.num_seeds)]
+        self.env = make_env(cfg.env, num_envs=self.num_seeds * cfg.collector.num_envs, seed=cfg.seed,
+                            device=cfg.device, obs_stats=saved["obs_stats"] if saved else None)
         self.eval_env = self._make_eval_env()
-        self.agent: Agent = make_agent(cfg, self.env)
+        self.agent: Agent = make_seed_batch_agent(cfg, self.env)
         self.run = RunState(generators=(env_generator(self.env), env_generator(self.eval_env)))
         self.guard = DivergenceGuard(check_parameters_every=cfg.guard.check_params_every,
                                      collapse_updates=cfg.guard.collapse_updates)
@@ -112,7 +123,7 @@ class Trainer:
             # an on-policy learner's own step runs on each collected batch, not on replay
             {name: step for name, step in self.agent.loss_steps.items() if on_policy is None or name != on_policy.name},
             self.replay_buffer, self.guard, modules=self.agent.modules, batch_size=cfg.replay_buffer.batch_size,
-            waiting=self.agent.agent_steps, stop_requested=lambda: self._stop.requested,
+            waiting=self.agent.agent_steps, stop_requested=lambda: self._stop.requested, num_seeds=self.num_seeds,
         )
         self._collector: BaseCollector | None = None
         self._last_checkpoint: tuple[Path, int] | None = None
@@ -120,7 +131,8 @@ class Trainer:
             self._load_state(resume)
             if Path(cfg.resume).resolve() == self.run_dir.resolve():
                 # resumed in its own directory: what it logged after the checkpoint is logged again
-                drop_rows_after(self.run_dir / cfg.logger.exp_name, self.run.frames)
+                for seed_dir in self.seed_dirs:
+                    drop_rows_after(seed_dir / cfg.logger.exp_name, self.run.frames)
         elif init is not None:
             # a module the source run did not have (a world model, after a CACLA-only sim run) starts fresh
             load_modules(self.agent.modules, init, [name for name in self.agent.transferable if name in init["modules"]])
@@ -128,8 +140,13 @@ class Trainer:
             for step in self.agent.loss_steps.values():
                 if step.target_updater is not None:
                     step.target_updater.init_()
-        # a resumed run logs into its own run directory, its steps continuing from the checkpoint's
-        self.logger = make_logger(cfg.logger, self.run_dir, config=OmegaConf.to_container(cfg, resolve=True))
+        # a resumed run logs into its own run directory, its steps continuing from the checkpoint's; each seed's
+        # logger records the config a run of that seed alone would have
+        config = OmegaConf.to_container(cfg, resolve=True)
+        self.loggers = [
+            make_logger(cfg.logger, seed_dir, config=config if self.num_seeds == 1 else {**config, "seed": cfg.seed + offset})
+            for offset, seed_dir in enumerate(self.seed_dirs)
+        ]
 
     def _check_disk_space(self) -> None:
         """Refuses, in one line, a run whose checkpoints (and transition log) the run directory's disk cannot
@@ -137,7 +154,8 @@ class Trainer:
         with the log on. A row counts the env's entries alone, so this is a lower bound."""
         cfg = self.cfg
         row = self.env.fake_tensordict().reshape(-1)[0]
-        row_bytes = sum(value.numel() * value.element_size() for value in row.values(True, True))
+        # a replay row holds every seed's transition
+        row_bytes = self.num_seeds * sum(value.numel() * value.element_size() for value in row.values(True, True))
         frames = cfg.collector.total_frames
         rows = frames if cfg.replay_buffer.transition_log else 2 * min(cfg.replay_buffer.size, frames)
         # what this run directory holds already is rewritten or continued, not added
@@ -151,8 +169,8 @@ class Trainer:
 
     def _make_eval_env(self) -> TransformedEnv:
         cfg = self.cfg
-        return make_env(cfg.env, num_envs=cfg.eval.num_envs, seed=cfg.seed + _EVAL_SEED_OFFSET, device=cfg.device,
-                        obs_stats=observation_norm_stats(self.env))
+        return make_env(cfg.env, num_envs=self.num_seeds * cfg.eval.num_envs, seed=cfg.seed + _EVAL_SEED_OFFSET,
+                        device=cfg.device, obs_stats=observation_norm_stats(self.env))
 
     # ---------------------------------------------------------------- state
     def state_dict(self, *, at_batch_boundary: bool = True) -> dict[str, Any]:
@@ -221,9 +239,10 @@ class Trainer:
             self.agent.policy,
             kind=collector_cfg.kind,
             num_workers=collector_cfg.num_workers,
-            frames_per_batch=collector_cfg.frames_per_batch,
-            total_frames=collector_cfg.total_frames - self.run.frames,
-            init_random_frames=max(collector_cfg.init_random_frames - self.run.frames, 0),
+            # the collector counts the frames of all seeds' envs
+            frames_per_batch=self.num_seeds * collector_cfg.frames_per_batch,
+            total_frames=self.num_seeds * (collector_cfg.total_frames - self.run.frames),
+            init_random_frames=self.num_seeds * max(collector_cfg.init_random_frames - self.run.frames, 0),
             exploration_type=ExplorationType.RANDOM,
             device=cfg.device,
             seed=None if single else cfg.seed,
@@ -232,52 +251,58 @@ class Trainer:
     def _pretraining(self) -> bool:
         return self.cfg.mbae.enabled and self.run.frames < self.cfg.world_model.pretrain_frames
 
-    def _process_batch(self, batch: TensorDictBase, collect_time: float) -> dict[str, float]:
-        """Stores a collected ``[envs, time]`` batch and runs the updates it is owed; returns the metrics."""
+    def _process_batch(self, batch: TensorDictBase, collect_time: float) -> list[dict[str, float]]:
+        """Stores a collected ``[envs, time]`` batch and runs the updates it is owed; returns each seed's metrics."""
         cfg, run, agent = self.cfg, self.run, self.agent
         data = batch.reshape(-1)
         if agent.gate is not None and run.frames < cfg.collector.init_random_frames:
             # the collector's uniformly random warm-up actions explore too (the policy did not run)
             data.set("exploratory", torch.ones(*data.shape, 1, dtype=torch.bool, device=data.device))
-        metrics = {"train/collect_fps": data.numel() / max(collect_time, 1e-9), **agent.metrics(data)}
+        frames = data.numel() // self.num_seeds
+        seed_metrics = [{"train/collect_fps": frames / max(collect_time, 1e-9), **metrics}
+                        for metrics in agent.seed_metrics(data)]
         if self.transition_log is not None:
             self.transition_log.append(data)
-        self.replay_buffer.extend(data)
-        run.frames += data.numel()
-        for annealed in (agent.gate, agent.mbae):
-            if annealed is not None:
-                annealed.step(data.numel())
+        self.replay_buffer.extend(data if self.num_seeds == 1 else seed_columns(batch, self.num_seeds))
+        run.frames += frames
+        agent.step_schedules(frames)
         if run.frames < cfg.collector.init_random_frames:
-            return metrics
+            return seed_metrics
         if agent.on_policy is not None and not self._pretraining():
             outputs = agent.on_policy(batch)
             run.on_policy_steps += len(outputs)
-            metrics |= {f"{agent.on_policy.name}/{key}": value for key, value in mean_outputs(outputs).items()}
+            seed_metrics[0] |= {f"{agent.on_policy.name}/{key}": value for key, value in mean_outputs(outputs).items()}
         if self.replay_updates.loss_steps and len(self.replay_buffer) >= cfg.replay_buffer.batch_size:
-            run.update_credit += data.numel() * cfg.optim.utd_ratio
-            metrics |= self.replay_updates(run, pretraining=self._pretraining())
-        return metrics
+            run.update_credit += frames * cfg.optim.utd_ratio
+            for metrics, update_metrics in zip(seed_metrics, self.replay_updates(run, pretraining=self._pretraining())):
+                metrics |= update_metrics
+        return seed_metrics
 
-    def _log_batch(self, data: TensorDictBase, metrics: dict[str, float], progress: TrainingProgress) -> None:
-        done = data.get(("next", "done")).squeeze(-1)
-        if done.any():
-            finished = data.get(("next", "episode_reward"))[done].squeeze(-1)
-            progress.add_returns(finished.tolist())
-            metrics["train/reward"] = finished.mean().item()
-            metrics["train/episode_length"] = data.get(("next", "step_count"))[done].float().mean().item()
-        for key, value in metrics.items():
-            self.logger.log_scalar(key, value, step=self.run.frames)
+    def _log_batch(self, data: TensorDictBase, seed_metrics: list[dict[str, float]], progress: TrainingProgress) -> None:
+        for logger, rows, metrics in zip(self.loggers, data.reshape(self.num_seeds, -1), seed_metrics):
+            done = rows.get(("next", "done")).squeeze(-1)
+            if done.any():
+                finished = rows.get(("next", "episode_reward"))[done].squeeze(-1)
+                progress.add_returns(finished.tolist())
+                metrics["train/reward"] = finished.mean().item()
+                metrics["train/episode_length"] = rows.get(("next", "step_count"))[done].float().mean().item()
+            for key, value in metrics.items():
+                logger.log_scalar(key, value, step=self.run.frames)
 
-    def evaluate(self) -> dict[str, float]:
-        """Evaluates the actor's mean action and logs ``eval/*``."""
+    def evaluate(self) -> list[dict[str, float]]:
+        """Evaluates the actor's mean action and logs ``eval/*``; returns each seed's result.
+
+        The progress bar and the summary show the median over the seeds."""
         if self.robot_lease is not None:
             self.robot_lease.check_held("evaluate")
-        result = evaluate(self.eval_env, self.agent.actor, episodes=self.cfg.eval.episodes,
-                          max_steps=self.cfg.env.max_episode_steps)
-        for key in ("reward", "reward_std", "episode_length", "terminated"):
-            self.logger.log_scalar(f"eval/{key}", result[key], step=self.run.frames)
-        self.run.last_eval, self.run.last_eval_frames = result["reward"], self.run.frames
-        return result
+        results = evaluate_seeds(self.eval_env, self.agent.actor, episodes=self.cfg.eval.episodes,
+                                 max_steps=self.cfg.env.max_episode_steps, num_seeds=self.num_seeds)
+        for logger, result in zip(self.loggers, results):
+            for key in ("reward", "reward_std", "episode_length", "terminated"):
+                logger.log_scalar(f"eval/{key}", result[key], step=self.run.frames)
+        self.run.last_eval = statistics.median(result["reward"] for result in results)
+        self.run.last_eval_frames = self.run.frames
+        return results
 
     # ---------------------------------------------------------------- loop
     def train(self) -> dict[str, Any]:
@@ -291,7 +316,11 @@ class Trainer:
         """
         with self._stop:
             # which code computes the frames from here on (provenance.json; the report trusts only recorded code)
-            record_provenance(self.run_dir, start_frame=self.run.frames, resumed_from=self.cfg.resume)
+            # the run resumed from: the directory of its checkpoint (<run dir>/checkpoints/last.pt)
+            resumed_run = None if self.cfg.resume is None else checkpoint_path(self.cfg.resume).parent.parent
+            for seed_dir in self.seed_dirs:
+                record_provenance(seed_dir, start_frame=self.run.frames, resumed_from=None if resumed_run is None
+                                  else resumed_run / seed_dir.relative_to(self.run_dir))
             if self.robot_lease is not None:
                 # the trainer's envs let go of the robot for the collector's worker: evaluate first
                 if self.run.frames == 0:
@@ -352,13 +381,14 @@ class Trainer:
                 if data is None:
                     break
                 consistent = False
-                metrics = self._process_batch(data, time.perf_counter() - collect_start)
-                metrics["train/fps"] = (run.frames - start_frames) / (time.perf_counter() - start)
-                self._log_batch(data.reshape(-1), metrics, progress)
+                seed_metrics = self._process_batch(data, time.perf_counter() - collect_start)
+                for metrics in seed_metrics:
+                    metrics["train/fps"] = (run.frames - start_frames) / (time.perf_counter() - start)
+                self._log_batch(data.reshape(-1), seed_metrics, progress)
                 # the workers' copies of the policy (world model, value, MBAE's annealing) catch up
                 collector.update_policy_weights_()
                 consistent = True
-                progress.advance(data.numel(), last_eval=run.last_eval)
+                progress.advance(data.numel() // self.num_seeds, last_eval=run.last_eval)
             if not self._stop.requested and run.last_eval_frames != run.frames:
                 if self.robot_lease is not None:
                     self._stop_collector()

@@ -15,6 +15,7 @@ from torchrl.objectives.utils import TargetNetUpdater
 from torchrl_mbae.modules import DenseNetMLP, TemperatureGateModule, TemperatureSchedule
 from torchrl_mbae.transforms import reward_scaling_from_bounds
 from torchrl_mbae.pipeline.loss_step import trainable_parameters
+from torchrl_mbae.pipeline.seed_sampler import SeedColumnSampler
 
 __all__ = [
     "ACTIVATIONS",
@@ -123,7 +124,8 @@ def make_reward_scaling(cfg: DictConfig) -> RewardScaling | None:
 
 
 def make_replay_buffer(cfg: DictConfig) -> TensorDictReplayBuffer:
-    """The trainer's replay buffer: ``replay_buffer.size`` rows on ``device``, read through ``make_reward_scaling``.
+    """The trainer's replay buffer: ``replay_buffer.size`` rows on ``device``, read through ``make_reward_scaling``;
+    with ``num_seeds > 1``, rows of every seed's transitions, sampled by :class:`SeedColumnSampler`.
 
     It has no batch size of its own: each update samples the rows its due steps need.
 
@@ -135,6 +137,8 @@ def make_replay_buffer(cfg: DictConfig) -> TensorDictReplayBuffer:
     """
     return TensorDictReplayBuffer(
         storage=LazyTensorStorage(cfg.replay_buffer.size, device=cfg.device),
+        # num_seeds > 1: a row holds every seed's transition of one env step, and each seed samples its own
+        sampler=SeedColumnSampler(cfg.num_seeds) if cfg.num_seeds > 1 else None,
         # replay_buffer.reward_bounds: the learners see scaled rewards; the storage keeps the env's
         transform=make_reward_scaling(cfg),
     )

@@ -189,6 +189,7 @@ def validate_config(cfg: DictConfig) -> None:
         raise _fail("eval.num_envs", cfg.eval.num_envs, f"must not exceed eval.episodes={cfg.eval.episodes}")
     _check_learner(cfg)
     _check_robot_in_a_worker(cfg)
+    _check_seed_batch(cfg)
     for key in ("resume", "init_from"):
         value = cfg[key]
         if value is None:
@@ -204,6 +205,26 @@ def validate_config(cfg: DictConfig) -> None:
             f"logger.backend={cfg.logger.backend} needs the {cfg.logger.backend} package: "
             f"pip install 'torchrl-mbae[{cfg.logger.backend}]'"
         )
+
+
+def _check_seed_batch(cfg: DictConfig) -> None:
+    """What ``num_seeds > 1`` runs today: off-policy CACLA, with or without MBAE, in one process on the particle
+    world, whose S·num_envs envs are one batched torch env."""
+    if cfg.num_seeds == 1:
+        return
+    requirements = (
+        ("env.name", cfg.env.name, ("particle",), "the particle world (a MuJoCo task's envs are not batched yet)"),
+        ("algo.name", cfg.algo.name, ("cacla",), "off-policy CACLA (TD3, SAC, PPO and on-policy CACLA are not batched yet)"),
+        ("collector.kind", cfg.collector.kind, ("single",), "collector.kind=single"),
+        ("replay_buffer.transition_log", cfg.replay_buffer.transition_log, (False,), "replay_buffer.transition_log=false"),
+        ("mbae.compile", cfg.mbae.compile, (False,), "mbae.compile=false (the compiled step is not vmapped)"),
+        ("init_from", cfg.init_from, (None,), "no init_from (a single run's modules are one seed's)"),
+    )
+    for name, value, allowed, needed in requirements:
+        if value not in allowed:
+            raise _fail(name, value, f"num_seeds={cfg.num_seeds} trains its seeds as one batch, which needs {needed}")
+    if cfg.seed + cfg.num_seeds - 1 > _MAX_SEED:
+        raise _fail("num_seeds", cfg.num_seeds, f"seed + num_seeds - 1 must be at most {_MAX_SEED}")
 
 
 def _check_learner(cfg: DictConfig) -> None:

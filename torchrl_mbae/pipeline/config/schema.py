@@ -336,6 +336,9 @@ class TrainConfig:
     progress_bar: bool = key(True)
     # torch intra-op threads; small nets run fastest on one thread
     num_threads: int = key(1, POSITIVE_INT)
+    # independent agents trained in lockstep in this one process, seeds seed ... seed + num_seeds - 1, their
+    # networks stacked and their updates batched (docs/guide.md); each logs under <run dir>/seed_<k>/
+    num_seeds: int = key(1, POSITIVE_INT)
     preset: PresetConfig = _section(PresetConfig)
     env: EnvConfig = _section(EnvConfig)
     algo: AlgoConfig = _section(AlgoConfig)

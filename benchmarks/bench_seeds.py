@@ -1,0 +1,90 @@
+"""Benchmark: training throughput of S seeds in one process (``num_seeds=S``) against one seed a process.
+
+Each arm trains ``--frames`` frames a seed on the 10-D particle world at the reference preset (its first
+1,000 of random actions), CACLA + MBAE and CACLA alone (``mbae.enabled=false``), with no evaluation and no
+checkpoint, in this one process on one thread. The throughput is the frames of all seeds per second; the speed-up of S seeds is their throughput
+over one seed's, by clock: the wall clock, and this process's CPU time (``time.process_time``), the stable
+one on a shared, loaded machine. Prints a table and writes it, with the raw timings, to a JSON file.
+
+Usage::
+
+    python benchmarks/bench_seeds.py --out docs/results/bench_seeds.json
+    python benchmarks/bench_seeds.py --seeds 1 5 --frames 5000
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+from benchmarks.bench_speed import CLOCKS, timed
+from torchrl_mbae.pipeline.config import compose_config
+from torchrl_mbae.pipeline.threads import keep_num_threads
+from torchrl_mbae.pipeline.trainer import Trainer
+
+ARMS = {"cacla_mbae": [], "cacla": ["mbae.enabled=false"]}
+
+
+def run(*, seeds: Sequence[int], frames: int, overrides: Sequence[str] = ()) -> dict:
+    """The throughput of each arm at each number of seeds, and each S's speed-up over S=1 (if measured)."""
+    common = [
+        "preset=particle10d_reference",
+        f"collector.total_frames={frames}",
+        # the updates start after one batch, so that the run is at its steady-state update ratio
+        "collector.init_random_frames=1000",
+        "eval.every_frames=0",
+        "checkpoint.every_frames=0",
+        "progress_bar=false",
+        *overrides,
+    ]
+    result: dict = {"frames_per_seed": frames, "overrides": list(overrides), "arms": {}}
+    for arm, arm_overrides in ARMS.items():
+        rates = {}
+        for num_seeds in seeds:
+            cfg = compose_config([*common, *arm_overrides, f"num_seeds={num_seeds}"])
+            # TorchRL's env and collector shutdowns raise the thread count: every arm is timed on one thread
+            with keep_num_threads(1), tempfile.TemporaryDirectory() as run_dir:
+                trainer = Trainer(cfg, run_dir)
+                seconds = timed(trainer.train)
+            rates[num_seeds] = {clock: num_seeds * frames / value for clock, value in seconds.items()}
+        result["arms"][arm] = {
+            "frames_per_s": {str(num_seeds): rate for num_seeds, rate in rates.items()},
+            "speedup_over_one_seed": {
+                str(num_seeds): {clock: rate[clock] / rates[1][clock] for clock in CLOCKS}
+                for num_seeds, rate in rates.items() if 1 in rates
+            },
+        }
+    return result
+
+
+def _table(result: dict) -> str:
+    lines = [f"frames a seed: {result['frames_per_seed']}", "arm          seeds  frames/s (wall, cpu)   speed-up (wall, cpu)"]
+    for arm, numbers in result["arms"].items():
+        for num_seeds, rate in numbers["frames_per_s"].items():
+            speedup = numbers["speedup_over_one_seed"].get(num_seeds)
+            shown = f"{speedup['wall']:5.2f}, {speedup['cpu']:5.2f}" if speedup else "  —"
+            lines.append(f"{arm:12} {num_seeds:>5}  {rate['wall']:8.0f}, {rate['cpu']:8.0f}     {shown}")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[1, 5, 10], help="the numbers of seeds to time")
+    parser.add_argument("--frames", type=int, default=20_000, help="frames a seed, each run")
+    parser.add_argument("--override", action="append", default=[], help="a config override for every arm")
+    parser.add_argument("--out", type=Path, help="write the result to this JSON file")
+    args = parser.parse_args(argv)
+    result = run(seeds=args.seeds, frames=args.frames, overrides=args.override)
+    result["machine"] = {"platform": platform.platform(), "cpus": os.cpu_count()}
+    print(_table(result))
+    if args.out is not None:
+        args.out.write_text(json.dumps(result, indent=2) + "\n")
+    return result
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,113 @@
+"""``num_seeds=S``: S seeds trained as one batch log as S runs, resume bit for bit, and stop on one seed's divergence."""
+import csv
+import re
+
+import pytest
+import torch
+
+from torchrl_mbae.pipeline.checkpoint import load_checkpoint
+from torchrl_mbae.pipeline.config import ConfigError, compose_config, validate_config
+from torchrl_mbae.pipeline.guard import DivergenceError
+from torchrl_mbae.pipeline.provenance import read_provenance
+from torchrl_mbae.pipeline.trainer import Trainer
+
+from conftest import short_run
+from test_reliability import all_tensors, stop_at_update
+
+NUM_SEEDS = 3
+# the reference preset (gate, MBAE, GAN world model, reward model, DYNA) at SHORT_RUN's sizes; 4 batches of 500
+# frames a seed, 10 updates a batch, a hard target copy every 7 updates
+RUN = short_run({"collector.total_frames": 2000, "algo.target_update_interval": 7, "num_seeds": NUM_SEEDS,
+                 "preset": "particle10d_reference", "replay_buffer.batch_size": 32})
+
+
+def _column(path, column: int = 1) -> list[float]:
+    with open(path) as file:
+        return [float(row[column]) for row in csv.reader(file)]
+
+
+@pytest.fixture(scope="module")
+def finished_batch(tmp_path_factory):
+    run_dir = tmp_path_factory.mktemp("seed_batch")
+    summary = Trainer(compose_config(RUN), run_dir).train()
+    return run_dir, summary
+
+
+def test_each_seed_logs_as_a_run_of_its_own(finished_batch):
+    run_dir, summary = finished_batch
+    assert (summary["frames"], summary["updates"]) == (2000, 40)
+    finals = []
+    for seed in range(NUM_SEEDS):
+        logs = run_dir / f"seed_{seed}" / "logs" / "scalars"
+        steps = _column(logs / "eval" / "reward.csv", 0)
+        assert steps == [0, 500, 1000, 1500, 2000]
+        finals.append(_column(logs / "eval" / "reward.csv")[-1])
+        for name in ("train/reward", "cacla/loss_actor", "world_model/loss_generator", "dyna/loss_dyna",
+                     "mbae/fraction", "explore/temperature"):
+            assert (logs / f"{name}.csv").is_file(), f"seed {seed} logged no {name}"
+        assert read_provenance(run_dir / f"seed_{seed}")[0]["start_frame"] == 0
+    # the seeds learn apart: their evaluations differ
+    assert len(set(finals)) == NUM_SEEDS
+    assert summary["eval_reward"] == pytest.approx(sorted(finals)[1])
+
+
+def test_the_checkpoint_holds_every_seed_stacked(finished_batch):
+    run_dir, _ = finished_batch
+    state = load_checkpoint(run_dir / "checkpoints" / "last.pt")
+    assert state["config"]["num_seeds"] == NUM_SEEDS
+    for name, tensor in state["modules"]["actor"].items():
+        assert tensor.shape[0] == NUM_SEEDS, name
+    weight = next(iter(state["modules"]["actor"].values()))
+    assert not torch.equal(weight[0], weight[1])
+    # a row per env step of a seed, holding every seed's transition
+    assert state["replay_buffer"]["_storage"]["_len"] == 2000
+    assert next(iter(state["replay_buffer"]["_storage"]["_storage"].values())).shape[:2] == (2000, NUM_SEEDS)
+
+
+def test_a_batch_stopped_mid_update_and_resumed_equals_the_uninterrupted_one_bit_for_bit(finished_batch, tmp_path):
+    run_dir, _ = finished_batch
+    stopped = Trainer(compose_config(RUN), tmp_path / "stopped")
+    # the 13th update is the 3rd of the third batch
+    stop_at_update(stopped, 13)
+    assert stopped.train()["stopped_by"] == "SIGINT"
+    Trainer(compose_config([*RUN, f"resume={tmp_path / 'stopped'}"]), tmp_path / "resumed").train()
+    expected = load_checkpoint(run_dir / "checkpoints" / "last.pt")
+    got = load_checkpoint(tmp_path / "resumed" / "checkpoints" / "last.pt")
+    for part in ("modules", "optimizers", "replay_buffer", "rng", "env_rng", "eval_env_rng"):
+        want, have = all_tensors(expected[part]), all_tensors(got[part])
+        assert want.keys() == have.keys(), part
+        for key in want:
+            assert torch.equal(want[key], have[key]), f"{part}{key}"
+    for seed in range(NUM_SEEDS):
+        def evals(directory):
+            return (directory / f"seed_{seed}" / "logs" / "scalars" / "eval" / "reward.csv").read_text().splitlines()
+
+        resumed = evals(tmp_path / "resumed")
+        assert resumed == evals(run_dir)[-len(resumed):]
+
+
+def test_one_seeds_divergence_stops_the_batch_and_names_the_seed(tmp_path):
+    trainer = Trainer(compose_config(RUN), tmp_path)
+    with torch.no_grad():
+        trainer.agent.value.module[0].weight[1].fill_(float("nan"))
+    with pytest.raises(DivergenceError, match=r"seed_1: cacla/loss_\w+ is nan .*the batch of 3 seeds stops"):
+        trainer.train()
+
+
+@pytest.mark.parametrize("override, named", [
+    ("env=membrane_target", "env.name='membrane_target' is invalid: num_seeds=2 trains its seeds as one batch, "
+                            "which needs the particle world"),
+    ("algo=td3", "algo.name='td3' is invalid: num_seeds=2"),
+    ("collector.kind=multi_sync", "collector.kind='multi_sync' is invalid: num_seeds=2"),
+])
+def test_what_a_seed_batch_cannot_run_is_refused_in_one_line(override, named):
+    overrides = ["num_seeds=2", override] + (["preset=none"] if override == "algo=td3" else [])
+    with pytest.raises(ConfigError, match=re.escape(named)):
+        validate_config(compose_config(overrides))
+
+
+def test_a_resume_keeps_the_number_of_seeds(finished_batch, tmp_path):
+    run_dir, _ = finished_batch
+    overrides = [*RUN, "num_seeds=2", f"resume={run_dir}", "resume_force=true"]
+    with pytest.raises(ConfigError, match="num_seeds=2 is invalid: resume=.* holds a batch of 3 seeds"):
+        Trainer(compose_config(overrides), tmp_path)
