@@ -32,7 +32,7 @@ def group_options(group: str) -> list[str]:
          "num_envs, init_random_frames, kind, num_workers"),
         (["+foo=1"],
          "foo is not a config key: the config has seed, device, resume, init_from, resume_force, progress_bar, num_threads, "
-         "preset, env, algo, exploration, mbae, world_model, dyna, collector, replay_buffer, optim, network, eval, checkpoint, "
+         "num_seeds, preset, env, algo, exploration, mbae, world_model, dyna, collector, replay_buffer, optim, network, eval, checkpoint, "
          "logger, guard"),
         (["+mbae.q=1"], "mbae.q is not a config key: the mbae section has enabled, p, action_lr_init, action_lr_end, "
          "annealing_num_steps, schedule, max_step, normalize, random_length, "

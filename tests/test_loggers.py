@@ -19,7 +19,7 @@ def test_tensorboard_logger_writes_an_event_file_with_the_eval_curve(tmp_path):
 
     trainer = Trainer(compose_config([*SMOKE, "logger=tensorboard"]), tmp_path)
     trainer.train()
-    trainer.logger.experiment.flush()
+    trainer.loggers[0].experiment.flush()
     (event_file,) = (tmp_path / "logs").glob("events.out.tfevents.*")
     events = EventAccumulator(str(event_file))
     events.Reload()
@@ -56,7 +56,7 @@ def test_wandb_logger_writes_an_offline_run_with_the_eval_curve(tmp_path, monkey
     monkeypatch.setenv("WANDB_DIR", str(tmp_path))
     trainer = Trainer(compose_config([*SMOKE, "logger=wandb", "seed=3"]), tmp_path)
     trainer.train()
-    trainer.logger.experiment.finish()
+    trainer.loggers[0].experiment.finish()
     # the W&B service writes the run file; tearing it down waits for the last records
     wandb.teardown()
     (run_file,) = tmp_path.glob("wandb/offline-run-*/run-*.wandb")

@@ -13,7 +13,9 @@ NUM_SEEDS = 3
 # the reference preset (a GAN world model with dropout, a reward model, DYNA, the gate, a hard target update),
 # and an MSE world model without dropout under the schema's soft target update
 CONFIGS = {
-    "reference": ["preset=particle10d_reference", "optim.grad_clip=1.0"],
+    # no dropout: under vmap it draws its masks with rand_like, not with nn.Dropout's bernoulli_ (see
+    # test_dropout_under_vmap_drops_each_seeds_own_features)
+    "reference": ["preset=particle10d_reference", "optim.grad_clip=1.0", "world_model.dropout=0"],
     "mse": ["preset=none", "world_model=mse", "world_model.dropout=0", "dyna.every=1", "mbae.use_reward_model=true",
             "optim.grad_clip=0.5"],
 }
@@ -197,3 +199,21 @@ def test_batched_policy_runs_the_reference_preset():
     assert output["action"].shape == (30, 10)
     assert output["mbae"].any()
     assert (output["action"].abs() <= 1).all()
+
+
+def test_dropout_under_vmap_drops_each_seeds_own_features():
+    from torchrl_mbae.modules import DenseNetMLP
+
+    seeds = []
+    for seed in range(NUM_SEEDS):
+        torch.manual_seed(seed)
+        seeds.append({"net": DenseNetMLP(4, 2, num_cells=(256,), dropout=0.5)})
+    batch = SeedBatch(seeds)
+    net = seeds[0]["net"]
+    torch.manual_seed(0)
+    hidden = batch.vmap(net._dropped)(torch.ones(NUM_SEEDS, 64, 256))
+    dropped = (hidden == 0).float().mean(dim=(1, 2))
+    assert ((dropped > 0.45) & (dropped < 0.55)).all()
+    # each seed its own mask, and the kept features scaled by 1 / (1 - p)
+    assert not torch.equal(hidden[0] == 0, hidden[1] == 0)
+    assert set(hidden.unique().tolist()) == {0.0, 2.0}

@@ -24,7 +24,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig
 
-from torchrl_mbae.pipeline.config import CONFIG_DIR, ConfigError, check_overrides, known_not_to_learn
+from torchrl_mbae.pipeline.config import CONFIG_DIR, ConfigError, check_overrides, known_not_to_learn, validate_config
 
 __all__ = ["main"]
 
@@ -32,7 +32,7 @@ __all__ = ["main"]
 def _train(cfg: DictConfig) -> None:
     from torchrl_mbae.pipeline.checkpoint import CheckpointError
     from torchrl_mbae.pipeline.guard import DivergenceError
-    from torchrl_mbae.pipeline.multirun import continue_run
+    from torchrl_mbae.pipeline.multirun import continue_run, write_seed_overrides
     from torchrl_mbae.pipeline.trainer import WRITE_ERRNOS, OutputError, train
 
     run_dir = HydraConfig.get().runtime.output_dir
@@ -47,6 +47,10 @@ def _train(cfg: DictConfig) -> None:
             if cfg is None:
                 print(json.dumps({"run_dir": run_dir, "skipped": "finished already"}))
                 return
+        if cfg.num_seeds > 1:
+            # each seed's run folder names its overrides, once the config is known to be good
+            validate_config(cfg)
+            write_seed_overrides(run_dir, list(HydraConfig.get().overrides.task), seed=cfg.seed, num_seeds=cfg.num_seeds)
         summary = train(cfg, run_dir)
     except ConfigError as error:
         sys.exit(f"config error: {error}")

@@ -90,9 +90,11 @@ class DenseNetMLP(nn.Module):
 
     def _dropped(self, features: torch.Tensor) -> torch.Tensor:
         probability = self.dropout.p
-        if torch.compiler.is_compiling() and self.training and probability > 0:
+        if (torch.compiler.is_compiling() or torch._C._functorch.is_batchedtensor(features)) and self.training \
+                and probability > 0:
             # the same dropout; inductor fuses a mask drawn with rand_like into its kernels, while
-            # on a CPU it calls nn.Dropout's bernoulli_ eagerly, one call per layer
+            # on a CPU it calls nn.Dropout's bernoulli_ eagerly, one call per layer; and under vmap (a seed
+            # batch) rand_like draws each seed's mask at once, where dropout's batching rule costs far more
             keep = torch.rand_like(features) >= probability
             return features * keep / (1.0 - probability)
         return self.dropout(features)

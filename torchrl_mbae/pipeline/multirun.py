@@ -18,7 +18,7 @@ from omegaconf import DictConfig
 from torchrl_mbae.pipeline.checkpoint import load_plain_file
 from torchrl_mbae.pipeline.config import CHECKPOINT_NAME
 
-__all__ = ["checkpoint_frames", "continue_run", "SweepSummary", "SWEEP_SUMMARY_NAME"]
+__all__ = ["checkpoint_frames", "continue_run", "seed_overrides", "SweepSummary", "SWEEP_SUMMARY_NAME", "write_seed_overrides"]
 
 SWEEP_SUMMARY_NAME = "sweep_summary.json"
 
@@ -56,6 +56,28 @@ def continue_run(cfg: DictConfig, run_dir: str | Path) -> DictConfig | None:
     return resumed
 
 
+def seed_overrides(overrides: list[str], *, seed: int) -> list[str]:
+    """The overrides of one seed of a seed batch (``num_seeds > 1``): those of the batch, with ``seed`` set to
+    the seed's own and no ``num_seeds``; that is, the overrides a run of that seed alone would have.
+
+    Examples:
+        >>> seed_overrides(["mbae.enabled=false", "num_seeds=5", "seed=10"], seed=12)
+        ['mbae.enabled=false', 'seed=12']
+    """
+    kept = [override for override in overrides if override.split("=", 1)[0].lstrip("+~") not in ("seed", "num_seeds")]
+    return [*kept, f"seed={seed}"]
+
+
+def write_seed_overrides(run_dir: str | Path, overrides: list[str], *, seed: int, num_seeds: int) -> None:
+    """Writes ``<run_dir>/seed_<k>/.hydra/overrides.yaml`` for each seed of a batch (:func:`seed_overrides`), so that
+    the tools that read runs by their Hydra overrides (``compare``, ``plot_curves --multirun``) find each seed as
+    a run of its own, in the arm a run of that seed alone would be in."""
+    for offset in range(num_seeds):
+        hydra_dir = Path(run_dir) / f"seed_{offset}" / ".hydra"
+        hydra_dir.mkdir(parents=True, exist_ok=True)
+        (hydra_dir / "overrides.yaml").write_text(yaml.safe_dump(seed_overrides(overrides, seed=seed + offset)))
+
+
 class SweepSummary(Callback):
     """At the end of a sweep, writes ``<sweep dir>/sweep_summary.json`` (each job's overrides and the summary it
     wrote) and prints a table of them; conf/config.yaml registers it as a Hydra callback."""
@@ -65,6 +87,9 @@ class SweepSummary(Callback):
         jobs = []
         for overrides_file in sorted(sweep_dir.glob("**/.hydra/overrides.yaml")):
             job_dir = overrides_file.parent.parent
+            if (job_dir.parent / ".hydra").is_dir():
+                # a seed of a job's seed batch: the job's own summary covers it
+                continue
             summary_file = job_dir / "summary.json"
             summary = json.loads(summary_file.read_text()) if summary_file.is_file() else None
             jobs.append({"job": str(job_dir.relative_to(sweep_dir)), "overrides": yaml.safe_load(overrides_file.read_text()),

@@ -8,7 +8,7 @@ from typing import Any
 
 import torch
 from tensordict import TensorDict, TensorDictBase
-from tensordict.nn import TensorDictModuleBase
+from tensordict.nn import TensorDictModuleBase, TensorDictParams
 from torch import nn
 
 from torchrl_mbae.modules.held import Held
@@ -73,9 +73,9 @@ class SeedBatch:
             stacked_ids.add(id(tensor))
             tensor.data = torch.stack([tensors.get(key).data for tensors in per_seed])
         #: every tensor of :attr:`modules`, by its place in them (a shared one under each of its places)
-        # a shallow copy: a locked tensordict (a TensorDictParams') caches what vmap makes of it, and a later
-        # vmap would meet the batched tensors of an earlier one
-        self.tensors = TensorDict.from_module(self.modules).clone(False).auto_batch_size_(batch_dims=1)
+        #: every tensor of :attr:`modules`, by its place in them (a shared one under each of its places)
+        self.tensors = TensorDict.from_module(self.modules)
+        self._all = _Places(self.modules, self.tensors)
 
     def vmap(self, function: Callable[..., Any], *, reads: nn.Module | None = None) -> Callable[..., Any]:
         """``function`` run for every seed at once, on seed ``k``'s slice of the modules' tensors and of each
@@ -84,14 +84,14 @@ class SeedBatch:
         ``reads``: the module ``function`` runs (a loss, a policy), so that only the places of the tensors it
         can reach are swapped, which costs less (see :meth:`tensors_reached_by`). ``None`` (default): all.
         """
-        stacked = self.tensors if reads is None else self.tensors_reached_by(reads)
+        places = self._all if reads is None else _Places(self.modules, self.tensors_reached_by(reads))
 
-        def on_one_seed(tensors: TensorDictBase, *args: Any) -> Any:
-            with self._holding(tensors, stacked):
+        def on_one_seed(slices: tuple[torch.Tensor, ...], *args: Any) -> Any:
+            with places.holding(slices):
                 return function(*args)
 
         batched = torch.vmap(on_one_seed, randomness=self.randomness)
-        return lambda *args: batched(stacked, *args)
+        return lambda *args: batched(places.stacked, *args)
 
     @torch.no_grad()
     def per_seed(self, function: Callable[[int], Any]) -> list[Any]:
@@ -100,7 +100,7 @@ class SeedBatch:
         schedules they drive, and the statistics a log reads with ``item()``."""
         results = []
         for seed in range(self.num_seeds):
-            with self._holding(self.tensors[seed], self.tensors):
+            with self._all.holding(tuple(tensor[seed] for tensor in self._all.stacked)):
                 results.append(function(seed))
         return results
 
@@ -111,18 +111,57 @@ class SeedBatch:
         keys = [key for key, tensor in self.tensors.items(True, True) if id(tensor) in reached]
         return self.tensors.select(*keys)
 
+
+class _Places:
+    """Where each tensor of ``tensors`` (keyed as :meth:`TensorDict.from_module` keys ``modules``) sits: the
+    dicts that hold it (a module's ``_parameters`` or ``_buffers``, a ``TensorDictParams``' entries) and its
+    name in each. Swapping by plain assignment costs a fraction of ``to_module``'s tensordict machinery, which
+    costs more than these small networks' arithmetic.
+    """
+
+    def __init__(self, modules: nn.Module, tensors: TensorDictBase) -> None:
+        places: dict[int, list[tuple[dict, str]]] = {}
+        stacked: dict[int, torch.Tensor] = {}
+        for key, tensor in tensors.items(True, True):
+            *path, name = key if isinstance(key, tuple) else (key,)
+            holder = modules
+            for step in path:
+                holder = _entries(holder, step)[step]
+            entries = _entries(holder, name)
+            # a place reached by two keys (a loss's target parameters that MBAE reads too) is one place
+            if all(entries is not other or name != other_name for other, other_name in places.get(id(tensor), [])):
+                places.setdefault(id(tensor), []).append((entries, name))
+            stacked[id(tensor)] = tensor
+        #: each tensor once, and the places that hold it
+        self.stacked = tuple(stacked.values())
+        self.places = [places[identity] for identity in stacked]
+
     @contextlib.contextmanager
-    def _holding(self, tensors: TensorDictBase, stacked: TensorDictBase) -> Iterator[None]:
-        """The modules hold ``tensors`` (one seed's) inside the block, and ``stacked`` (the same places') after it."""
-        # the swap to_module returns is not used, but asking for it takes its fast path, which replaces a
-        # TensorDictParams' tensordict instead of updating it entry by entry
-        tensors.to_module(self.modules)
+    def holding(self, slices: Sequence[torch.Tensor]) -> Iterator[None]:
+        """Every place holds its tensor's slice (one seed's) inside the block, and the stacked tensor after it."""
+        self._put(slices)
         try:
             yield
         finally:
-            # put back from the stacked tensors, not from what each place held before: a place reached by
-            # two keys (a loss's target parameters that MBAE reads too) would get the first key's slice back
-            stacked.to_module(self.modules)
+            self._put(self.stacked)
+
+    def _put(self, tensors: Sequence[torch.Tensor]) -> None:
+        for tensor, places in zip(tensors, self.places):
+            for entries, name in places:
+                entries[name] = tensor
+
+
+def _entries(holder: nn.Module | TensorDictBase, name: str) -> dict:
+    """The dict in which ``holder`` keeps its entry ``name``: a submodule, parameter or buffer, or a (nested)
+    tensordict's entry (a ``TensorDictParams`` keeps its entries in its own tensordict)."""
+    if isinstance(holder, TensorDictParams):
+        holder = holder._param_td
+    if isinstance(holder, TensorDictBase):
+        return holder._tensordict
+    for entries in (holder._modules, holder._parameters, holder._buffers):
+        if name in entries:
+            return entries
+    raise KeyError(f"{type(holder).__name__} holds no {name!r}")
 
 
 class SeedBatchedPolicy(TensorDictModuleBase):
