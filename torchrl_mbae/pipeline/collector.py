@@ -60,6 +60,7 @@ from torchrl.weight_update import SharedMemWeightSyncScheme
 from torchrl_mbae.choices import COLLECTOR_KINDS
 from torchrl_mbae.pipeline.checkpoint import tensordict_from_state, tensordict_state
 from torchrl_mbae.pipeline.config.preflight import ray_available
+from torchrl_mbae.pipeline.seed_batch import SeedBatchedPolicy
 
 __all__ = ["collector_env_state", "load_collector_env_state", "make_collector"]
 
@@ -129,8 +130,10 @@ def make_collector(
         "device": device,
     }
     if kind == "single":
-        # the pipeline builds every transform the policy needs itself
-        collector = Collector(create_env_fn, policy, auto_register_policy_transforms=False, **common)
+        # the pipeline builds every transform the policy needs itself; a seed batch's policy, whose tensors its
+        # batch holds, has no tensor to find the device of, which the collector trusts anyway after a warning
+        trust = {"trust_policy": True} if isinstance(policy, SeedBatchedPolicy) else {}
+        collector = Collector(create_env_fn, policy, auto_register_policy_transforms=False, **trust, **common)
     elif kind == "ray":
         collector = _make_ray_collector(create_env_fn, policy, num_workers=num_workers,
                                         ray_init_config=ray_init_config, common=common)

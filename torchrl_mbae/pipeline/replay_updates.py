@@ -17,17 +17,22 @@ from torchrl_mbae.pipeline.run_state import RunState
 __all__ = ["ReplayUpdates", "mean_outputs"]
 
 
-def mean_outputs(outputs: list[TensorDictBase]) -> dict[str, float]:
-    """The mean of every scalar entry over a list of loss outputs.
+def mean_outputs(outputs: list[TensorDictBase], *, num_seeds: int = 1) -> list[dict[str, float]]:
+    """Each seed's mean of every scalar entry (one per seed, ``[S]``, for a seed batch) over a list of loss outputs.
 
     Examples:
         >>> import torch
         >>> from tensordict import TensorDict
         >>> mean_outputs([TensorDict(loss=torch.tensor(1.0)), TensorDict(loss=torch.tensor(3.0))])
-        {'loss': 2.0}
+        [{'loss': 2.0}]
+        >>> mean_outputs([TensorDict(loss=torch.tensor([1.0, 5.0]), batch_size=[2]),
+        ...               TensorDict(loss=torch.tensor([3.0, 7.0]), batch_size=[2])], num_seeds=2)
+        [{'loss': 2.0}, {'loss': 6.0}]
     """
     stacked = torch.stack([output.select(*output.keys()) for output in outputs])
-    return {key: value.float().mean().item() for key, value in stacked.items() if value[0].numel() == 1}
+    means = {key: value.float().mean(0).reshape(-1).tolist() for key, value in stacked.items()
+             if value[0].numel() == num_seeds}
+    return [{key: values[seed] for key, values in means.items()} for seed in range(num_seeds)]
 
 
 class ReplayUpdates:
@@ -120,16 +125,12 @@ class ReplayUpdates:
             run.update_credit -= 1
             if self.guard.parameters_due(run.updates):
                 self.guard.check_parameters(self.modules, frames=run.frames, updates=run.updates)
-        seed_metrics = []
-        for seed in range(self.num_seeds):
-            metrics = {
-                f"{name}/{key}": value
-                for name, step_outputs in outputs.items()
-                for key, value in mean_outputs(
-                    step_outputs if self.num_seeds == 1 else [output[seed] for output in step_outputs]
-                ).items()
-            }
-            if run.updates > updates_before:
-                metrics["train/updates_per_s"] = (run.updates - updates_before) / max(time.perf_counter() - start, 1e-9)
-            seed_metrics.append(metrics)
+        seed_metrics = [{} for _ in range(self.num_seeds)]
+        for name, step_outputs in outputs.items():
+            for metrics, means in zip(seed_metrics, mean_outputs(step_outputs, num_seeds=self.num_seeds)):
+                metrics |= {f"{name}/{key}": value for key, value in means.items()}
+        if run.updates > updates_before:
+            rate = (run.updates - updates_before) / max(time.perf_counter() - start, 1e-9)
+            for metrics in seed_metrics:
+                metrics["train/updates_per_s"] = rate
         return seed_metrics

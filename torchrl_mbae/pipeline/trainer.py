@@ -271,7 +271,7 @@ class Trainer:
         if agent.on_policy is not None and not self._pretraining():
             outputs = agent.on_policy(batch)
             run.on_policy_steps += len(outputs)
-            seed_metrics[0] |= {f"{agent.on_policy.name}/{key}": value for key, value in mean_outputs(outputs).items()}
+            seed_metrics[0] |= {f"{agent.on_policy.name}/{key}": value for key, value in mean_outputs(outputs)[0].items()}
         if self.replay_updates.loss_steps and len(self.replay_buffer) >= cfg.replay_buffer.batch_size:
             run.update_credit += frames * cfg.optim.utd_ratio
             for metrics, update_metrics in zip(seed_metrics, self.replay_updates(run, pretraining=self._pretraining())):
