@@ -38,7 +38,8 @@ def test_the_installed_wheel_trains_from_any_directory(tmp_path):
     assert {"torchrl_mbae", "torchrl_mbae_envs"} <= packages and not packages & {"research", "benchmarks", "tests"}
     tools = {Path(name).stem for name in zipfile.ZipFile(wheel).namelist()
              if name.startswith("torchrl_mbae/experiments/")}
-    assert tools == {"__init__", "plot_curves", "protocol", "report", "scalar_curves", "statistics", "sweep"}
+    assert tools == {"__init__", "batch_vs_separate", "plot_curves", "protocol", "report", "scalar_curves", "statistics",
+                     "sweep"}
 
     # a fresh venv that sees this one's packages (torch, torchrl, ...) but not its editable install
     environment = tmp_path / "venv"

@@ -359,7 +359,8 @@ class MBAEExploration(ActionSpecMixin, TensorDictModuleBase):
         # and kept at the chosen ones; otherwise at the chosen rows alone, in batch order
         every_row = torch._C._functorch.is_batchedtensor(flat_action)
         rows = None if every_row else chosen.nonzero().squeeze(-1)
-        if rows is not None and rows.numel() == 0:
+        # nothing chosen: with p = 0 (the models-only arm) known without looking at the rows, as vmap must
+        if (rows is None and self.p == 0) or (rows is not None and rows.numel() == 0):
             self.last_changed_fraction.zero_()
             self.last_mean_delta_norm.zero_()
             return action, chosen.reshape(batch_shape)
