@@ -1,17 +1,23 @@
 """``num_seeds=S``: S seeds trained as one batch log as S runs, resume bit for bit, and stop on one seed's divergence."""
 import csv
+import json
+import os
 import re
+import subprocess
+import sys
 
 import pytest
 import torch
 
+from torchrl_mbae.compare import find_runs, group_runs
 from torchrl_mbae.pipeline.checkpoint import load_checkpoint
 from torchrl_mbae.pipeline.config import ConfigError, compose_config, validate_config
 from torchrl_mbae.pipeline.guard import DivergenceError
+from torchrl_mbae.pipeline.multirun import SWEEP_SUMMARY_NAME
 from torchrl_mbae.pipeline.provenance import read_provenance
 from torchrl_mbae.pipeline.trainer import Trainer
 
-from conftest import short_run
+from conftest import REPO, short_run
 from test_reliability import all_tensors, stop_at_update
 
 NUM_SEEDS = 3
@@ -111,3 +117,22 @@ def test_a_resume_keeps_the_number_of_seeds(finished_batch, tmp_path):
     overrides = [*RUN, "num_seeds=2", f"resume={run_dir}", "resume_force=true"]
     with pytest.raises(ConfigError, match="num_seeds=2 is invalid: resume=.* holds a batch of 3 seeds"):
         Trainer(compose_config(overrides), tmp_path)
+
+
+def test_a_sweep_of_seed_batches_reads_as_runs_of_their_arms(tmp_path):
+    """train.py -m with num_seeds: each seed folder names its own seed, compare finds 2 arms of 2 seeds, and the
+    sweep's summary lists the 2 jobs alone."""
+    sweep = tmp_path / "sweep"
+    tiny = ["collector.total_frames=1000", "collector.init_random_frames=500", "collector.frames_per_batch=500",
+            "collector.num_envs=10", "eval.every_frames=500", "eval.episodes=2", "eval.num_envs=2",
+            "env.obs_norm_init_steps=200", "progress_bar=false"]
+    result = subprocess.run(
+        [sys.executable, str(REPO / "train.py"), "-m", "num_seeds=2", "seed=7", "mbae.enabled=true,false", *tiny,
+         f"hydra.sweep.dir={sweep}"],
+        cwd=REPO, env={**os.environ, "RL_WARNINGS": "0"}, capture_output=True, text=True, timeout=600,
+    )
+    assert result.returncode == 0, result.stderr
+    curves = group_runs(find_runs([sweep]))
+    assert {arm: sorted(seeds) for arm, seeds in curves.items()} == {
+        "mbae.enabled=False": [7, 8], "mbae.enabled=True": [7, 8]}
+    assert len(json.loads((sweep / SWEEP_SUMMARY_NAME).read_text())) == 2
