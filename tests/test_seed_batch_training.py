@@ -136,3 +136,17 @@ def test_a_sweep_of_seed_batches_reads_as_runs_of_their_arms(tmp_path):
     assert {arm: sorted(seeds) for arm, seeds in curves.items()} == {
         "mbae.enabled=False": [7, 8], "mbae.enabled=True": [7, 8]}
     assert len(json.loads((sweep / SWEEP_SUMMARY_NAME).read_text())) == 2
+
+
+def test_the_warm_up_rows_of_every_seed_are_stored_as_exploring(tmp_path):
+    """The collector's random warm-up actions explore (the gate did not run): the replay rows say so, as a single
+    run's do, or the exploring-only actor loss would skip them."""
+    overrides = [*RUN, "collector.total_frames=1500", "collector.init_random_frames=1000", "eval.every_frames=0",
+                 "checkpoint.every_frames=0"]
+    trainer = Trainer(compose_config(overrides), tmp_path)
+    trainer.train()
+    stored = trainer.replay_buffer._storage._storage[: len(trainer.replay_buffer)]
+    assert stored.shape == (1500, NUM_SEEDS)
+    assert stored["exploratory"][:1000].all()
+    # after the warm-up the gate decides: some rows take the policy's mean, so the check above can fail
+    assert not stored["exploratory"][1000:].all()

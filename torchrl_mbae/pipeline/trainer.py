@@ -263,7 +263,8 @@ class Trainer:
                         for metrics in agent.seed_metrics(data)]
         if self.transition_log is not None:
             self.transition_log.append(data)
-        self.replay_buffer.extend(data if self.num_seeds == 1 else seed_columns(batch, self.num_seeds))
+        # from data, which holds the warm-up's exploration flag
+        self.replay_buffer.extend(data if self.num_seeds == 1 else seed_columns(data.reshape(batch.shape), self.num_seeds))
         run.frames += frames
         agent.step_schedules(frames)
         if run.frames < cfg.collector.init_random_frames:
