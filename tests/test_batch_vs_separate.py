@@ -29,7 +29,7 @@ def _runs(tmp_path, offset: float):
 
 def test_a_batch_equal_to_its_separate_runs_shows_no_difference(tmp_path):
     batch, separate = _runs(tmp_path, offset=0.0)
-    result = main([str(batch), str(separate), "--arm", "cacla", "--out", str(tmp_path / "check.json"),
+    result = main([str(batch), str(separate), "--arm", "cacla", "--reps", "500", "--out", str(tmp_path / "check.json"),
                    "--copy-curves", str(tmp_path / "copied")])
     assert result["seeds"] == SEEDS
     assert result["mean_abs_curve_difference"]["same_seed_batch_vs_separate"] == 0.0
@@ -43,7 +43,7 @@ def test_a_batch_equal_to_its_separate_runs_shows_no_difference(tmp_path):
 
 def test_a_batch_above_its_separate_runs_is_seen(tmp_path):
     batch, separate = _runs(tmp_path, offset=50.0)
-    result = main([str(batch), str(separate), "--arm", "cacla"])
+    result = main([str(batch), str(separate), "--arm", "cacla", "--reps", "500"])
     assert result["p_batch_above_separate"]["p"] == 1.0
     assert result["final_iqm"]["batch"]["iqm"] == pytest.approx(result["final_iqm"]["separate"]["iqm"] + 50.0)
     assert result["mean_abs_curve_difference"]["same_seed_batch_vs_separate"] == pytest.approx(50.0)

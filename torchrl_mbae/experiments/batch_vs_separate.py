@@ -50,7 +50,7 @@ def batch_curves(batch_dir: Path) -> dict[int, Path]:
     return curves
 
 
-def compare_batch(batch: dict[int, Path], separate: dict[int, Path], *, last_k: int = 3) -> dict:
+def compare_batch(batch: dict[int, Path], separate: dict[int, Path], *, last_k: int = 3, reps: int = 10_000) -> dict:
     """The statistics listed in the module's docs, for the seeds both sides have."""
     seeds = sorted(set(batch) & set(separate))
     if len(seeds) < 2:
@@ -59,8 +59,8 @@ def compare_batch(batch: dict[int, Path], separate: dict[int, Path], *, last_k: 
                                  | {("separate", s): read_curve_csv(separate[s]) for s in seeds})
     batched, alone = returns[: len(seeds)], returns[len(seeds):]
     finals = {"batch": final_scores(batched, last_k=last_k), "separate": final_scores(alone, last_k=last_k)}
-    intervals = iqm_with_ci(finals)
-    probability = probability_of_improvement_with_ci(finals["batch"], finals["separate"])
+    intervals = iqm_with_ci(finals, reps=reps)
+    probability = probability_of_improvement_with_ci(finals["batch"], finals["separate"], reps=reps)
     test = scipy.stats.mannwhitneyu(finals["batch"], finals["separate"], alternative="two-sided")
     # seed noise: each separate run against the next seed's separate run
     between_seeds = np.abs(alone - np.roll(alone, 1, axis=0)).mean()
@@ -97,6 +97,7 @@ def main(argv: Sequence[str] | None = None) -> dict:
     parser.add_argument("curves_dir", type=Path, help="the separate runs' curves, <arm>_seed<s>.csv")
     parser.add_argument("--arm", required=True, help="the separate runs' arm name in curves_dir")
     parser.add_argument("--last-k", type=int, default=3, help="evaluations in a final score")
+    parser.add_argument("--reps", type=int, default=10_000, help="bootstrap resamples")
     parser.add_argument("--out", type=Path, help="write the result to this JSON file")
     parser.add_argument("--copy-curves", type=Path, help="copy the batch's curves here as <arm>_seed<s>.csv")
     args = parser.parse_args(argv)
@@ -104,7 +105,7 @@ def main(argv: Sequence[str] | None = None) -> dict:
     separate = {seed: args.curves_dir / f"{args.arm}_seed{seed}.csv" for seed in batch
                 if (args.curves_dir / f"{args.arm}_seed{seed}.csv").is_file()}
     result = {"batch_dir": str(args.batch_dir), "curves_dir": str(args.curves_dir), "arm": args.arm,
-              **compare_batch(batch, separate, last_k=args.last_k)}
+              **compare_batch(batch, separate, last_k=args.last_k, reps=args.reps)}
     _print(result)
     if args.out is not None:
         args.out.write_text(json.dumps(result, indent=2) + "\n")
