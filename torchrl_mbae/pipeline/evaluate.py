@@ -8,6 +8,8 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from torchrl_mbae.pipeline.seed_batch import seed_share
+
 __all__ = ["evaluate", "evaluate_seeds"]
 
 
@@ -59,9 +61,7 @@ def evaluate_seeds(
         (3, 4)
     """
     batch = max(env.batch_size.numel(), 1)
-    if batch % num_seeds:
-        raise ValueError(f"an env batch of {batch} envs cannot be split into {num_seeds} seeds' equal shares")
-    share = batch // num_seeds
+    share = seed_share(batch, num_seeds)
     returns, lengths, terminated = [], [], []
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         for _ in range(math.ceil(episodes / share)):
@@ -74,14 +74,17 @@ def evaluate_seeds(
             lengths.append(before_done.sum(-1).reshape(num_seeds, share))
             ended_by = rollout.get(("next", "terminated")).reshape(batch, -1) & done & before_done
             terminated.append(ended_by.any(-1).reshape(num_seeds, share))
-    results = []
-    for seed in range(num_seeds):
-        seed_returns = torch.cat([rows[seed] for rows in returns])[:episodes].float()
-        results.append({
-            "reward": seed_returns.mean().item(),
-            "reward_std": seed_returns.std().item() if episodes > 1 else 0.0,
-            "episode_length": torch.cat([rows[seed] for rows in lengths])[:episodes].float().mean().item(),
+    # [seeds, episodes]: each seed's first episodes, round after round
+    returns, lengths, terminated = (
+        torch.cat(rounds, dim=1)[:, :episodes].float() for rounds in (returns, lengths, terminated)
+    )
+    return [
+        {
+            "reward": returns[seed].mean().item(),
+            "reward_std": returns[seed].std().item() if episodes > 1 else 0.0,
+            "episode_length": lengths[seed].mean().item(),
             "episodes": episodes,
-            "terminated": torch.cat([rows[seed] for rows in terminated])[:episodes].float().mean().item(),
-        })
-    return results
+            "terminated": terminated[seed].mean().item(),
+        }
+        for seed in range(num_seeds)
+    ]

@@ -13,7 +13,7 @@ from torch import nn
 
 from torchrl_mbae.modules.held import Held
 
-__all__ = ["SeedBatch", "SeedBatchedPolicy", "clip_grad_norm_per_seed"]
+__all__ = ["SeedBatch", "SeedBatchedPolicy", "clip_grad_norm_per_seed", "seed_share"]
 
 
 class SeedBatch:
@@ -28,9 +28,9 @@ class SeedBatch:
     one seed's slice of every tensor, so that no value crosses seeds.
 
     Args:
-        modules (sequence of mappings of str to nn.Module): each agent's modules by name (``Agent.modules``),
-            the same names and shapes in each. The first agent's become the batch's; the others are
-            read and can be dropped.
+        modules (sequence of mappings of str to nn.Module): each agent's modules by name, every module that
+            holds a tensor its calls read (``Agent.tensor_holders``), the same names and shapes in each. The
+            first agent's become the batch's; the others are read and can be dropped.
 
     Keyword Args:
         randomness (str): how :meth:`vmap` draws random numbers (see :func:`torch.vmap`): ``"different"``
@@ -64,7 +64,8 @@ class SeedBatch:
         keys = set(template.keys(True, True))
         for seed, tensors in enumerate(per_seed):
             if set(tensors.keys(True, True)) != keys:
-                raise ValueError(f"seed {seed}'s modules hold other tensors than seed 0's: {sorted(keys ^ set(tensors.keys(True, True)), key=str)}")
+                differing = sorted(keys ^ set(tensors.keys(True, True)), key=str)
+                raise ValueError(f"seed {seed}'s modules hold other tensors than seed 0's: {differing}")
         stacked_ids = set()
         for key, tensor in template.items(True, True):
             # a tensor shared by several modules is stacked once
@@ -72,9 +73,8 @@ class SeedBatch:
                 continue
             stacked_ids.add(id(tensor))
             tensor.data = torch.stack([tensors.get(key).data for tensors in per_seed])
-        #: every tensor of :attr:`modules`, by its place in them (a shared one under each of its places)
-        #: every tensor of :attr:`modules`, by its place in them (a shared one under each of its places)
-        self.tensors = TensorDict.from_module(self.modules)
+        #: every tensor of :attr:`modules` (now stacked), by its place in them (a shared one under each of its places)
+        self.tensors = template
         self._all = _Places(self.modules, self.tensors)
 
     def vmap(self, function: Callable[..., Any], *, reads: nn.Module | None = None) -> Callable[..., Any]:
@@ -202,12 +202,23 @@ class SeedBatchedPolicy(TensorDictModuleBase):
         return self._policy.value
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        rows = tensordict.shape[0]
-        if rows % self.num_seeds:
-            raise ValueError(f"a batch of {rows} env rows cannot be split into {self.num_seeds} seeds' equal shares")
+        seed_share(tensordict.shape[0], self.num_seeds)
         inputs = tensordict.select(*self.in_keys, strict=False).reshape(self.num_seeds, -1)
         outputs = self._batched(inputs).reshape(tensordict.shape)
         return tensordict.update(outputs.select(*self.out_keys, strict=False))
+
+
+def seed_share(rows: int, num_seeds: int) -> int:
+    """The env rows of each seed in a seed batch's ``rows`` (seed ``k``'s at rows ``k · share …``); one line if
+    they do not split evenly.
+
+    Examples:
+        >>> seed_share(30, 3)
+        10
+    """
+    if rows % num_seeds:
+        raise ValueError(f"a batch of {rows} env rows cannot be split into {num_seeds} seeds' equal shares")
+    return rows // num_seeds
 
 
 def _tensors_reached_by(module: nn.Module, seen: set[int] | None = None) -> list[torch.Tensor]:

@@ -6,6 +6,8 @@ from tensordict import TensorDictBase
 from torchrl.data.replay_buffers import RandomSampler
 from torchrl.data.replay_buffers.storages import Storage
 
+from torchrl_mbae.pipeline.seed_batch import seed_share
+
 __all__ = ["SeedColumnSampler", "seed_columns"]
 
 
@@ -20,9 +22,7 @@ def seed_columns(data: TensorDictBase, num_seeds: int) -> TensorDictBase:
         >>> seed_columns(data, 2)["x"][:, 1].tolist()  # seed 1's 6 steps
         [6, 7, 8, 9, 10, 11]
     """
-    rows = data.shape[0]
-    if rows % num_seeds:
-        raise ValueError(f"a batch of {rows} env rows cannot be split into {num_seeds} seeds' equal shares")
+    seed_share(data.shape[0], num_seeds)
     return data.reshape(num_seeds, -1).transpose(0, 1)
 
 
