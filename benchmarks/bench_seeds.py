@@ -1,15 +1,18 @@
 """Benchmark: training throughput of S seeds in one process (``num_seeds=S``) against one seed a process.
 
-Each arm trains ``--frames`` frames a seed on the 10-D particle world at the reference preset (its first
-1,000 of random actions), CACLA + MBAE and CACLA alone (``mbae.enabled=false``), with no evaluation and no
-checkpoint, in this one process on one thread. The throughput is the frames of all seeds per second; the speed-up of S seeds is their throughput
-over one seed's, by clock: the wall clock, and this process's CPU time (``time.process_time``), the stable
-one on a shared, loaded machine. Prints a table and writes it, with the raw timings, to a JSON file.
+Each arm trains ``--frames`` frames a seed on ``--task`` (the 10-D particle world at the reference preset,
+or the Membrane target at its defaults, S · 10 env copies; the first 1,000 frames of random actions), CACLA +
+MBAE and CACLA alone (``mbae.enabled=false``), with no checkpoint and no evaluation but the two a run always
+makes (at its start and end; one episode a seed here), in this one process on one thread. The throughput is
+the frames of all seeds per second; the speed-up of S seeds is their throughput over one seed's, by clock:
+the wall clock, and this process's CPU time (``time.process_time``), the stable one on a shared, loaded
+machine. Prints a table and writes it, with the raw timings, to a JSON file.
 
 Usage::
 
-    python benchmarks/bench_seeds.py --out docs/results/bench_seeds.json
-    python benchmarks/bench_seeds.py --seeds 1 5 --frames 5000
+    python -m benchmarks.bench_seeds --out docs/results/bench_seeds.json
+    python -m benchmarks.bench_seeds --task membrane_target --out docs/results/bench_seeds_membrane_target.json
+    python -m benchmarks.bench_seeds --seeds 1 5 --frames 5000
 """
 from __future__ import annotations
 
@@ -27,21 +30,24 @@ from torchrl_mbae.pipeline.threads import keep_num_threads
 from torchrl_mbae.pipeline.trainer import Trainer
 
 ARMS = {"cacla_mbae": [], "cacla": ["mbae.enabled=false"]}
+TASKS = {"particle": ["preset=particle10d_reference"], "membrane_target": ["env=membrane_target"]}
 
 
-def run(*, seeds: Sequence[int], frames: int, overrides: Sequence[str] = ()) -> dict:
+def run(*, seeds: Sequence[int], frames: int, task: str = "particle", overrides: Sequence[str] = ()) -> dict:
     """The throughput of each arm at each number of seeds, and each S's speed-up over S=1 (if measured)."""
     common = [
-        "preset=particle10d_reference",
+        *TASKS[task],
         f"collector.total_frames={frames}",
         # the updates start after one batch, so that the run is at its steady-state update ratio
         "collector.init_random_frames=1000",
         "eval.every_frames=0",
+        "eval.episodes=1",
+        "eval.num_envs=1",
         "checkpoint.every_frames=0",
         "progress_bar=false",
         *overrides,
     ]
-    result: dict = {"frames_per_seed": frames, "overrides": list(overrides), "arms": {}}
+    result: dict = {"task": task, "frames_per_seed": frames, "overrides": list(overrides), "arms": {}}
     for arm, arm_overrides in ARMS.items():
         rates = {}
         for num_seeds in seeds:
@@ -62,7 +68,7 @@ def run(*, seeds: Sequence[int], frames: int, overrides: Sequence[str] = ()) -> 
 
 
 def _table(result: dict) -> str:
-    lines = [f"frames a seed: {result['frames_per_seed']}", "arm          seeds  frames/s (wall, cpu)   speed-up (wall, cpu)"]
+    lines = [f"{result['task']}, frames a seed: {result['frames_per_seed']}", "arm          seeds  frames/s (wall, cpu)   speed-up (wall, cpu)"]
     for arm, numbers in result["arms"].items():
         for num_seeds, rate in numbers["frames_per_s"].items():
             speedup = numbers["speedup_over_one_seed"].get(num_seeds)
@@ -75,10 +81,11 @@ def main(argv: Sequence[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 5, 10], help="the numbers of seeds to time")
     parser.add_argument("--frames", type=int, default=20_000, help="frames a seed, each run")
+    parser.add_argument("--task", choices=sorted(TASKS), default="particle", help="the task (default particle)")
     parser.add_argument("--override", action="append", default=[], help="a config override for every arm")
     parser.add_argument("--out", type=Path, help="write the result to this JSON file")
     args = parser.parse_args(argv)
-    result = run(seeds=args.seeds, frames=args.frames, overrides=args.override)
+    result = run(seeds=args.seeds, frames=args.frames, task=args.task, overrides=args.override)
     result["machine"] = {"platform": platform.platform(), "cpus": os.cpu_count()}
     print(_table(result))
     if args.out is not None:

@@ -101,8 +101,6 @@ def test_one_seeds_divergence_stops_the_batch_and_names_the_seed(tmp_path):
 
 
 @pytest.mark.parametrize("override, named", [
-    ("env=membrane_target", "env.name='membrane_target' is invalid: num_seeds=2 trains its seeds as one batch, "
-                            "which needs the particle world"),
     ("algo=td3", "algo.name='td3' is invalid: num_seeds=2"),
     ("collector.kind=multi_sync", "collector.kind='multi_sync' is invalid: num_seeds=2"),
 ])

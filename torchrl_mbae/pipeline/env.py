@@ -20,6 +20,7 @@ from torchrl.envs import (
 )
 
 from torchrl_mbae.pipeline.checkpoint import CheckpointError
+from torchrl_mbae.pipeline.seed_batch import seed_share
 from torchrl_mbae.transforms import bounds_to_loc_scale
 
 if TYPE_CHECKING:
@@ -71,26 +72,46 @@ def _make_base_env(env_cfg: DictConfig, num_envs: int, device: str) -> EnvBase:
     return batched(num_envs, factory)
 
 
-def observation_stats(env: EnvBase, *, steps: int, key: str = "observation") -> tuple[torch.Tensor, torch.Tensor]:
+def observation_stats(
+    env: EnvBase, *, steps: int, key: str = "observation", num_seeds: int = 1
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Mean and standard deviation of ``key`` over about ``steps`` frames of uniformly random actions.
+
+    With ``num_seeds > 1`` the env's rows are that many seeds' equal shares (seed ``k``'s at rows
+    ``k · share …``), and each seed gets its own statistics, over about ``steps`` frames of its own rows, as a
+    run of that seed alone would measure them: both tensors are then ``(num_seeds, dim)``.
 
     Examples:
         >>> from torchrl_mbae_envs.particle import ParticleEnv
         >>> loc, scale = observation_stats(ParticleEnv(n_dims=2, batch_size=[8], seed=0), steps=800)
         >>> loc.shape, bool((scale > 3).all())
         (torch.Size([2]), True)
+        >>> observation_stats(ParticleEnv(n_dims=2, batch_size=[8], seed=0), steps=800, num_seeds=4)[0].shape
+        torch.Size([4, 2])
     """
-    batch = max(env.batch_size.numel(), 1)
-    rollout = env.rollout(max(steps // batch, 1), break_when_any_done=False)
-    observation = rollout.get(key).reshape(-1, rollout.get(key).shape[-1]).float()
-    return observation.mean(0), observation.std(0).clamp_min(_MIN_OBSERVATION_SCALE)
+    share = seed_share(max(env.batch_size.numel(), 1), num_seeds)
+    rollout = env.rollout(max(steps // share, 1), break_when_any_done=False)
+    observation = rollout.get(key).float()
+    # one seed's rows, flattened over env rows and steps
+    per_seed = observation.reshape(num_seeds, -1, observation.shape[-1])
+    loc = torch.stack([rows.mean(0) for rows in per_seed])
+    scale = torch.stack([rows.std(0) for rows in per_seed]).clamp_min(_MIN_OBSERVATION_SCALE)
+    return (loc[0], scale[0]) if num_seeds == 1 else (loc, scale)
 
 
-def observation_norm_stats(env: TransformedEnv) -> tuple[torch.Tensor, torch.Tensor] | None:
-    """The ``(loc, scale)`` of the env's ObservationNorm, or ``None`` if it normalises nothing."""
+def observation_norm_stats(env: TransformedEnv, *, num_seeds: int = 1) -> tuple[torch.Tensor, torch.Tensor] | None:
+    """The ``(loc, scale)`` of the env's ObservationNorm, or ``None`` if it normalises nothing.
+
+    Statistics that are each seed's own (see :func:`make_env`) come back one row per seed, ``(num_seeds, dim)``.
+    """
     for transform in env.transform:
         if isinstance(transform, ObservationNorm):
-            return transform.loc.clone(), transform.scale.clone()
+            loc, scale = transform.loc, transform.scale
+            if loc.ndim == 2:
+                # one row per env row: each seed's first row holds that seed's statistics
+                share = seed_share(loc.shape[0], num_seeds)
+                loc, scale = loc[::share], scale[::share]
+            return loc.clone(), scale.clone()
     return None
 
 
@@ -101,6 +122,7 @@ def make_env(
     seed: int | None = None,
     device: str = "cpu",
     obs_stats: tuple[torch.Tensor, torch.Tensor] | None = None,
+    num_seeds: int = 1,
 ) -> TransformedEnv:
     """The env the config describes, with the pipeline's transforms.
 
@@ -109,6 +131,9 @@ def make_env(
     statistics are ``obs_stats`` when given (an evaluation env shares the training env's, a resumed
     run reuses the checkpoint's), otherwise those of the given ``env.state_bounds`` (mapped to
     ``[-1, 1]``) when set, and otherwise are measured over ``env.obs_norm_init_steps`` random steps.
+
+    With ``num_seeds > 1`` the ``num_envs`` rows are the equal shares of a seed batch's seeds, and measured
+    statistics are each seed's own (:func:`observation_stats`); ``obs_stats`` may then hold one row per seed.
 
     Examples:
         >>> from torchrl_mbae.pipeline.config import compose_config
@@ -126,7 +151,7 @@ def make_env(
         if obs_stats is None and env_cfg.state_bounds is not None:
             obs_stats = bounds_to_loc_scale(*env_cfg.state_bounds)
         if obs_stats is None:
-            obs_stats = observation_stats(env, steps=env_cfg.obs_norm_init_steps)
+            obs_stats = observation_stats(env, steps=env_cfg.obs_norm_init_steps, num_seeds=num_seeds)
         loc, scale = obs_stats
         observation_shape = env.observation_spec["observation"].shape[len(env.batch_size):]
         if loc.ndim and loc.shape[-1:] != observation_shape[-1:]:
@@ -135,6 +160,13 @@ def make_env(
                 f"the checkpoint's observation statistics are for {loc.shape[-1]}-D observations, and env "
                 f"{env_cfg.name!r} has {observation_shape[-1]}-D ones: resume and init_from need a run of the same env"
             )
+        if loc.ndim == 2:
+            if loc.shape[0] != num_seeds:
+                raise CheckpointError(f"the observation statistics are {loc.shape[0]} seeds', and this env's "
+                                      f"num_envs={num_envs} rows are {num_seeds} seeds': a seed batch needs its own")
+            # each seed's statistics on each of its env rows
+            share = seed_share(num_envs, num_seeds)
+            loc, scale = loc.repeat_interleave(share, 0), scale.repeat_interleave(share, 0)
         env.append_transform(ObservationNorm(loc=loc, scale=scale, in_keys=["observation"], standard_normal=True))
     return env
 

@@ -103,7 +103,8 @@ class Trainer:
         self.seed_dirs = [self.run_dir] if self.num_seeds == 1 else [
             self.run_dir / f"seed_{offset}" for offset in range(self.num_seeds)]
         self.env = make_env(cfg.env, num_envs=self.num_seeds * cfg.collector.num_envs, seed=cfg.seed,
-                            device=cfg.device, obs_stats=saved["obs_stats"] if saved else None)
+                            device=cfg.device, obs_stats=saved["obs_stats"] if saved else None,
+                            num_seeds=self.num_seeds)
         self.eval_env = self._make_eval_env()
         self.agent: Agent = make_seed_batch_agent(cfg, self.env)
         self.run = RunState(generators=(env_generator(self.env), env_generator(self.eval_env)))
@@ -170,7 +171,11 @@ class Trainer:
     def _make_eval_env(self) -> TransformedEnv:
         cfg = self.cfg
         return make_env(cfg.env, num_envs=self.num_seeds * cfg.eval.num_envs, seed=cfg.seed + _EVAL_SEED_OFFSET,
-                        device=cfg.device, obs_stats=observation_norm_stats(self.env))
+                        device=cfg.device, obs_stats=self._obs_stats(), num_seeds=self.num_seeds)
+
+    def _obs_stats(self) -> tuple[torch.Tensor, torch.Tensor] | None:
+        """The training env's observation statistics (one row per seed where each seed measured its own)."""
+        return observation_norm_stats(self.env, num_seeds=self.num_seeds)
 
     # ---------------------------------------------------------------- state
     def state_dict(self, *, at_batch_boundary: bool = True) -> dict[str, Any]:
@@ -194,7 +199,7 @@ class Trainer:
                 "path": os.path.relpath(self.transition_log.directory, self.run_dir),
                 "batches": len(self.transition_log),
             },
-            "obs_stats": observation_norm_stats(self.env),
+            "obs_stats": self._obs_stats(),
             "config": OmegaConf.to_container(self.cfg, resolve=True),
         }
 
@@ -235,7 +240,7 @@ class Trainer:
         return make_collector(
             # each worker makes its own env, normalised with this run's statistics
             self.env if single else functools.partial(make_env, cfg.env, num_envs=collector_cfg.num_envs,
-                                                      device=cfg.device, obs_stats=observation_norm_stats(self.env)),
+                                                      device=cfg.device, obs_stats=self._obs_stats()),
             self.agent.policy,
             kind=collector_cfg.kind,
             num_workers=collector_cfg.num_workers,

@@ -208,12 +208,12 @@ def validate_config(cfg: DictConfig) -> None:
 
 
 def _check_seed_batch(cfg: DictConfig) -> None:
-    """What ``num_seeds > 1`` runs today: off-policy CACLA, with or without MBAE, in one process on the particle
-    world, whose S·num_envs envs are one batched torch env."""
+    """What ``num_seeds > 1`` runs today: off-policy CACLA, with or without MBAE, in one process on a simulated
+    task (the particle world's S·num_envs envs are one batched torch env, a MuJoCo task's S·num_envs copies)."""
     if cfg.num_seeds == 1:
         return
     requirements = (
-        ("env.name", cfg.env.name, ("particle",), "the particle world (a MuJoCo task's envs are not batched yet)"),
+        ("env.port", cfg.env.port, (None,), "a simulated task (one robot cannot be several seeds' envs)"),
         ("algo.name", cfg.algo.name, ("cacla",), "off-policy CACLA (TD3, SAC, PPO and on-policy CACLA are not batched yet)"),
         ("collector.kind", cfg.collector.kind, ("single",), "collector.kind=single"),
         ("replay_buffer.transition_log", cfg.replay_buffer.transition_log, (False,), "replay_buffer.transition_log=false"),
