@@ -124,3 +124,13 @@ def test_a_section_not_run_yet_shows_its_search_and_command(toy):
     assert "| [Toy](#toy) | not run yet under the protocol |" in text
     assert "`second` (`algo.gamma=0.8`)" in text
     assert "python -m torchrl_mbae.experiments.protocol docs/results/toy_protocol/protocol.yaml" in text
+
+
+def test_a_protocol_of_seed_batches_says_so(toy):
+    protocol = toy.parent / "toy_protocol" / "protocol.yaml"
+    text = (toy.parent.parent / "results.md")
+    assert report.main([str(toy), "--reps", "200"]) == 0
+    assert "train as one process" not in text.read_text()
+    protocol.write_text(protocol.read_text() + "seeds_per_run: 10\n")
+    assert report.main([str(toy), "--reps", "200"]) == 0
+    assert "Each arm's consecutive seeds train as one process of at most 10 (`num_seeds`" in text.read_text()

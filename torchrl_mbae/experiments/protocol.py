@@ -16,6 +16,7 @@ tuning seeds and the held-out seeds::
     heldout_seeds: [100, 101, 102]
     last_k: 3                                      # evals averaged into a run's final score
     early_up_to: 100000                            # the report's learning-speed score: mean eval up to here
+    seeds_per_run: 1                               # seeds trained as one batch (num_seeds) in one process
 
 The overrides are those of the checkout that runs the protocol: a report's runs all ran the commit its
 section names (:mod:`torchrl_mbae.experiments.report`), so a protocol file keeps that commit's syntax.
@@ -24,7 +25,10 @@ Each arm runs every setting on the tuning seeds. Its setting is then the one wit
 the tuning runs' final scores (with 3 seeds, their mean), and the arm runs it once more on the held-out
 seeds, which no selection has seen. Runs live in ``<runs>/<setting>/<arm>/seed_<s>``, each a one-job
 Hydra multirun, so running the protocol again skips the finished runs and resumes the others from their
-checkpoints. Every finished run's eval curve and ``provenance.json`` are copied to
+checkpoints. With ``seeds_per_run: S > 1`` an arm's consecutive seeds of a setting train as seed batches of
+at most S (``num_seeds``, docs/guide.md "Many seeds in one process"), each in
+``<runs>/<setting>/<arm>/seeds_<first>-<last>`` with its seeds in ``seed_<k>`` below; each seed lands as a run
+of its own would. Every finished run's eval curve and ``provenance.json`` are copied to
 ``<out>/tuning/<setting>/curves/`` or ``<out>/heldout/curves/`` (``<arm>_seed<s>.csv`` and
 ``<arm>_seed<s>.provenance.json``), and with ``--commit`` committed at once, so that a wiped machine
 loses no finished run. ``<out>/selection.json`` records each arm's tuning scores and its pick.
@@ -51,7 +55,9 @@ import yaml
 from torchrl_mbae.experiments.statistics import final_scores, iqm, read_curve_csv, stack_runs
 from torchrl_mbae.pipeline.provenance import PROVENANCE_NAME
 
-__all__ = ["Protocol", "Job", "load_protocol", "select_settings", "pending_jobs", "provenance_beside", "main"]
+__all__ = [
+    "Protocol", "Job", "consecutive_runs", "load_protocol", "select_settings", "pending_jobs", "provenance_beside", "main",
+]
 
 _CURVE = Path("logs") / "scalars" / "eval" / "reward.csv"
 
@@ -78,22 +84,49 @@ class Protocol:
     heldout_seeds: tuple[int, ...]
     last_k: int = 3
     early_up_to: int | None = None
+    seeds_per_run: int = 1
 
 
 @dataclass(frozen=True)
 class Job:
-    """One run: an arm at a setting on a seed, for tuning or held out."""
+    """One run: an arm at a setting on consecutive seeds (one, or a seed batch's), for tuning or held out."""
 
     arm: str
     setting: str
-    seed: int
+    seeds: tuple[int, ...]
     heldout: bool
 
     def run_dir(self, runs: Path) -> Path:
-        return runs / self.setting / self.arm / f"seed_{self.seed}"
+        first, last = self.seeds[0], self.seeds[-1]
+        return runs / self.setting / self.arm / (f"seed_{first}" if first == last else f"seeds_{first}-{last}")
+
+    def seed_dir(self, runs: Path, seed: int) -> Path:
+        """Where ``seed``'s own logs are: the run directory, or its ``seed_<k>`` folder in a seed batch."""
+        run_dir = self.run_dir(runs)
+        return run_dir if len(self.seeds) == 1 else run_dir / f"seed_{self.seeds.index(seed)}"
 
     def curves_dir(self, out: Path) -> Path:
         return out / "heldout" / "curves" if self.heldout else out / "tuning" / self.setting / "curves"
+
+    def curve(self, out: Path, seed: int) -> Path:
+        return self.curves_dir(out) / f"{self.arm}_seed{seed}.csv"
+
+
+def consecutive_runs(seeds: list[int], *, at_most: int) -> list[tuple[int, ...]]:
+    """``seeds`` cut into runs of consecutive seeds of at most ``at_most`` each (a seed batch trains
+    ``seed … seed+S−1``).
+
+    Examples:
+        >>> consecutive_runs([0, 1, 2, 100, 101, 102, 103, 104, 106], at_most=3)
+        [(0, 1, 2), (100, 101, 102), (103, 104), (106,)]
+    """
+    runs: list[list[int]] = []
+    for seed in seeds:
+        if runs and seed == runs[-1][-1] + 1 and len(runs[-1]) < at_most:
+            runs[-1].append(seed)
+        else:
+            runs.append([seed])
+    return [tuple(run) for run in runs]
 
 
 def load_protocol(path: str | Path) -> Protocol:
@@ -120,6 +153,9 @@ def load_protocol(path: str | Path) -> Protocol:
         for name in data[group]:
             if "/" in name or not name:
                 raise ValueError(f"{path}: {group} name {name!r}: must be a non-empty name without '/'")
+    seeds_per_run = data.get("seeds_per_run", 1)
+    if not isinstance(seeds_per_run, int) or seeds_per_run < 1:
+        raise ValueError(f"{path}: seeds_per_run={seeds_per_run!r}: must be a positive integer")
     return Protocol(
         name=data["name"],
         common=tuple(data.get("common", [])),
@@ -129,6 +165,7 @@ def load_protocol(path: str | Path) -> Protocol:
         heldout_seeds=tuple(data["heldout_seeds"]),
         last_k=int(data.get("last_k", 3)),
         early_up_to=data.get("early_up_to"),
+        seeds_per_run=seeds_per_run,
     )
 
 
@@ -155,21 +192,26 @@ def select_settings(protocol: Protocol, out: Path) -> dict[str, dict]:
 
 def pending_jobs(protocol: Protocol, out: Path, selection: dict[str, dict]) -> list[Job]:
     """The runs whose curves have not landed, in order: each arm's tuning runs, then its held-out runs once
-    its setting is selected."""
-    jobs = []
+    its setting is selected; the seeds not landed of each, in seed batches of at most ``seeds_per_run``."""
+    groups = []
     for arm in protocol.arms:
-        for setting in protocol.settings:
-            jobs += [Job(arm, setting, seed, heldout=False) for seed in protocol.tuning_seeds]
+        groups += [(arm, setting, protocol.tuning_seeds, False) for setting in protocol.settings]
         if arm in selection:
-            jobs += [Job(arm, selection[arm]["setting"], seed, heldout=True) for seed in protocol.heldout_seeds]
-    return [job for job in jobs if not (job.curves_dir(out) / f"{job.arm}_seed{job.seed}.csv").is_file()]
+            groups.append((arm, selection[arm]["setting"], protocol.heldout_seeds, True))
+    jobs = []
+    for arm, setting, seeds, heldout in groups:
+        curves = Job(arm, setting, seeds, heldout).curves_dir(out)
+        missing = [seed for seed in seeds if not (curves / f"{arm}_seed{seed}.csv").is_file()]
+        jobs += [Job(arm, setting, run, heldout) for run in consecutive_runs(missing, at_most=protocol.seeds_per_run)]
+    return jobs
 
 
 def _command(protocol: Protocol, job: Job, runs: Path) -> list[str]:
-    arm_dir = runs / job.setting / job.arm
+    run_dir = job.run_dir(runs)
+    batch = [f"num_seeds={len(job.seeds)}"] if len(job.seeds) > 1 else []
     return [sys.executable, "-m", "torchrl_mbae.cli", "-m", *protocol.common, *protocol.settings[job.setting],
-            *protocol.arms[job.arm], f"seed={job.seed}", "progress_bar=false", f"hydra.sweep.dir={arm_dir}",
-            "hydra.sweep.subdir=seed_${seed}"]
+            *protocol.arms[job.arm], f"seed={job.seeds[0]}", *batch, "progress_bar=false",
+            f"hydra.sweep.dir={run_dir.parent}", f"hydra.sweep.subdir={run_dir.name}"]
 
 
 def _commit(paths: list[Path], message: str) -> None:
@@ -223,24 +265,26 @@ class _Runner:
         return selection
 
     def _land(self, job: Job) -> None:
-        run_dir = job.run_dir(self.runs)
-        curves = job.curves_dir(self.out)
-        curves.mkdir(parents=True, exist_ok=True)
-        curve = curves / f"{job.arm}_seed{job.seed}.csv"
-        landed = [provenance_beside(curve), curve]
-        shutil.copy(run_dir / PROVENANCE_NAME, landed[0])
-        # the curve last: a curve file marks the run as landed
-        shutil.copy(run_dir / _CURVE, landed[1])
+        job.curves_dir(self.out).mkdir(parents=True, exist_ok=True)
+        landed = []
+        for seed in job.seeds:
+            seed_dir, curve = job.seed_dir(self.runs, seed), job.curve(self.out, seed)
+            shutil.copy(seed_dir / PROVENANCE_NAME, provenance_beside(curve))
+            # the curve last: a curve file marks the seed as landed
+            shutil.copy(seed_dir / _CURVE, curve)
+            landed += [provenance_beside(curve), curve]
         if self.commit:
             kind = "held-out" if job.heldout else "tuning"
+            plural = "s" if len(job.seeds) > 1 else ""
+            seeds = ", ".join(map(str, job.seeds))
             with self.lock:
-                _commit(landed, f"{self.protocol.name}: {job.arm} at {job.setting}, {kind} seed {job.seed} (curve)")
+                _commit(landed, f"{self.protocol.name}: {job.arm} at {job.setting}, {kind} seed{plural} {seeds} (curve{plural})")
 
     def _work(self) -> None:
         while (job := self._next_job()) is not None:
             print(f"[protocol] start {job}", flush=True)
             result = subprocess.run(_command(self.protocol, job, self.runs))
-            if result.returncode == 0 and (job.run_dir(self.runs) / _CURVE).is_file():
+            if result.returncode == 0 and all((job.seed_dir(self.runs, seed) / _CURVE).is_file() for seed in job.seeds):
                 self._land(job)
                 print(f"[protocol] landed {job}", flush=True)
             else:

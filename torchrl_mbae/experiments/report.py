@@ -214,6 +214,14 @@ SUMMARY_HEADER = [
 ]
 
 
+def _batching(protocol: Protocol) -> str:
+    """What the report says of runs that trained as seed batches (the protocol's ``seeds_per_run``)."""
+    if protocol.seeds_per_run == 1:
+        return ""
+    return (f" Each arm's consecutive seeds train as one process of at most {protocol.seeds_per_run} "
+            f"(`num_seeds`, a seed batch: [guide.md](guide.md), \"Many seeds in one process\").")
+
+
 def section_markdown(report: dict, protocol: Protocol, folder: str) -> str:
     """The generated part of a task's section: the search and the pick, the held-out table, the comparisons.
 
@@ -226,12 +234,12 @@ def section_markdown(report: dict, protocol: Protocol, folder: str) -> str:
                              for setting, overrides in protocol.settings.items())
         return (f"Not run yet under the protocol [`{folder}/protocol.yaml`]({folder}/protocol.yaml): "
                 f"{len(protocol.arms)} arms, each searched over {searched} on tuning seeds "
-                f"{', '.join(map(str, protocol.tuning_seeds))}, then {len(protocol.heldout_seeds)} held-out seeds. "
-                f"It runs with `{command}`.\n")
+                f"{', '.join(map(str, protocol.tuning_seeds))}, then {len(protocol.heldout_seeds)} held-out seeds."
+                f"{_batching(protocol)} It runs with `{command}`.\n")
     lines = [f"Code: every run below ran commit `{report['commit'][:12]}` on a clean checkout (its "
              f"`provenance.json`, checked by the report). Protocol: [`{folder}/protocol.yaml`]({folder}/protocol.yaml); "
-             f"raw curves: `{folder}/tuning/*/curves/`, `{folder}/heldout/curves/`. The runs resume and "
-             f"finish with `{command}`.", ""]
+             f"raw curves: `{folder}/tuning/*/curves/`, `{folder}/heldout/curves/`.{_batching(protocol)} The runs "
+             f"resume and finish with `{command}`.", ""]
     lines += ["**The search** (final-score IQM on tuning seeds "
               f"{', '.join(map(str, protocol.tuning_seeds))}; the pick in bold):", "",
               "| setting | overrides | " + " | ".join(f"`{arm}`" for arm in protocol.arms) + " |",
