@@ -84,3 +84,11 @@ def test_the_robot_cannot_be_a_seed_batch():
     with pytest.raises(ConfigError, match=r"env.port='emulator' is invalid: num_seeds=2 trains its seeds as one "
                                           r"batch, which needs a simulated task"):
         validate_config(compose_config(["env=membrane_hw_target", "num_seeds=2"]))
+
+
+def test_one_seed_of_a_membrane_batch_records_its_episodes(membrane_batch, tmp_path):
+    from torchrl_mbae.record import record_episodes
+
+    run_dir, _, _ = membrane_batch
+    [episode] = record_episodes(run_dir / "seed_1", episodes=1, render="state_drawn", out_dir=tmp_path)
+    assert episode["file"].is_file() and episode["length"] == 256

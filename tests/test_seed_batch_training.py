@@ -10,10 +10,11 @@ import pytest
 import torch
 
 from torchrl_mbae.compare import find_runs, group_runs
-from torchrl_mbae.pipeline.checkpoint import load_checkpoint
+from torchrl_mbae.pipeline.checkpoint import CheckpointError, load_checkpoint
 from torchrl_mbae.pipeline.config import ConfigError, compose_config, validate_config
 from torchrl_mbae.pipeline.guard import DivergenceError
-from torchrl_mbae.pipeline.multirun import SWEEP_SUMMARY_NAME
+from torchrl_mbae.pipeline.load import load_run, run_checkpoint
+from torchrl_mbae.pipeline.multirun import SWEEP_SUMMARY_NAME, write_seed_overrides
 from torchrl_mbae.pipeline.provenance import read_provenance
 from torchrl_mbae.pipeline.trainer import Trainer
 
@@ -68,6 +69,40 @@ def test_the_checkpoint_holds_every_seed_stacked(finished_batch):
     # a row per env step of a seed, holding every seed's transition
     assert state["replay_buffer"]["_storage"]["_len"] == 2000
     assert next(iter(state["replay_buffer"]["_storage"]["_storage"].values())).shape[:2] == (2000, NUM_SEEDS)
+
+
+def test_one_seed_of_a_batch_loads_as_a_run_of_its_own(finished_batch, tmp_path):
+    run_dir, _ = finished_batch
+    stacked = load_checkpoint(run_dir / "checkpoints" / "last.pt")["modules"]
+    # what train.py writes into each seed's folder (the fixture's batch ran without it)
+    write_seed_overrides(run_dir, RUN, seed=0, num_seeds=NUM_SEEDS)
+    env, agent, cfg = load_run(run_dir / "seed_2")
+    assert (cfg.seed, cfg.num_seeds) == (2, 1)
+    for name, tensor in agent.modules["actor"].state_dict().items():
+        assert torch.equal(tensor, stacked["actor"][name][2]), name
+    # init_from a seed's folder starts a single run from that seed's agent
+    single = Trainer(compose_config([*RUN, "num_seeds=1", f"init_from={run_dir / 'seed_1'}"]), tmp_path)
+    for name, tensor in single.agent.modules["value"].state_dict().items():
+        assert torch.equal(tensor, stacked["value"][name][1]), name
+
+
+@pytest.mark.parametrize("target, message", [
+    ("", "holds a batch of 3 seeds' agents: name one seed's folder"),
+    ("seed_3", "the batch's checkpoint holds seeds seed_0 … seed_2"),
+])
+def test_a_batch_or_a_seed_it_lacks_is_refused_in_one_line(finished_batch, target, message):
+    run_dir, _ = finished_batch
+    if target:
+        (run_dir / target).mkdir(exist_ok=True)
+    with pytest.raises(CheckpointError, match=re.escape(message)):
+        run_checkpoint(run_dir / target)
+
+
+def test_one_seed_of_a_batch_cannot_be_resumed_alone(finished_batch):
+    run_dir, _ = finished_batch
+    with pytest.raises(ConfigError, match=re.escape(f"is one seed of a seed batch, which resumes as a whole: "
+                                                    f"resume={run_dir}")):
+        validate_config(compose_config([*RUN, "num_seeds=1", f"resume={run_dir / 'seed_0'}"]))
 
 
 def test_a_batch_stopped_mid_update_and_resumed_equals_the_uninterrupted_one_bit_for_bit(finished_batch, tmp_path):

@@ -71,16 +71,16 @@ def record_episodes(
     from torchrl.record import PixelRenderTransform, VideoRecorder
 
     from torchrl_mbae.pipeline.builders import make_agent
-    from torchrl_mbae.pipeline.checkpoint import load_checkpoint, load_modules
-    from torchrl_mbae.pipeline.config import checkpoint_path
+    from torchrl_mbae.pipeline.checkpoint import load_modules
     from torchrl_mbae.pipeline.env import make_env
+    from torchrl_mbae.pipeline.load import run_checkpoint
     from torchrl_mbae.pipeline.video_logger import MP4Logger
 
     if render not in RENDER_MODES:
         raise ValueError(f"--render {render}: must be one of {', '.join(RENDER_MODES)}")
     if episodes < 1:
         raise ValueError(f"--episodes {episodes}: must be a positive integer")
-    checkpoint = load_checkpoint(checkpoint_path(run_dir))
+    checkpoint = run_checkpoint(run_dir)
     cfg = OmegaConf.create(checkpoint["config"])
     if cfg.env.backend != "gym":
         raise ValueError(f"env {cfg.env.name!r} (env.backend={cfg.env.backend}) has no pictures: videos need a gym "

@@ -3,17 +3,43 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 from torchrl.envs import TransformedEnv
 
 from torchrl_mbae.pipeline.agent import Agent
 from torchrl_mbae.pipeline.builders import make_agent
-from torchrl_mbae.pipeline.checkpoint import load_checkpoint, load_modules
-from torchrl_mbae.pipeline.config import checkpoint_path, compose_config
+from torchrl_mbae.pipeline.checkpoint import CheckpointError, load_checkpoint, load_modules
+from torchrl_mbae.pipeline.config import batch_seed_offset, checkpoint_path, compose_config
 from torchrl_mbae.pipeline.env import make_env
 
-__all__ = ["load_run", "run_config"]
+__all__ = ["load_run", "run_config", "run_checkpoint"]
+
+
+def run_checkpoint(path: str | Path) -> dict[str, Any]:
+    """The checkpoint whose modules a run's trained agent is made of (``init_from``, :func:`load_run`,
+    ``record``): the run's own, or for a seed's folder of a seed batch (``<batch run>/seed_<k>``) seed ``k``'s
+    part of the batch's: its modules, observation statistics and config, as a run of that seed alone would
+    have written them. A batch's own run directory is refused in one line: it holds several agents.
+    """
+    offset = batch_seed_offset(path)
+    state = load_checkpoint(checkpoint_path(path))
+    num_seeds = state["config"].get("num_seeds", 1)
+    if offset is None:
+        if num_seeds > 1:
+            raise CheckpointError(f"{path} holds a batch of {num_seeds} seeds' agents: name one seed's folder, "
+                                  f"{Path(path) / 'seed_0'} … {Path(path) / f'seed_{num_seeds - 1}'}")
+        return state
+    if offset >= num_seeds:
+        raise CheckpointError(f"{path}: the batch's checkpoint holds seeds seed_0 … seed_{num_seeds - 1}")
+    loc_scale = state["obs_stats"]
+    if loc_scale is not None and loc_scale[0].ndim == 2:
+        loc_scale = tuple(stat[offset].clone() for stat in loc_scale)
+    config = {**state["config"], "num_seeds": 1, "seed": state["config"]["seed"] + offset}
+    modules = {name: {key: value[offset].clone() for key, value in module_state.items()}
+               for name, module_state in state["modules"].items()}
+    return {**state, "modules": modules, "obs_stats": loc_scale, "config": config}
 
 
 def _run_overrides(path: Path) -> list[str]:
@@ -47,7 +73,8 @@ def load_run(
     """The env (with the run's observation statistics), the agent with every trained module loaded, and the config.
 
     Args:
-        path: a run directory, or a checkpoint file inside one.
+        path: a run directory, a checkpoint file inside one, or a seed's folder of a seed batch
+            (``<batch run>/seed_<k>``: that seed's agent).
 
     Keyword Args:
         overrides: config overrides applied after the run's own (for example ``env.kwargs.obs_noise_std=0``).
@@ -62,7 +89,7 @@ def load_run(
     """
     path = Path(path)
     cfg = run_config(path, overrides=overrides)
-    state = load_checkpoint(checkpoint_path(path))
+    state = run_checkpoint(path)
     seed = cfg.seed if seed is None else seed
     env = make_env(cfg.env, num_envs=num_envs, seed=seed, device=cfg.device, obs_stats=state["obs_stats"])
     agent = make_agent(cfg, env)

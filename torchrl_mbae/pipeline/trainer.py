@@ -28,6 +28,7 @@ from torchrl_mbae.pipeline.collector import make_collector
 from torchrl_mbae.pipeline.config import CHECKPOINT_NAME, ConfigError, checkpoint_path, robot_port, validate_config
 from torchrl_mbae.pipeline.config.preflight import disk_space_problem
 from torchrl_mbae.pipeline.env import make_env, make_robot_lease, observation_norm_stats
+from torchrl_mbae.pipeline.load import run_checkpoint
 from torchrl_mbae.pipeline.evaluate import evaluate_seeds
 from torchrl_mbae.pipeline.guard import DivergenceError, DivergenceGuard
 from torchrl_mbae.pipeline.logger import drop_rows_after, make_logger
@@ -94,7 +95,8 @@ class Trainer:
         np.random.seed(cfg.seed)
         random.seed(cfg.seed)
         resume = load_checkpoint(checkpoint_path(cfg.resume)) if cfg.resume else None
-        init = load_checkpoint(checkpoint_path(cfg.init_from)) if cfg.init_from else None
+        # init_from may name one seed of a seed batch
+        init = run_checkpoint(cfg.init_from) if cfg.init_from else None
         if resume is not None:
             check_resumable(cfg, resume)
         saved = resume or init

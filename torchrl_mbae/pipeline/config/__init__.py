@@ -22,6 +22,7 @@ Examples:
 from torchrl_mbae.pipeline.config.checks import (
     CHECKPOINT_NAME,
     ConfigError,
+    batch_seed_offset,
     checkpoint_path,
     known_not_to_learn,
     robot_port,
@@ -34,6 +35,7 @@ __all__ = [
     "CHECKPOINT_NAME",
     "CONFIG_DIR",
     "ConfigError",
+    "batch_seed_offset",
     "TrainConfig",
     "check_overrides",
     "checkpoint_path",

@@ -18,8 +18,8 @@ from torchrl_mbae.pipeline.config.rules import Rule
 from torchrl_mbae.pipeline.config.schema import TrainConfig, section_schema
 
 __all__ = [
-    "ConfigError", "check_schema", "validate_config", "checkpoint_path", "robot_port", "known_not_to_learn",
-    "CHECKPOINT_NAME",
+    "ConfigError", "check_schema", "validate_config", "checkpoint_path", "batch_seed_offset", "robot_port",
+    "known_not_to_learn", "CHECKPOINT_NAME",
 ]
 
 CHECKPOINT_NAME = "last.pt"
@@ -40,11 +40,32 @@ def _fail(key: str, value, reason: str) -> ConfigError:
 
 
 def checkpoint_path(path: str | Path) -> Path:
-    """The checkpoint file a ``resume``/``init_from`` value points to: a file, or a run directory."""
+    """The checkpoint file a ``resume``/``init_from`` value points to: a file, a run directory, or a seed's
+    folder ``seed_<k>`` in a seed batch's run directory (then the batch's checkpoint, which holds every seed)."""
     path = Path(path).expanduser()
     if path.is_dir():
+        path = path.parent if batch_seed_offset(path) is not None else path
         path = path / "checkpoints" / CHECKPOINT_NAME
     return path
+
+
+def batch_seed_offset(path: str | Path) -> int | None:
+    """``k`` when ``path`` is seed ``k``'s folder of a seed batch (``<batch run>/seed_<k>``, with no checkpoint of
+    its own and the batch's beside it), else ``None``.
+
+    Examples:
+        >>> import pathlib, tempfile
+        >>> batch = pathlib.Path(tempfile.mkdtemp())
+        >>> (batch / "checkpoints").mkdir(); (batch / "seed_2").mkdir()
+        >>> _ = (batch / "checkpoints" / CHECKPOINT_NAME).write_bytes(b"")
+        >>> batch_seed_offset(batch / "seed_2"), batch_seed_offset(batch)
+        (2, None)
+    """
+    path = Path(path).expanduser()
+    name, number = path.name.partition("_")[::2]
+    if name != "seed" or not number.isdigit() or (path / "checkpoints" / CHECKPOINT_NAME).exists():
+        return None
+    return int(number) if (path.parent / "checkpoints" / CHECKPOINT_NAME).is_file() else None
 
 
 def check_schema(cfg: DictConfig, schema: type = TrainConfig, *, prefix: str = "") -> str | None:
@@ -194,6 +215,8 @@ def validate_config(cfg: DictConfig) -> None:
         value = cfg[key]
         if value is None:
             continue
+        if key == "resume" and batch_seed_offset(value) is not None:
+            raise _fail(key, value, f"is one seed of a seed batch, which resumes as a whole: resume={Path(value).parent}")
         if not Path(value).expanduser().exists():
             raise _fail(key, value, "no such file or directory")
         if not checkpoint_path(value).is_file():
