@@ -18,6 +18,10 @@ CONFIGS = {
     "reference": ["preset=particle10d_reference", "optim.grad_clip=1.0", "world_model.dropout=0"],
     "mse": ["preset=none", "world_model=mse", "world_model.dropout=0", "dyna.every=1", "mbae.use_reward_model=true",
             "optim.grad_clip=0.5"],
+    # TorchRL's TD3Loss (its twin critics vmapped inside the seeds' vmap, its target-policy noise) with MBAE's
+    # models, at small sizes
+    "td3": ["algo=td3", "preset=none", "world_model=mse", "world_model.dropout=0", "network.actor_hidden=[32]",
+            "network.value_hidden=[32]", "optim.grad_clip=1.0"],
 }
 
 
@@ -77,11 +81,12 @@ def test_batched_steps_equal_separate_steps(config):
             torch.testing.assert_close(stacked.get(key)[seed], value, rtol=1e-5, atol=1e-5, msg=f"{key} seed {seed}")
 
 
-def test_a_seed_is_blind_to_the_others_data():
+@pytest.mark.parametrize("config", ["reference", "td3"])
+def test_a_seed_is_blind_to_the_others_data(config):
     """Seed 1's data perturbed, seed 0's and seed 2's parameters after every step are exactly as before."""
     results = []
     for scale in (1.0, 100.0):
-        agents = _agents(CONFIGS["reference"])
+        agents = _agents(CONFIGS[config])
         seeds = SeedBatch([agent.tensor_holders for agent in agents])
         batches = [_batch(seed) for seed in range(NUM_SEEDS)]
         batches[1] = batches[1].apply(lambda value: value * scale if value.is_floating_point() else value)
@@ -217,3 +222,23 @@ def test_dropout_under_vmap_drops_each_seeds_own_features():
     # each seed its own mask, and the kept features scaled by 1 / (1 - p)
     assert not torch.equal(hidden[0] == 0, hidden[1] == 0)
     assert set(hidden.unique().tolist()) == {0.0, 2.0}
+
+
+def test_batched_td3_policy_equals_each_seeds_policy():
+    """The tanh actor, its clamped Gaussian noise and MBAE on the twin critics: each seed's rows get what that
+    seed's own policy gives them."""
+    # a fixed step length: under vmap MBAE draws a length for every row, alone only for its chosen rows
+    overrides = [*CONFIGS["td3"], "mbae.p=0.5", "mbae.random_length=false"]
+    separate, batched = _agents(overrides), _agents(overrides)
+    seeds = SeedBatch([agent.tensor_holders for agent in batched], randomness="same")
+    policy = SeedBatchedPolicy(batched[0].policy, seeds)
+    observations = TensorDict(observation=torch.randn(NUM_SEEDS * 4, 10) * 4, batch_size=[NUM_SEEDS * 4])
+    torch.manual_seed(0)
+    output = _policy_outputs(batched[0], observations, policy)
+    assert output["mbae"].any() and not output["mbae"].all()
+    for seed, agent in enumerate(separate):
+        torch.manual_seed(0)
+        rows = slice(seed * 4, (seed + 1) * 4)
+        expected = _policy_outputs(agent, observations[rows])
+        for key in ("action", "mbae"):
+            torch.testing.assert_close(output[key][rows], expected[key], rtol=1e-5, atol=1e-5, msg=f"{key} seed {seed}")

@@ -136,11 +136,13 @@ def test_one_seeds_divergence_stops_the_batch_and_names_the_seed(tmp_path):
 
 
 @pytest.mark.parametrize("override, named", [
-    ("algo=td3", "algo.name='td3' is invalid: num_seeds=2"),
+    ("algo=sac", "algo.name='sac' is invalid: num_seeds=2 trains its seeds as one batch, which needs off-policy "
+                 "CACLA or TD3 (SAC's TanhNormal draws its noise in place"),
+    ("algo=ppo", "algo.name='ppo' is invalid: num_seeds=2"),
     ("collector.kind=multi_sync", "collector.kind='multi_sync' is invalid: num_seeds=2"),
 ])
 def test_what_a_seed_batch_cannot_run_is_refused_in_one_line(override, named):
-    overrides = ["num_seeds=2", override] + (["preset=none"] if override == "algo=td3" else [])
+    overrides = ["num_seeds=2", override] + (["preset=none"] if override.startswith("algo=") else [])
     with pytest.raises(ConfigError, match=re.escape(named)):
         validate_config(compose_config(overrides))
 
@@ -183,3 +185,16 @@ def test_the_warm_up_rows_of_every_seed_are_stored_as_exploring(tmp_path):
     assert stored["exploratory"][:1000].all()
     # after the warm-up the gate decides: some rows take the policy's mean, so the check above can fail
     assert not stored["exploratory"][1000:].all()
+
+
+def test_a_td3_batch_trains_and_logs_each_seed(tmp_path):
+    overrides = short_run({"algo": "td3", "preset": "none", "num_seeds": 2, "collector.total_frames": 1000,
+                           "network.actor_hidden": "[32]", "network.value_hidden": "[32]", "optim.utd_ratio": 0.05})
+    summary = Trainer(compose_config(overrides), tmp_path).train()
+    assert summary["frames"] == 1000
+    finals = []
+    for seed in range(2):
+        logs = tmp_path / f"seed_{seed}" / "logs" / "scalars"
+        assert (logs / "td3_critic" / "loss_qvalue.csv").is_file() and (logs / "td3_actor" / "loss_actor.csv").is_file()
+        finals.append(_column(logs / "eval" / "reward.csv")[-1])
+    assert finals[0] != finals[1]

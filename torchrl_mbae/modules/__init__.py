@@ -2,6 +2,7 @@
 puts it under other learners (a value from Q, the behaviour log-prob, action optimisation)."""
 
 from torchrl_mbae.modules.action_delta import action_delta
+from torchrl_mbae.modules.action_noise import ClampedGaussianNoise
 from torchrl_mbae.modules.action_optimization import ActionOptimization
 from torchrl_mbae.modules.actor import GaussianHead, make_gaussian_actor
 from torchrl_mbae.modules.behaviour_log_prob import BehaviourLogProb
@@ -19,6 +20,7 @@ from torchrl_mbae.modules.value import make_qvalue_network, make_value_network
 __all__ = [
     "ActionOptimization",
     "BehaviourLogProb",
+    "ClampedGaussianNoise",
     "ConditionalGANDiscriminator",
     "ConditionalGANGenerator",
     "DenseNetMLP",

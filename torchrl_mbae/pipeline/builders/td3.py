@@ -6,10 +6,10 @@ from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torch import nn
 from torchrl.envs import EnvBase
-from torchrl.modules import MLP, AdditiveGaussianModule, TanhModule
+from torchrl.modules import MLP, TanhModule
 from torchrl.objectives import SoftUpdate, TD3Loss
 
-from torchrl_mbae.modules import PolicyStateValue, make_qvalue_network
+from torchrl_mbae.modules import ClampedGaussianNoise, PolicyStateValue, make_qvalue_network
 from torchrl_mbae.pipeline.agent import Agent
 from torchrl_mbae.pipeline.builders.common import ACTIVATIONS, make_adam
 from torchrl_mbae.modules.held import Held
@@ -96,8 +96,9 @@ def make_td3_agent(cfg: DictConfig, env: EnvBase) -> Agent:
             every=algo.policy_update_delay,
         ),
     }
-    # exploration: constant Gaussian noise on the action (std as a fraction of the half-range)
-    noise = AdditiveGaussianModule(action_spec, sigma_init=1.0, sigma_end=1.0, std=algo.std)
+    # exploration: constant Gaussian noise on the action (std as a fraction of the half-range), clamped into
+    # the bounds (a seed batch runs it under vmap)
+    noise = ClampedGaussianNoise(action_spec, sigma_init=1.0, sigma_end=1.0, std=algo.std)
     value = PolicyStateValue(actor, loss.qvalue_network, qvalue_params=loss.qvalue_network_params)
     agent = Agent(
         actor=actor,
