@@ -22,6 +22,9 @@ CONFIGS = {
     # models, at small sizes
     "td3": ["algo=td3", "preset=none", "world_model=mse", "world_model.dropout=0", "network.actor_hidden=[32]",
             "network.value_hidden=[32]", "optim.grad_clip=1.0"],
+    # TorchRL's SACLoss: the tanh-squashed Gaussian's reparameterised samples, the learned temperature
+    "sac": ["algo=sac", "preset=none", "world_model=mse", "world_model.dropout=0", "network.actor_hidden=[32]",
+            "network.value_hidden=[32]"],
 }
 
 
@@ -81,7 +84,7 @@ def test_batched_steps_equal_separate_steps(config):
             torch.testing.assert_close(stacked.get(key)[seed], value, rtol=1e-5, atol=1e-5, msg=f"{key} seed {seed}")
 
 
-@pytest.mark.parametrize("config", ["reference", "td3"])
+@pytest.mark.parametrize("config", ["reference", "td3", "sac"])
 def test_a_seed_is_blind_to_the_others_data(config):
     """Seed 1's data perturbed, seed 0's and seed 2's parameters after every step are exactly as before."""
     results = []

@@ -136,9 +136,8 @@ def test_one_seeds_divergence_stops_the_batch_and_names_the_seed(tmp_path):
 
 
 @pytest.mark.parametrize("override, named", [
-    ("algo=sac", "algo.name='sac' is invalid: num_seeds=2 trains its seeds as one batch, which needs off-policy "
-                 "CACLA or TD3 (SAC's TanhNormal draws its noise in place"),
-    ("algo=ppo", "algo.name='ppo' is invalid: num_seeds=2"),
+    ("algo=ppo", "algo.name='ppo' is invalid: num_seeds=2 trains its seeds as one batch, which needs an off-policy "
+                 "learner, CACLA, TD3 or SAC"),
     ("collector.kind=multi_sync", "collector.kind='multi_sync' is invalid: num_seeds=2"),
 ])
 def test_what_a_seed_batch_cannot_run_is_refused_in_one_line(override, named):
@@ -187,14 +186,18 @@ def test_the_warm_up_rows_of_every_seed_are_stored_as_exploring(tmp_path):
     assert not stored["exploratory"][1000:].all()
 
 
-def test_a_td3_batch_trains_and_logs_each_seed(tmp_path):
-    overrides = short_run({"algo": "td3", "preset": "none", "num_seeds": 2, "collector.total_frames": 1000,
-                           "network.actor_hidden": "[32]", "network.value_hidden": "[32]", "optim.utd_ratio": 0.05})
+@pytest.mark.parametrize("algo, logged", [("td3", ["td3_critic/loss_qvalue", "td3_actor/loss_actor"]),
+                                           ("sac", ["sac/loss_qvalue", "sac/loss_actor", "sac/loss_alpha"])])
+def test_an_off_policy_batch_trains_and_logs_each_seed(tmp_path, algo, logged):
+    overrides = short_run({"algo": algo, "preset": "none", "num_seeds": 2, "collector.total_frames": 1000,
+                           "network.actor_hidden": "[32]", "network.value_hidden": "[32]", "optim.utd_ratio": 0.05,
+                           "replay_buffer.size": 5000})
     summary = Trainer(compose_config(overrides), tmp_path).train()
     assert summary["frames"] == 1000
     finals = []
     for seed in range(2):
         logs = tmp_path / f"seed_{seed}" / "logs" / "scalars"
-        assert (logs / "td3_critic" / "loss_qvalue.csv").is_file() and (logs / "td3_actor" / "loss_actor.csv").is_file()
+        for name in logged:
+            assert (logs / f"{name}.csv").is_file(), f"seed {seed} logged no {name}"
         finals.append(_column(logs / "eval" / "reward.csv")[-1])
     assert finals[0] != finals[1]

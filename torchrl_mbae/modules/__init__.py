@@ -16,6 +16,7 @@ from torchrl_mbae.modules.reward_model import RewardModel
 from torchrl_mbae.modules.schedules import TemperatureSchedule, log_temperature
 from torchrl_mbae.modules.temperature_gate import TemperatureGateModule
 from torchrl_mbae.modules.value import make_qvalue_network, make_value_network
+from torchrl_mbae.modules.vmappable_distributions import VmappableIndependentNormal, VmappableTanhNormal
 
 __all__ = [
     "ActionOptimization",
@@ -31,6 +32,8 @@ __all__ = [
     "RewardModel",
     "TemperatureGateModule",
     "TemperatureSchedule",
+    "VmappableIndependentNormal",
+    "VmappableTanhNormal",
     "action_delta",
     "log_temperature",
     "make_gaussian_actor",

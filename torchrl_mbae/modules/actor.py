@@ -11,9 +11,10 @@ from tensordict.utils import NestedKey
 from torch import nn
 from torchrl.data import Bounded, TensorSpec
 from torchrl.envs.utils import ExplorationType
-from torchrl.modules import MLP, IndependentNormal, ProbabilisticActor
+from torchrl.modules import MLP, ProbabilisticActor
 
 from torchrl_mbae.choices import MEAN_OUTPUTS
+from torchrl_mbae.modules.vmappable_distributions import VmappableIndependentNormal
 
 __all__ = ["ClampedActor", "GaussianHead", "make_gaussian_actor"]
 
@@ -94,16 +95,6 @@ class GaussianHead(nn.Module):
             loc = self.center + self.half_range * (torch.tanh(x) if self.squash else x)
         scale = (self.half_range * self.log_std.exp()).expand_as(loc)
         return loc, scale
-
-
-class _VmappableNormal(IndependentNormal):
-    """TorchRL's :class:`~torchrl.modules.IndependentNormal`, its noise drawn by ``torch.randn``: the numbers
-    ``torch.distributions`` draws in place (``empty(...).normal_()``), in a form vmap can draw per seed."""
-
-    def rsample(self, sample_shape: torch.Size = torch.Size()) -> torch.Tensor:
-        normal = self.base_dist
-        shape = normal._extended_shape(sample_shape)
-        return normal.loc + torch.randn(shape, dtype=normal.loc.dtype, device=normal.loc.device) * normal.scale
 
 
 class ClampedActor(ProbabilisticActor):
@@ -217,7 +208,7 @@ def make_gaussian_actor(
         in_keys={"loc": loc_key, "scale": scale_key},
         out_keys=[action_key],
         spec=action_spec,
-        distribution_class=_VmappableNormal,
+        distribution_class=VmappableIndependentNormal,
         default_interaction_type=ExplorationType.RANDOM,
         return_log_prob=return_log_prob,
     )

@@ -6,10 +6,10 @@ from tensordict.nn import NormalParamExtractor, TensorDictModule
 from torch import nn
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType
-from torchrl.modules import MLP, ProbabilisticActor, TanhNormal
+from torchrl.modules import MLP, ProbabilisticActor
 from torchrl.objectives import SACLoss, SoftUpdate
 
-from torchrl_mbae.modules import PolicyStateValue, make_qvalue_network
+from torchrl_mbae.modules import PolicyStateValue, VmappableTanhNormal, make_qvalue_network
 from torchrl_mbae.pipeline.agent import Agent
 from torchrl_mbae.pipeline.builders.common import ACTIVATIONS, make_adam
 from torchrl_mbae.pipeline.builders.model_based import with_q_value_mbae
@@ -49,7 +49,8 @@ def make_sac_agent(cfg: DictConfig, env: EnvBase) -> Agent:
         ),
         in_keys=["loc", "scale"],
         spec=action_spec,
-        distribution_class=TanhNormal,
+        # TanhNormal, drawing its noise in a form a seed batch's vmap can draw per seed
+        distribution_class=VmappableTanhNormal,
         distribution_kwargs={"low": action_spec.space.low, "high": action_spec.space.high, "tanh_loc": False},
         default_interaction_type=ExplorationType.RANDOM,
     )
@@ -68,6 +69,8 @@ def make_sac_agent(cfg: DictConfig, env: EnvBase) -> Agent:
         action_spec=action_spec,
     )
     loss.make_value_estimator(gamma=algo.gamma)
+    # SACLoss registers its target-entropy buffer at its first use: now, so that a seed batch stacks it too
+    _ = loss.target_entropy
     optimizer = make_adam(
         [(loss.actor_network_params, cfg.optim.actor_lr), (loss.qvalue_network_params, cfg.optim.value_lr)],
         weight_decay=cfg.optim.weight_decay,

@@ -231,15 +231,15 @@ def validate_config(cfg: DictConfig) -> None:
 
 
 def _check_seed_batch(cfg: DictConfig) -> None:
-    """What ``num_seeds > 1`` runs today: off-policy CACLA or TD3, with or without MBAE, in one process on a simulated
+    """What ``num_seeds > 1`` runs today: an off-policy learner, with or without MBAE, in one process on a simulated
     task (the particle world's S·num_envs envs are one batched torch env, a MuJoCo task's S·num_envs copies)."""
     if cfg.num_seeds == 1:
         return
     requirements = (
         ("env.port", cfg.env.port, (None,), "a simulated task (one robot cannot be several seeds' envs)"),
-        ("algo.name", cfg.algo.name, ("cacla", "td3"),
-         "off-policy CACLA or TD3 (SAC's TanhNormal draws its noise in place, which vmap cannot draw per seed; PPO's "
-         "and on-policy CACLA's steps on each collected batch are not batched)"),
+        ("algo.name", cfg.algo.name, ("cacla", "td3", "sac"),
+         "an off-policy learner, CACLA, TD3 or SAC (PPO's and on-policy CACLA's steps on each collected batch are "
+         "not batched)"),
         ("collector.kind", cfg.collector.kind, ("single",), "collector.kind=single"),
         ("replay_buffer.transition_log", cfg.replay_buffer.transition_log, (False,), "replay_buffer.transition_log=false"),
         ("mbae.compile", cfg.mbae.compile, (False,), "mbae.compile=false (the compiled step is not vmapped)"),
