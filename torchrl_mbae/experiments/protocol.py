@@ -47,7 +47,7 @@ import subprocess
 import sys
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import yaml
@@ -179,7 +179,8 @@ def select_settings(protocol: Protocol, out: Path) -> dict[str, dict]:
     for arm in protocol.arms:
         scores = {}
         for setting in protocol.settings:
-            paths = [out / "tuning" / setting / "curves" / f"{arm}_seed{seed}.csv" for seed in protocol.tuning_seeds]
+            tuning = Job(arm, setting, protocol.tuning_seeds, heldout=False)
+            paths = [tuning.curve(out, seed) for seed in protocol.tuning_seeds]
             if not all(path.is_file() for path in paths):
                 break
             _, returns = stack_runs({seed: read_curve_csv(path) for seed, path in zip(protocol.tuning_seeds, paths)})
@@ -193,16 +194,16 @@ def select_settings(protocol: Protocol, out: Path) -> dict[str, dict]:
 def pending_jobs(protocol: Protocol, out: Path, selection: dict[str, dict]) -> list[Job]:
     """The runs whose curves have not landed, in order: each arm's tuning runs, then its held-out runs once
     its setting is selected; the seeds not landed of each, in seed batches of at most ``seeds_per_run``."""
+    # every seed of each arm's tuning runs of a setting, and of its held-out runs
     groups = []
     for arm in protocol.arms:
-        groups += [(arm, setting, protocol.tuning_seeds, False) for setting in protocol.settings]
+        groups += [Job(arm, setting, protocol.tuning_seeds, heldout=False) for setting in protocol.settings]
         if arm in selection:
-            groups.append((arm, selection[arm]["setting"], protocol.heldout_seeds, True))
+            groups.append(Job(arm, selection[arm]["setting"], protocol.heldout_seeds, heldout=True))
     jobs = []
-    for arm, setting, seeds, heldout in groups:
-        curves = Job(arm, setting, seeds, heldout).curves_dir(out)
-        missing = [seed for seed in seeds if not (curves / f"{arm}_seed{seed}.csv").is_file()]
-        jobs += [Job(arm, setting, run, heldout) for run in consecutive_runs(missing, at_most=protocol.seeds_per_run)]
+    for group in groups:
+        missing = [seed for seed in group.seeds if not group.curve(out, seed).is_file()]
+        jobs += [replace(group, seeds=run) for run in consecutive_runs(missing, at_most=protocol.seeds_per_run)]
     return jobs
 
 

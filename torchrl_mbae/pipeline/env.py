@@ -92,7 +92,8 @@ def observation_stats(
     share = seed_share(max(env.batch_size.numel(), 1), num_seeds)
     rollout = env.rollout(max(steps // share, 1), break_when_any_done=False)
     observation = rollout.get(key).float()
-    # one seed's rows, flattened over env rows and steps
+    # one seed's rows, flattened over env rows and steps, and reduced seed by seed: one seed's statistics are
+    # then the very numbers a single run computes over its rows
     per_seed = observation.reshape(num_seeds, -1, observation.shape[-1])
     loc = torch.stack([rows.mean(0) for rows in per_seed])
     scale = torch.stack([rows.std(0) for rows in per_seed]).clamp_min(_MIN_OBSERVATION_SCALE)

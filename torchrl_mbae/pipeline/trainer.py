@@ -28,9 +28,9 @@ from torchrl_mbae.pipeline.collector import make_collector
 from torchrl_mbae.pipeline.config import CHECKPOINT_NAME, ConfigError, checkpoint_path, robot_port, validate_config
 from torchrl_mbae.pipeline.config.preflight import disk_space_problem
 from torchrl_mbae.pipeline.env import make_env, make_robot_lease, observation_norm_stats
-from torchrl_mbae.pipeline.load import run_checkpoint
 from torchrl_mbae.pipeline.evaluate import evaluate_seeds
 from torchrl_mbae.pipeline.guard import DivergenceError, DivergenceGuard
+from torchrl_mbae.pipeline.load import run_checkpoint
 from torchrl_mbae.pipeline.logger import drop_rows_after, make_logger
 from torchrl_mbae.pipeline.progress import TrainingProgress, frames_to_collect
 from torchrl_mbae.pipeline.provenance import record_provenance
