@@ -18,6 +18,9 @@ CONFIGS = {
     "reference": ["preset=particle10d_reference", "optim.grad_clip=1.0", "world_model.dropout=0"],
     "mse": ["preset=none", "world_model=mse", "world_model.dropout=0", "dyna.every=1", "mbae.use_reward_model=true",
             "optim.grad_clip=0.5"],
+    # the remedies for the critic's optimism: per-row-type actor weights, a second critic, MBAE's trust region
+    "remedies": ["preset=particle10d_reference", "world_model.dropout=0", "algo.balance_row_groups=true",
+                 "algo.decoupled_scoring=true", "mbae.max_step=1.0"],
     # TorchRL's TD3Loss (its twin critics vmapped inside the seeds' vmap, its target-policy noise) with MBAE's
     # models, at small sizes
     "td3": ["algo=td3", "preset=none", "world_model=mse", "world_model.dropout=0", "network.actor_hidden=[32]",

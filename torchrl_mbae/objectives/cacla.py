@@ -464,18 +464,21 @@ class CACLALoss(LossModule):
         if self._row_mask(tensordict, self.tensor_keys.exploratory) is None:
             # without the exploration mask the types are MBAE's rows and the rest
             groups = {"mbae": groups["mbae"], "other": ~groups["mbae"]}
+        # masked sums instead of boolean indexing and branches, so that the seed batch can vmap it
+        trains = trains_actor.to(weight.dtype)
+        num_training = trains.sum()
+        mean_weight = (weight * trains).sum() / num_training.clamp_min(1)
+        group_rows = [rows.to(weight.dtype) for rows in groups.values()]
+        group_training = [rows * trains for rows in group_rows]
+        active = [training.sum() > 0 for training in group_training]
+        rows_of_training_groups = sum(torch.where(on, rows.sum(), 0.0) for rows, on in zip(group_rows, active))
         factor = torch.zeros_like(weight)
-        num_training = trains_actor.sum()
-        if not num_training:
-            return factor
-        mean_weight = weight[trains_actor].mean()
-        training_groups = [(rows, rows & trains_actor) for rows in groups.values() if (rows & trains_actor).any()]
-        rows_of_training_groups = sum(rows.sum() for rows, _ in training_groups)
-        for rows, training in training_groups:
-            share = rows.sum() / rows_of_training_groups
-            factor = torch.where(
-                rows, share * num_training / training.sum() * mean_weight / weight[training].mean(), factor
-            )
+        for rows, training, on in zip(group_rows, group_training, active):
+            num_group_training = training.sum().clamp_min(1)
+            share = rows.sum() / rows_of_training_groups.clamp_min(1)
+            group_mean_weight = (weight * training).sum() / num_group_training
+            group_factor = share * num_training / num_group_training * mean_weight / torch.where(on, group_mean_weight, 1.0)
+            factor = torch.where((rows > 0) & on, group_factor, factor)
         return factor.detach()
 
     def _exploratory_rows(self, tensordict: TensorDictBase) -> torch.Tensor:
