@@ -1,0 +1,25 @@
+# Why CACLA does not learn the Membrane target at the reference preset (docs/membrane.md, "The target task
+# against the authors' originals"): the preset's CACLA arm, and that arm with one candidate changed at a time,
+# 3 seeds each, trained as one seed batch a candidate.
+#   python -m torchrl_mbae.experiments.protocol docs/results/membrane_target_diagnosis/protocol.yaml --runs <runs> --jobs 1
+# Written before any of its runs; the candidates are the hypotheses of docs/membrane.md, numbered as there.
+name: membrane_target_diagnosis
+common: [preset=membrane_target_reference, mbae.enabled=false, collector.total_frames=300000, eval.every_frames=25000]
+arms:
+  cacla: []
+  # 1: the reward bounds of the sample's mean ± 2 std, the original's running rule, for the fixed [-35.5, 5.5]
+  cacla_reward_bounds: ['replay_buffer.reward_bounds=[-4.6,2.5]']
+  # 3: the defaults' horizon
+  cacla_gamma099: [algo.gamma=0.99]
+  # 4: fewer, larger actor steps: the defaults' batch, and every action exploring
+  cacla_batch256: [replay_buffer.batch_size=256]
+  cacla_gate_always: [exploration.gate=always]
+  # 6: the original's pin speed per unit of exploration
+  cacla_std1: [algo.std=1.0]
+settings:
+  reference: []
+tuning_seeds: [0, 1, 2]
+heldout_seeds: []
+last_k: 3
+early_up_to: 100000
+seeds_per_run: 3
