@@ -134,3 +134,76 @@ def test_a_protocol_of_seed_batches_says_so(toy):
     protocol.write_text(protocol.read_text() + "seeds_per_run: 10\n")
     assert report.main([str(toy), "--reps", "200"]) == 0
     assert "Each arm's consecutive seeds train as one process of at most 10 (`num_seeds`" in text.read_text()
+
+
+SCREEN = """name: toy_screen
+common: [collector.total_frames=3000]
+arms:
+  cacla: [mbae.enabled=false]
+  cacla_mbae: [mbae.enabled=true]
+  cacla_mbae_fixed: [mbae.enabled=true, mbae.max_step=1.0]
+settings:
+  only: []
+tuning_seeds: [0, 1, 2, 3, 4]
+heldout_seeds: []
+early_up_to: 1000
+seeds_per_run: 5
+"""
+
+
+@pytest.fixture
+def screen(toy):
+    """The toy report with a screen beside its section: the fixed variant far above both baselines."""
+    out = toy.parent / "toy_screen"
+    out.mkdir()
+    (out / "protocol.yaml").write_text(SCREEN)
+    for arm, level in {"cacla": 0.0, "cacla_mbae": -50.0, "cacla_mbae_fixed": 50.0}.items():
+        for seed in range(5):
+            _write_run(out / "tuning" / "only" / "curves", arm, seed, level)
+    toy.write_text(toy.read_text() + f"screens:\n  toy_screen:\n    title: Toy screen\n"
+                   f"    protocol: toy_screen/protocol.yaml\n    commit: {COMMIT[:12]}\n"
+                   f"    baselines: [cacla, cacla_mbae]\n")
+    document = toy.parent.parent / "results.md"
+    document.write_text(document.read_text() + "<!-- report:toy_screen -->\n<!-- /report:toy_screen -->\n")
+    return toy
+
+
+def test_a_screen_gives_each_variant_against_each_baseline(screen):
+    assert report.main([str(screen), "--reps", "500"]) == 0
+    text = (screen.parent.parent / "results.md").read_text()
+    rows = {line.split(" | ")[0]: line for line in text.splitlines() if line.startswith("| `")}
+    fixed, mbae = rows["| `cacla_mbae_fixed`"], rows["| `cacla_mbae`"]
+    assert "`mbae.enabled=true` `mbae.max_step=1.0`" in fixed and fixed.count("**holds**") == 2
+    # the same rule, the other way: plain MBAE ends below CACLA; against itself there is no comparison
+    assert "**does not hold (the other way)**" in mbae and mbae.endswith("| — |")
+    assert "on seeds 0, 1, 2, 3, 4" in text and "train as one process of at most 5" in text
+    assert (screen.parent / "toy_screen" / "learning_curves.png").is_file()
+    summary = json.loads((screen.parent / "toy_screen" / "report.json").read_text())
+    assert len(summary["comparisons"]) == 4 and summary["frames"] == 3000
+
+
+def test_a_screen_still_running_shows_what_landed(screen):
+    (screen.parent / "toy_screen" / "tuning" / "only" / "curves" / "cacla_mbae_fixed_seed4.csv").unlink()
+    assert report.main([str(screen), "--reps", "200"]) == 0
+    text = (screen.parent.parent / "results.md").read_text()
+    assert "running (seeds landed: [0, 1, 2, 3])" in text
+    summary = json.loads((screen.parent / "toy_screen" / "report.json").read_text())
+    assert [(c["arm"], c["baseline"]) for c in summary["comparisons"]] == [("cacla_mbae", "cacla"), ("cacla", "cacla_mbae")]
+
+
+@pytest.mark.parametrize("change, message", [
+    ("heldout_seeds: [100]", "a screen's protocol has one setting and no held-out seeds"),
+    ("baselines: [cacla, td3]", "baselines ['td3'] are not arms of the screen"),
+    ("early_up_to: null", "no early_up_to: the learning-speed score needs its frame"),
+])
+def test_a_screen_that_is_not_one_is_refused_in_one_line(screen, capsys, change, message):
+    protocol = screen.parent / "toy_screen" / "protocol.yaml"
+    if not change.startswith("baselines"):
+        key = change.split(":")[0]
+        protocol.write_text("\n".join(change if line.startswith(key) else line
+                                      for line in protocol.read_text().splitlines()) + "\n")
+    else:
+        screen.write_text(screen.read_text().replace("baselines: [cacla, cacla_mbae]", change))
+    assert report.main([str(screen), "--reps", "200"]) == 1
+    error = capsys.readouterr().err.strip()
+    assert error.startswith("report: ") and message in error and len(error.splitlines()) == 1

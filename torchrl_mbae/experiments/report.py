@@ -14,6 +14,13 @@ A report file (``docs/results/report.yaml``) lists the sections, each a task run
         reference_frames: 500000       # the reference code's own budget
         random_return: -182.4          # random actions: a baseline at or below it makes "not tested"
         reference: {return: -3.7, label: proportional controller}
+    screens:                             # optional: screens of variants, before a protocol confirms one
+      particle10d_screen:
+        title: Remedies on the 10-D particle world
+        protocol: particle10d_screen/protocol.yaml   # one setting, no held-out seeds
+        commit: a1eb5a3...
+        baselines: [cacla, cacla_mbae]   # every other variant's P is given against each of these
+        random_return: -182.4
 
 For each section it reads the held-out curves and the tuning selection, checks every run's
 ``provenance.json`` (a run with no record, a dirty tree, mixed code or another commit is refused with
@@ -21,7 +28,9 @@ one line naming it), computes the three arms' IQMs and the three comparisons' pr
 improvement with :func:`~torchrl_mbae.experiments.statistics.verdict`, draws the held-out curves, and
 rewrites the blocks between ``<!-- report:<section> -->`` and ``<!-- /report:<section> -->`` and the
 summary table between ``<!-- report:summary -->`` and ``<!-- /report:summary -->`` in the document,
-and the one-line-a-task ``headline`` block of the README. Everything outside the blocks is left as it is.
+and the one-line-a-task ``headline`` block of the README. A screen's block, ``<!-- report:<screen> -->``, gets
+each variant's final and early IQMs on the screen's seeds and its P against each baseline, with its verdict.
+Everything outside the blocks is left as it is.
 """
 from __future__ import annotations
 
@@ -51,7 +60,7 @@ from torchrl_mbae.experiments.statistics import (
 )
 from torchrl_mbae.pipeline.provenance import run_commit
 
-__all__ = ["ReportError", "COMPARISONS", "section_report", "replace_block", "main"]
+__all__ = ["ReportError", "COMPARISONS", "section_report", "screen_report", "replace_block", "main"]
 
 #: What each comparison isolates: (name, arm, baseline).
 COMPARISONS = (
@@ -78,6 +87,16 @@ class _Section:
     reference: dict | None
 
 
+@dataclass(frozen=True)
+class _Screen:
+    name: str
+    title: str
+    protocol_path: Path
+    commit: str | None
+    baselines: tuple[str, ...]
+    random_return: float | None
+
+
 def _checked_run(curve: Path, commit: str) -> tuple[np.ndarray, np.ndarray]:
     """The curve, if its provenance says that it ran ``commit`` on a clean tree; else :class:`ReportError`."""
     record = provenance_beside(curve)
@@ -98,6 +117,12 @@ def _landed(curves_dir: Path, arm: str, seeds: tuple[int, ...], commit: str) -> 
         if path.is_file():
             runs[seed] = _checked_run(path, commit)
     return runs
+
+
+def _early_up_to(protocol: Protocol, path: Path) -> int:
+    if protocol.early_up_to is None:
+        raise ReportError(f"{path}: no early_up_to: the learning-speed score needs its frame, fixed before the runs")
+    return int(protocol.early_up_to)
 
 
 def _interval(values: tuple[float, float, float], digits: int = 1) -> str:
@@ -135,7 +160,8 @@ def section_report(section: _Section, protocol: Protocol, out: Path, *, reps: in
     frames = next(iter(stacked.values()))[0]
     report["frames"] = int(frames[-1])
     finals = {arm: final_scores(returns, last_k=protocol.last_k) for arm, (_, returns) in stacked.items()}
-    early = {arm: early_scores(f, returns, up_to=protocol.early_up_to) for arm, (f, returns) in stacked.items()}
+    up_to = _early_up_to(protocol, section.protocol_path)
+    early = {arm: early_scores(f, returns, up_to=up_to) for arm, (f, returns) in stacked.items()}
     final_iqms, early_iqms = iqm_with_ci(finals, reps=reps), iqm_with_ci(early, reps=reps)
     for arm, (arm_frames, returns) in stacked.items():
         # still rising: each run's final score against its score two thirds of the way in, mean and t-interval
@@ -149,20 +175,65 @@ def section_report(section: _Section, protocol: Protocol, out: Path, *, reps: in
             "rise_from_frame": int(arm_frames[middle - 1]),
         }
     for name, arm, baseline in COMPARISONS:
-        if arm not in finals or baseline not in finals:
-            continue
-        learns = section.random_return is None or final_iqms[baseline][0] > section.random_return
-        final_p = probability_of_improvement_with_ci(finals[arm], finals[baseline], reps=reps)
-        early_p = probability_of_improvement_with_ci(early[arm], early[baseline], reps=reps)
-        report["comparisons"].append({
-            "name": name, "arm": arm, "baseline": baseline, "baseline_learns": learns,
-            "final_p": list(final_p), "early_p": list(early_p),
-            "final_verdict": verdict(final_p, baseline_learns=learns, runs=(len(finals[arm]), len(finals[baseline]))),
-            "early_verdict": verdict(early_p, baseline_learns=learns, runs=(len(early[arm]), len(early[baseline]))),
-        })
+        if arm in finals and baseline in finals:
+            report["comparisons"].append(
+                _comparison(name, arm, baseline, finals, early, final_iqms, section.random_return, reps=reps))
     reference = section.reference or {}
     plot(heldout, out / "learning_curves.png", title=f"{section.title}: held-out seeds, each arm at its tuned setting",
          reference=reference.get("return"), reference_label=reference.get("label", "reference"))
+    return report
+
+
+def _comparison(name: str, arm: str, baseline: str, finals: dict, early: dict, final_iqms: dict,
+                random_return: float | None, *, reps: int) -> dict:
+    """``arm`` against ``baseline``: P(final better) and P(early better) with their CIs and verdicts."""
+    learns = random_return is None or final_iqms[baseline][0] > random_return
+    final_p = probability_of_improvement_with_ci(finals[arm], finals[baseline], reps=reps)
+    early_p = probability_of_improvement_with_ci(early[arm], early[baseline], reps=reps)
+    return {
+        "name": name, "arm": arm, "baseline": baseline, "baseline_learns": learns,
+        "final_p": list(final_p), "early_p": list(early_p),
+        "final_verdict": verdict(final_p, baseline_learns=learns, runs=(len(finals[arm]), len(finals[baseline]))),
+        "early_verdict": verdict(early_p, baseline_learns=learns, runs=(len(early[arm]), len(early[baseline]))),
+    }
+
+
+def screen_report(screen: _Screen, protocol: Protocol, out: Path, *, reps: int = 10_000) -> dict:
+    """The statistics of a screen (one setting, no held-out seeds): each variant's IQMs on the screen's seeds
+    and its P against each baseline, every run checked; writes ``report.json`` and the picture into ``out``."""
+    if len(protocol.settings) != 1 or protocol.heldout_seeds:
+        raise ReportError(f"{screen.protocol_path}: a screen's protocol has one setting and no held-out seeds")
+    unknown = [baseline for baseline in screen.baselines if baseline not in protocol.arms]
+    if unknown:
+        raise ReportError(f"{screen.protocol_path}: baselines {unknown} are not arms of the screen: "
+                          f"they are {list(protocol.arms)}")
+    (setting,) = protocol.settings
+    seeds = protocol.tuning_seeds
+    report = {"title": screen.title, "commit": screen.commit, "protocol": protocol.name, "setting": setting,
+              "seeds": list(seeds), "frames": None, "landed": {}, "arms": {}, "comparisons": []}
+    if screen.commit is None:
+        return report
+    runs = {arm: _landed(out / "tuning" / setting / "curves", arm, seeds, screen.commit) for arm in protocol.arms}
+    report["landed"] = {arm: sorted(arm_runs) for arm, arm_runs in runs.items()}
+    complete = {arm: arm_runs for arm, arm_runs in runs.items() if len(arm_runs) == len(seeds)}
+    if not complete:
+        return report
+    stacked = {arm: stack_runs(arm_runs) for arm, arm_runs in complete.items()}
+    report["frames"] = int(next(iter(stacked.values()))[0][-1])
+    finals = {arm: final_scores(returns, last_k=protocol.last_k) for arm, (_, returns) in stacked.items()}
+    up_to = _early_up_to(protocol, screen.protocol_path)
+    early = {arm: early_scores(f, returns, up_to=up_to) for arm, (f, returns) in stacked.items()}
+    final_iqms, early_iqms = iqm_with_ci(finals, reps=reps), iqm_with_ci(early, reps=reps)
+    for arm in finals:
+        report["arms"][arm] = {"final_scores": finals[arm].tolist(), "final_iqm": list(final_iqms[arm]),
+                               "early_scores": early[arm].tolist(), "early_iqm": list(early_iqms[arm])}
+    for baseline in screen.baselines:
+        for arm in finals:
+            if baseline in finals and arm != baseline:
+                report["comparisons"].append(_comparison(
+                    f"{arm} against {baseline}", arm, baseline, finals, early, final_iqms, screen.random_return,
+                    reps=reps))
+    plot(complete, out / "learning_curves.png", title=f"{screen.title}: {len(seeds)} seeds a variant")
     return report
 
 
@@ -222,13 +293,16 @@ def _batching(protocol: Protocol) -> str:
             f"(`num_seeds`, a seed batch: [guide.md](guide.md), \"Many seeds in one process\").")
 
 
+def _protocol_command(folder: str) -> str:
+    return f"python -m torchrl_mbae.experiments.protocol docs/{folder}/protocol.yaml --runs <runs> --jobs 2 --commit"
+
+
 def section_markdown(report: dict, protocol: Protocol, folder: str) -> str:
     """The generated part of a task's section: the search and the pick, the held-out table, the comparisons.
 
     ``folder``: the protocol's folder, relative to the document, for the links.
     """
-    command = (f"python -m torchrl_mbae.experiments.protocol docs/{folder}/protocol.yaml --runs <runs> --jobs 2 "
-               "--commit")
+    command = _protocol_command(folder)
     if report["commit"] is None:
         searched = "; ".join(f"`{setting}` ({' '.join(f'`{o}`' for o in overrides) or 'no overrides'})"
                              for setting, overrides in protocol.settings.items())
@@ -280,6 +354,40 @@ def section_markdown(report: dict, protocol: Protocol, folder: str) -> str:
     return "\n".join(lines)
 
 
+def screen_markdown(report: dict, protocol: Protocol, folder: str, baselines: tuple[str, ...]) -> str:
+    """The generated part of a screen: each variant's overrides, IQMs and P against each baseline."""
+    (setting,) = protocol.settings
+    common = " ".join(f"`{o}`" for o in (*protocol.common, *protocol.settings[setting]))
+    seeds = ", ".join(map(str, protocol.tuning_seeds))
+    intro = (f"Protocol: [`{folder}/protocol.yaml`]({folder}/protocol.yaml), every variant with {common}, on seeds "
+             f"{seeds}.{_batching(protocol)} The runs resume and finish with `{_protocol_command(folder)}`.")
+    if report["commit"] is None:
+        return f"Not run yet. {intro}\n"
+    lines = [f"Code: every run below ran commit `{report['commit'][:12]}` on a clean checkout (its "
+             f"`provenance.json`, checked by the report); raw curves: `{folder}/tuning/{setting}/curves/`. {intro}", ""]
+    header = "| variant | overrides | final IQM [95 % CI] | early IQM [95 % CI] |"
+    header += "".join(f" P(final better than `{baseline}`) [95 % CI]: verdict |" for baseline in baselines)
+    lines += [header, "|---|---|---|---|" + "---|" * len(baselines)]
+    comparisons = {(c["arm"], c["baseline"]): c for c in report["comparisons"]}
+    for arm, overrides in protocol.arms.items():
+        cells = [f"`{arm}`", " ".join(f"`{o}`" for o in overrides) or "—"]
+        row = report["arms"].get(arm)
+        if row is None:
+            landed = report["landed"].get(arm) or "none"
+            cells += [f"running (seeds landed: {landed})", "", *([""] * len(baselines))]
+        else:
+            cells += [_interval(row["final_iqm"]), _interval(row["early_iqm"])]
+            for baseline in baselines:
+                comparison = comparisons.get((arm, baseline))
+                cells.append("—" if comparison is None else
+                             f"{_interval(comparison['final_p'], 2)}: **{comparison['final_verdict']}**")
+        lines.append("| " + " | ".join(cells) + " |")
+    lines.append("")
+    if report["arms"]:
+        lines += [f"![{report['title']}]({folder}/learning_curves.png)", ""]
+    return "\n".join(lines)
+
+
 def replace_block(text: str, name: str, content: str) -> str:
     """``text`` with the block between ``<!-- report:name -->`` and ``<!-- /report:name -->`` set to ``content``.
 
@@ -293,7 +401,7 @@ def replace_block(text: str, name: str, content: str) -> str:
     return pattern.sub(lambda match: match[1] + content.strip("\n") + "\n" + match[2], text, count=1)
 
 
-def _sections(report_path: Path) -> tuple[Path, Path | None, list[_Section]]:
+def _sections(report_path: Path) -> tuple[Path, Path | None, list[_Section], list[_Screen]]:
     data = yaml.safe_load(report_path.read_text())
     base = report_path.parent
     sections = [
@@ -303,8 +411,14 @@ def _sections(report_path: Path) -> tuple[Path, Path | None, list[_Section]]:
                  reference=entry.get("reference"))
         for name, entry in data["sections"].items()
     ]
+    screens = [
+        _Screen(name=name, title=entry["title"], protocol_path=base / entry["protocol"],
+                commit=None if entry.get("commit") is None else str(entry["commit"]),
+                baselines=tuple(entry.get("baselines", ())), random_return=entry.get("random_return"))
+        for name, entry in (data.get("screens") or {}).items()
+    ]
     readme = base / data["headline"] if data.get("headline") else None
-    return base / data["document"], readme, sections
+    return base / data["document"], readme, sections, screens
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -313,7 +427,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--reps", type=int, default=10_000, help="bootstrap replications")
     args = parser.parse_args(argv)
     try:
-        document, readme, sections = _sections(args.report)
+        document, readme, sections, screens = _sections(args.report)
         text = document.read_text()
         readme_text = readme.read_text() if readme is not None else None
         rows, headlines = [], []
@@ -326,6 +440,13 @@ def main(argv: list[str] | None = None) -> int:
             text = replace_block(text, section.name, section_markdown(report, protocol, folder))
             rows += summary_rows(section.name, report)
             headlines += [line for line in [headline(report)] if line is not None]
+        for screen in screens:
+            protocol = load_protocol(screen.protocol_path)
+            out = screen.protocol_path.parent
+            report = screen_report(screen, protocol, out, reps=args.reps)
+            (out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
+            folder = os.path.relpath(out, document.parent)
+            text = replace_block(text, screen.name, screen_markdown(report, protocol, folder, screen.baselines))
         text = replace_block(text, "summary", "\n".join([*SUMMARY_HEADER, *rows]))
         if readme_text is not None:
             readme_text = replace_block(readme_text, "headline", "\n".join(headlines))
@@ -335,7 +456,7 @@ def main(argv: list[str] | None = None) -> int:
     document.write_text(text)
     if readme is not None:
         readme.write_text(readme_text)
-    print(f"wrote {os.path.relpath(document)} ({len(sections)} sections)"
+    print(f"wrote {os.path.relpath(document)} ({len(sections)} sections, {len(screens)} screens)"
           + (f" and the headline of {os.path.relpath(readme)}" if readme else ""))
     return 0
 
