@@ -36,3 +36,24 @@ sections:
     protocol: membrane_stack_protocol/protocol.yaml
     commit: null
     reference_frames: 1280000
+# Screens: variants on a few seeds at one setting, before a protocol confirms the best (their blocks sit in
+# the Membrane section). Random actions: docs/membrane.md (Membrane target, 50 episodes) and particle_reference.json.
+screens:
+  membrane_target_screen:
+    title: Remedies on the Membrane target
+    protocol: membrane_target_screen/protocol.yaml
+    commit: a1eb5a370a79c41ed9aca5fe6d1063d0e6e5743f
+    baselines: [cacla, cacla_mbae]
+    random_return: -328.0
+  particle10d_screen:
+    title: Remedies on the 10-D particle world
+    protocol: particle10d_screen/protocol.yaml
+    commit: a1eb5a370a79c41ed9aca5fe6d1063d0e6e5743f
+    baselines: [cacla, cacla_mbae]
+    random_return: -182.4
+  membrane_target_diagnosis:
+    title: The Membrane target's reference preset, one candidate at a time
+    protocol: membrane_target_diagnosis/protocol.yaml
+    commit: a1eb5a370a79c41ed9aca5fe6d1063d0e6e5743f
+    baselines: [cacla]
+    random_return: -328.0
