@@ -421,6 +421,17 @@ def _sections(report_path: Path) -> tuple[Path, Path | None, list[_Section], lis
     return base / data["document"], readme, sections, screens
 
 
+def _regenerate(text: str, name: str, protocol_path: Path, document: Path, report_of, markdown_of) -> tuple[str, dict]:
+    """``text`` with block ``name`` rewritten from ``report_of(protocol, out)``'s statistics, which also go to
+    ``<out>/report.json``; and those statistics."""
+    protocol = load_protocol(protocol_path)
+    out = protocol_path.parent
+    report = report_of(protocol, out)
+    (out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
+    folder = os.path.relpath(out, document.parent)
+    return replace_block(text, name, markdown_of(report, protocol, folder)), report
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("report", type=Path, nargs="?", default=DEFAULT_REPORT, help="the report file")
@@ -432,21 +443,16 @@ def main(argv: list[str] | None = None) -> int:
         readme_text = readme.read_text() if readme is not None else None
         rows, headlines = [], []
         for section in sections:
-            protocol = load_protocol(section.protocol_path)
-            out = section.protocol_path.parent
-            report = section_report(section, protocol, out, reps=args.reps)
-            (out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
-            folder = os.path.relpath(out, document.parent)
-            text = replace_block(text, section.name, section_markdown(report, protocol, folder))
+            text, report = _regenerate(
+                text, section.name, section.protocol_path, document,
+                lambda protocol, out: section_report(section, protocol, out, reps=args.reps), section_markdown)
             rows += summary_rows(section.name, report)
             headlines += [line for line in [headline(report)] if line is not None]
         for screen in screens:
-            protocol = load_protocol(screen.protocol_path)
-            out = screen.protocol_path.parent
-            report = screen_report(screen, protocol, out, reps=args.reps)
-            (out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
-            folder = os.path.relpath(out, document.parent)
-            text = replace_block(text, screen.name, screen_markdown(report, protocol, folder, screen.baselines))
+            text, _ = _regenerate(
+                text, screen.name, screen.protocol_path, document,
+                lambda protocol, out: screen_report(screen, protocol, out, reps=args.reps),
+                lambda report, protocol, folder: screen_markdown(report, protocol, folder, screen.baselines))
         text = replace_block(text, "summary", "\n".join([*SUMMARY_HEADER, *rows]))
         if readme_text is not None:
             readme_text = replace_block(readme_text, "headline", "\n".join(headlines))
