@@ -23,3 +23,6 @@ heldout_seeds: [100, 101, 102, 103, 104, 105, 106, 107, 108, 109]
 last_k: 3
 # learning speed: a run's mean evaluation up to this frame (the area under its curve), fixed in advance
 early_up_to: 100000
+# the tuning seeds train as one seed batch a setting, and the held-out seeds as one batch (num_seeds): a batch gave
+# the statistics of separate runs in the checks of docs/guide.md, "How a batch compares with separate runs"
+seeds_per_run: 10
