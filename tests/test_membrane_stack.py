@@ -42,6 +42,32 @@ def test_random_starts_are_the_original_tasks():
     assert 0.28 < overlapping / 200 < 0.48
 
 
+def test_a_start_offset_starts_box_1_within_it_of_box_0_and_changes_nothing_else():
+    near = gym.make("MembraneStack-v1", start_offset=1.0).unwrapped
+    offsets = []
+    for seed in range(100):
+        near.reset(seed=seed)
+        boxes = near.sim.box_positions
+        np.testing.assert_allclose(boxes[:, 1], [RESTING_Y, 0.5 + 1.6 * SIDE])
+        assert np.all((OBJECT_X_RANGE[0] <= boxes[:, 0]) & (boxes[:, 0] <= OBJECT_X_RANGE[1]))
+        offsets.append(boxes[1, 0] - boxes[0, 0])
+    # within the offset, both ways, and spread over it
+    assert max(np.abs(offsets)) <= 1.0 and min(offsets) < -0.5 and max(offsets) > 0.5
+    # a given start still wins; the task's own starts are those of an env without the option
+    near.reset(seed=0, options={"box_positions": ON_TOP})
+    np.testing.assert_allclose(near.sim.box_positions[:, 0], ON_TOP[:, 0], atol=1e-9)
+    own = gym.make("MembraneStack-v1").unwrapped
+    own.reset(seed=3)
+    np.testing.assert_allclose(own.sim.box_positions[:, 0], np.random.default_rng(3).uniform(*OBJECT_X_RANGE, size=2),
+                               atol=1e-9)
+
+
+@pytest.mark.parametrize("offset", [0.0, -1.0, float("nan"), "2"])
+def test_a_start_offset_that_is_not_a_positive_distance_is_refused(offset):
+    with pytest.raises(ValueError, match=rf"^start_offset={offset!r}: must be a positive distance in u$"):
+        gym.make("MembraneStack-v1", start_offset=offset)
+
+
 def test_stack_observation_layout():
     env = gym.make("MembraneStack-v1", obs_noise_std=0.0)
     env.reset(seed=1)

@@ -38,6 +38,13 @@ BOX1_DROP_HEIGHT_IN_SIDES = 1.6
 TARGET_Y_RANGE = (3.0, 10.0)
 
 
+def checked_box1_offset(value: float, *, name: str = "box1_offset") -> float:
+    """``value`` as a float, if it is a positive finite distance (u); else a ``ValueError`` naming ``name``."""
+    if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+        raise ValueError(f"{name}={value!r}: must be a positive distance in u")
+    return float(value)
+
+
 class MembraneSim:
     """MuJoCo simulation of the five-pin Membrane robot, one control period per :meth:`step`.
 
@@ -97,7 +104,8 @@ class MembraneSim:
               ball_xy: np.ndarray | None = None,
               ball_velocity: np.ndarray | None = None,
               target_xy: np.ndarray | None = None,
-              box_positions: np.ndarray | None = None) -> None:
+              box_positions: np.ndarray | None = None,
+              box1_offset: float | None = None) -> None:
         """Place the robot and the task's objects; what is not given is drawn at random.
 
         Random draws, target task: pins uniform over the travel; the ball at a uniform x in
@@ -116,14 +124,19 @@ class MembraneSim:
             target_xy: ``(2,)`` target point (target task only).
             box_positions: ``(2, 2)`` box centres, one row per box, boxes upright and at rest
                 (stack task only).
+            box1_offset: random stack starts only: box 1's x uniform within this distance (u) of
+                box 0's, inside ``OBJECT_X_RANGE``, rather than independent of it (a start-state
+                curriculum: the smaller, the more starts land on or next to box 0).
         """
         rng = self._rng if rng is None else rng
         if self._task != "target" and any(v is not None for v in (ball_xy, ball_velocity, target_xy)):
             raise ValueError(f"ball_xy, ball_velocity and target_xy belong to the target task; "
                              f"this simulation runs the {self._task!r} task")
-        if self._task != "stack" and box_positions is not None:
-            raise ValueError(f"box_positions belongs to the stack task; this simulation runs the "
+        if self._task != "stack" and (box_positions is not None or box1_offset is not None):
+            raise ValueError(f"box_positions and box1_offset belong to the stack task; this simulation runs the "
                              f"{self._task!r} task")
+        if box1_offset is not None:
+            box1_offset = checked_box1_offset(box1_offset)
         low, high = self.travel
         if pin_positions is None:
             pins = rng.uniform(low, high, size=NUM_PINS) if self._task == "target" else np.full(NUM_PINS, low)
@@ -143,7 +156,8 @@ class MembraneSim:
             self._target = (np.array([rng.uniform(*OBJECT_X_RANGE), rng.uniform(*TARGET_Y_RANGE)])
                             if target_xy is None else _as_vector(target_xy, 2, "target_xy"))
         else:
-            boxes = self._random_box_positions(rng, pins) if box_positions is None else self._checked_boxes(box_positions)
+            boxes = (self._random_box_positions(rng, pins, box1_offset) if box_positions is None
+                     else self._checked_boxes(box_positions))
             for body, xy in zip(self._bodies, boxes):
                 self._place_object(body, xy, np.zeros(2))
         mujoco.mj_forward(self._model, data)
@@ -360,8 +374,14 @@ class MembraneSim:
         return np.stack([self._checked_object_xy(xy, f"box_positions[{i}]", self._geometry.box_half_size)
                          for i, xy in enumerate(boxes)])
 
-    def _random_box_positions(self, rng: np.random.Generator, pins: np.ndarray) -> np.ndarray:
-        xs = rng.uniform(*OBJECT_X_RANGE, size=2)
+    def _random_box_positions(self, rng: np.random.Generator, pins: np.ndarray,
+                              box1_offset: float | None) -> np.ndarray:
+        if box1_offset is None:
+            xs = rng.uniform(*OBJECT_X_RANGE, size=2)
+        else:
+            low, high = OBJECT_X_RANGE
+            box0_x = rng.uniform(low, high)
+            xs = np.array([box0_x, rng.uniform(max(low, box0_x - box1_offset), min(high, box0_x + box1_offset))])
         half = self._geometry.box_half_size
         # membrane_height() reads the placed pins; these are about to be placed
         surface = np.interp(xs, self._geometry.pin_x, pins) + self._geometry.link_radius

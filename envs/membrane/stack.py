@@ -6,6 +6,7 @@ from typing import Any
 import numpy as np
 
 from torchrl_mbae_envs.membrane.base_env import REWARD_LENGTH_SCALE, MembraneEnv
+from torchrl_mbae_envs.membrane.sim import checked_box1_offset
 
 ACTION_COST = 0.05
 STACKED_BONUS = 10.0
@@ -95,7 +96,11 @@ class MembraneStackEnv(MembraneEnv):
     ended stacked. Each reset starts as the original task did: a flat membrane, box 0 on it and
     box 1 dropped from just above box 0's height, at random x positions.
 
-    Keyword arguments are those of :class:`~torchrl_mbae_envs.membrane.base_env.MembraneEnv`.
+    Keyword Args:
+        start_offset (float, optional): a start-state curriculum: box 1 starts within this
+            horizontal distance (u) of box 0, so that small values start on or beside a stack.
+            Defaults to ``None``, the task's own starts (independent x positions).
+        **kwargs: those of :class:`~torchrl_mbae_envs.membrane.base_env.MembraneEnv`.
 
     Examples:
         >>> import gymnasium as gym
@@ -104,10 +109,25 @@ class MembraneStackEnv(MembraneEnv):
         >>> observation, _ = env.reset(seed=0)
         >>> observation.shape
         (20,)
+        >>> near = gym.make("MembraneStack-v1", start_offset=1.0).unwrapped
+        >>> _ = near.reset(seed=0)
+        >>> bool(abs(near.sim.box_positions[1, 0] - near.sim.box_positions[0, 0]) <= 1.0)
+        True
     """
 
     task = "stack"
     observation_size = 20
+
+    def __init__(self, *, start_offset: float | None = None, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        # None: the task's own starts
+        self.start_offset = None if start_offset is None else checked_box1_offset(start_offset, name="start_offset")
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        options = dict(options or {})
+        if self.start_offset is not None and "box_positions" not in options:
+            options.setdefault("box1_offset", self.start_offset)
+        return super().reset(seed=seed, options=options)
 
     def _observe(self) -> np.ndarray:
         sim = self.sim
