@@ -129,8 +129,9 @@ def test_the_spaces_are_those_of_the_simulated_task(make_env):
 
 
 def test_a_full_episode_runs_and_each_step_sends_its_command(emulator):
+    # a distance weight, as in the simulation, so that the reward's rule is checked with it
     env = gym.make("MembraneHardware-v0", max_episode_steps=25, port=emulator.port, camera=emulator.camera,
-                   calibration=emulator.calibration, safety=PATIENT)
+                   calibration=emulator.calibration, safety=PATIENT, distance_weight=3.0)
     try:
         before = time.monotonic()
         observation, _ = env.reset(seed=3)
@@ -145,7 +146,8 @@ def test_a_full_episode_runs_and_each_step_sends_its_command(emulator):
             steps.append((observation, reward, info))
             commands.append(info["command"])
             assert not terminated and np.all(np.isfinite(observation)) and observation in env.observation_space
-            assert reward == pytest.approx(target_reward(observation[2:4], observation[:2], info["command"] / 25.0))
+            assert reward == pytest.approx(target_reward(observation[2:4], observation[:2], info["command"] / 25.0,
+                                                         distance_weight=3.0))
         sent = wire(emulator, started, protocol.VelocityCommand)
     finally:
         env.close()

@@ -214,6 +214,27 @@ def test_target_reward_rules():
     assert target_reward(target + [10.0, 0.0], target, np.zeros(5)) < target_reward(target + [5.0, 0.0], target, np.zeros(5))
 
 
+def test_the_distance_weight_scales_the_distance_term_alone():
+    target, action = np.array([10.0, 5.0]), np.full(5, 0.5)
+    far = target + [6.0, -3.0]
+    distance_term = target_reward(far, target, np.zeros(5))
+    assert target_reward(far, target, action, distance_weight=178.0) == pytest.approx(178.0 * distance_term - 1.0)
+    # the bonus and the action cost do not scale
+    assert target_reward(target, target, action, distance_weight=178.0) == pytest.approx(4.0)
+    env = gym.make("MembraneTarget-v0", distance_weight=178.0, obs_noise_std=0.0)
+    env.reset(seed=0, options={"ball_xy": (5.0, 8.0), "target_xy": (20.0, 5.0)})
+    _, reward, *_ = env.step(np.zeros(5, np.float32))
+    sim = env.unwrapped.sim
+    assert reward == pytest.approx(target_reward(sim.ball_position, sim.target, np.zeros(5), distance_weight=178.0))
+    assert reward < -100.0
+
+
+@pytest.mark.parametrize("weight", [0.0, -2.0, float("inf"), "1"])
+def test_a_distance_weight_that_is_not_positive_is_refused(weight):
+    with pytest.raises(ValueError, match=rf"^distance_weight={weight!r}: must be a positive number$"):
+        gym.make("MembraneTarget-v0", distance_weight=weight)
+
+
 def test_target_env_goal_bonus_and_no_termination():
     env = gym.make("MembraneTarget-v0")
     sim = env.unwrapped.sim

@@ -9,9 +9,6 @@ env:
     # std of the Gaussian noise on every observation entry (model units: cm, cm/s); the env's
     # default, written out so that it can be overridden: env.kwargs.obs_noise_std=0
     obs_noise_std: 0.01
-    # a start-state curriculum: box 1 starts within this many u of box 0 (null: the task's own starts);
-    # train with it, then continue on the task's own starts with init_from (docs/membrane.md)
-    start_offset: null
   # the paper's episode length; the gym registration truncates at the same step
   max_episode_steps: 256
   # observations mix positions (0-27 u) and velocities (tens of u/s): normalise them

@@ -59,7 +59,7 @@ from torchrl_mbae_envs.membrane.robot_registry import EMULATOR, SharedRobot, ope
 from torchrl_mbae_envs.membrane.safety import CommandLimiter, SafetyLimits
 from torchrl_mbae_envs.membrane.serial_link import MembraneDeviceError, Reply, SerialLink, SerialLinkError
 from torchrl_mbae_envs.membrane.sim import NUM_PINS, OBJECT_X_RANGE, TARGET_Y_RANGE
-from torchrl_mbae_envs.membrane.target import GOAL_RADIUS, target_reward
+from torchrl_mbae_envs.membrane.target import GOAL_RADIUS, checked_distance_weight, target_reward
 from torchrl_mbae_envs.membrane.tracker import BallEstimate, BallTracker
 
 __all__ = ["FRAME_WORKSPACE", "MAX_BALL_SPEED", "MembraneDeviceError", "MembraneHardwareEnv"]
@@ -126,6 +126,8 @@ class MembraneHardwareEnv(gym.Env):
         emulator: keyword arguments of :class:`~torchrl_mbae_envs.membrane.emulator_device.MembraneEmulator`, used
             only with ``port="emulator"``.
         render_mode: ``None`` or ``"rgb_array"`` (the latest camera frame, RGB).
+        distance_weight: the weight of the reward's distance term, as in the simulated task
+            (:class:`~torchrl_mbae_envs.membrane.target.MembraneTargetEnv`).
 
     Envs given the same port share the robot (its link and camera): a pipeline's training and
     evaluation envs, for instance. An env whose episode another one interrupted truncates it.
@@ -157,7 +159,7 @@ class MembraneHardwareEnv(gym.Env):
                  tracker: Mapping[str, Any] | None = None, toss: bool = True, reset_timeout_s: float = 5.0,
                  reset_attempts: int = 3, connect_attempts: int = 3, retry_delay_s: float = 0.5,
                  reply_timeout_s: float = 0.2, emulator: Mapping[str, Any] | None = None,
-                 render_mode: str | None = None) -> None:
+                 render_mode: str | None = None, distance_weight: float = 1.0) -> None:
         if not 0 < control_rate_hz <= 100:
             raise ValueError(f"control_rate_hz={control_rate_hz} must be in (0, 100]")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -171,6 +173,7 @@ class MembraneHardwareEnv(gym.Env):
         self.metadata = {**self.metadata, "render_fps": float(control_rate_hz)}
         self.render_mode = render_mode
         self.toss = bool(toss)
+        self.distance_weight = checked_distance_weight(distance_weight)
         self.reset_timeout_s = float(reset_timeout_s)
         self.reset_attempts = reset_attempts
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(NUM_PINS,), dtype=np.float32)
@@ -314,7 +317,8 @@ class MembraneHardwareEnv(gym.Env):
         self._episode_steps += 1
         ball = self._observation[2:4]
         distance = float(np.linalg.norm(ball - self._target))
-        reward = target_reward(ball, self._target, command / self._limiter.action_scale)
+        reward = target_reward(ball, self._target, command / self._limiter.action_scale,
+                               distance_weight=self.distance_weight)
         truncated = bool(reasons)
         if truncated:
             self._episode_open = False

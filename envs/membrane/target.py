@@ -15,11 +15,13 @@ ACTION_COST = 2.0
 
 
 def target_reward(ball_xy: np.ndarray, target_xy: np.ndarray, action: np.ndarray, *,
-                  goal_radius: float = GOAL_RADIUS) -> float:
-    """The move-to-target reward: ``-dx^2 - dy^2 + 5 [within goal_radius] - 2 mean|a|``.
+                  goal_radius: float = GOAL_RADIUS, distance_weight: float = 1.0) -> float:
+    """The move-to-target reward: ``-w (dx^2 + dy^2) + 5 [within goal_radius] - 2 mean|a|``.
 
     ``dx, dy`` are the ball's offsets from the target in units of
-    :data:`~torchrl_mbae_envs.membrane.base_env.REWARD_LENGTH_SCALE`; ``goal_radius`` is in model units.
+    :data:`~torchrl_mbae_envs.membrane.base_env.REWARD_LENGTH_SCALE`; ``goal_radius`` is in model units;
+    ``w`` is ``distance_weight`` (``REWARD_LENGTH_SCALE ** 2``, about 178, gives the original task's distance
+    term, squared offsets in u, against the same bonus and action cost).
 
     Examples:
         >>> import numpy as np
@@ -29,10 +31,17 @@ def target_reward(ball_xy: np.ndarray, target_xy: np.ndarray, action: np.ndarray
         -3.0
     """
     offset = np.asarray(ball_xy, np.float64) - np.asarray(target_xy, np.float64)
-    reward = -float(np.sum((offset / REWARD_LENGTH_SCALE) ** 2))
+    reward = -distance_weight * float(np.sum((offset / REWARD_LENGTH_SCALE) ** 2))
     if np.linalg.norm(offset) <= goal_radius:
         reward += GOAL_BONUS
     return reward - ACTION_COST * float(np.mean(np.abs(action)))
+
+
+def checked_distance_weight(value: float) -> float:
+    """``value`` as a float, if it is a positive finite weight; else a ``ValueError`` naming it."""
+    if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+        raise ValueError(f"distance_weight={value!r}: must be a positive number")
+    return float(value)
 
 
 class MembraneTargetEnv(MembraneEnv):
@@ -44,7 +53,10 @@ class MembraneTargetEnv(MembraneEnv):
     :func:`target_reward`. The episode never terminates; ``gymnasium.make`` truncates it at 256
     steps (5.12 s). Each reset draws a new ball start, target and membrane shape.
 
-    Keyword arguments are those of :class:`~torchrl_mbae_envs.membrane.base_env.MembraneEnv`.
+    Keyword Args:
+        distance_weight (float): the weight of the reward's distance term (:func:`target_reward`).
+            Defaults to 1.0.
+        **kwargs: those of :class:`~torchrl_mbae_envs.membrane.base_env.MembraneEnv`.
 
     Examples:
         >>> import gymnasium as gym
@@ -62,6 +74,10 @@ class MembraneTargetEnv(MembraneEnv):
     task = "target"
     observation_size = 16
 
+    def __init__(self, *, distance_weight: float = 1.0, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self.distance_weight = checked_distance_weight(distance_weight)
+
     def _observe(self) -> np.ndarray:
         sim = self.sim
         measured = self._measured(sim.ball_position, sim.ball_velocity, sim.pin_positions, sim.pin_velocities)
@@ -71,4 +87,4 @@ class MembraneTargetEnv(MembraneEnv):
         ball, target = self.sim.ball_position, self.sim.target
         distance = float(np.linalg.norm(ball - target))
         info = {"distance": distance, "at_goal": distance <= GOAL_RADIUS}
-        return target_reward(ball, target, command), False, info
+        return target_reward(ball, target, command, distance_weight=self.distance_weight), False, info
