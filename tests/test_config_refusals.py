@@ -11,6 +11,8 @@ from torchrl_mbae.pipeline.config import ConfigError, check_overrides, compose_c
     (["env.state_bounds=[-1e39,1e39]"], r"^env.state_bounds=\[-1e\+39, 1e\+39\] is invalid: must lie within ±3.4e38"),
     (["seed=99999999999999999999999"], r"^seed=99999999999999999999999 is invalid: must be at most 4294957295"),
     (["env=membrane_target", "+env.kwargs.bogus=1"], r"^env.kwargs=\{.*'bogus': 1\} is invalid: has no argument 'bogus': MembraneTarget-v0 takes "),
+    (["env=membrane_target", "+eval.env_kwargs.bogus=1"],
+     r"^eval.env_kwargs=\{'bogus': 1\} is invalid: has no argument 'bogus': MembraneTarget-v0 takes distance_weight, obs_noise_std"),
     (["replay_buffer.size=1000000000000"], r"^replay_buffer.size=1000000000000 is invalid: needs at least 59604.6 GiB of memory"),
     (["collector.frames_per_batch=1000000000"], r"^collector.frames_per_batch=1000000000 is invalid: must not exceed collector.total_frames=300000$"),
     (["collector.total_frames=2000"], r"^collector.total_frames=2000 is invalid: the run would make no update, since its first collector.init_random_frames=5000"),

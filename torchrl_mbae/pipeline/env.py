@@ -5,7 +5,7 @@ import functools
 from typing import TYPE_CHECKING
 
 import torch
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 from torchrl.envs import (
     CatTensors,
     Compose,
@@ -26,7 +26,7 @@ from torchrl_mbae.transforms import bounds_to_loc_scale
 if TYPE_CHECKING:
     from torchrl_mbae_envs.membrane.robot_lease import RobotLease
 
-__all__ = ["make_env", "make_robot_lease", "observation_stats", "observation_norm_stats"]
+__all__ = ["make_env", "evaluation_env_config", "make_robot_lease", "observation_stats", "observation_norm_stats"]
 
 # observation dimensions that barely move under random actions keep a usable scale
 _MIN_OBSERVATION_SCALE = 1e-3
@@ -83,6 +83,7 @@ def observation_stats(
 
     Examples:
         >>> from torchrl_mbae_envs.particle import ParticleEnv
+        >>> _ = torch.manual_seed(0)  # the rollout's random actions
         >>> loc, scale = observation_stats(ParticleEnv(n_dims=2, batch_size=[8], seed=0), steps=800)
         >>> loc.shape, bool((scale > 3).all())
         (torch.Size([2]), True)
@@ -170,6 +171,21 @@ def make_env(
             loc, scale = loc.repeat_interleave(share, 0), scale.repeat_interleave(share, 0)
         env.append_transform(ObservationNorm(loc=loc, scale=scale, in_keys=["observation"], standard_normal=True))
     return env
+
+
+def evaluation_env_config(cfg: DictConfig) -> DictConfig:
+    """The env config a run evaluates on: ``cfg.env`` with ``cfg.eval.env_kwargs`` over its ``kwargs``.
+
+    Examples:
+        >>> from torchrl_mbae.pipeline.config import compose_config
+        >>> cfg = compose_config(["env=membrane_stack", "+env.kwargs.start_offset=2.0",
+        ...                       "+eval.env_kwargs.start_offset=null"])
+        >>> dict(cfg.env.kwargs), dict(evaluation_env_config(cfg).kwargs)
+        ({'obs_noise_std': 0.01, 'start_offset': 2.0}, {'obs_noise_std': 0.01, 'start_offset': None})
+    """
+    if not cfg.eval.env_kwargs:
+        return cfg.env
+    return OmegaConf.merge(cfg.env, {"kwargs": cfg.eval.env_kwargs})
 
 
 def make_robot_lease(port: str | None) -> RobotLease | None:

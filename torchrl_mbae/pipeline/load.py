@@ -12,7 +12,7 @@ from torchrl_mbae.pipeline.agent import Agent
 from torchrl_mbae.pipeline.builders import make_agent
 from torchrl_mbae.pipeline.checkpoint import CheckpointError, load_checkpoint, load_modules
 from torchrl_mbae.pipeline.config import batch_seed_offset, checkpoint_path, compose_config
-from torchrl_mbae.pipeline.env import make_env
+from torchrl_mbae.pipeline.env import evaluation_env_config, make_env
 
 __all__ = ["load_run", "run_config", "run_checkpoint"]
 
@@ -70,7 +70,8 @@ def run_config(path: str | Path, *, overrides: Sequence[str] = ()) -> DictConfig
 def load_run(
     path: str | Path, *, overrides: Sequence[str] = (), num_envs: int = 1, seed: int | None = None
 ) -> tuple[TransformedEnv, Agent, DictConfig]:
-    """The env (with the run's observation statistics), the agent with every trained module loaded, and the config.
+    """The env the run evaluated on (with the run's observation statistics and ``eval.env_kwargs``), the agent with
+    every trained module loaded, and the config.
 
     Args:
         path: a run directory, a checkpoint file inside one, or a seed's folder of a seed batch
@@ -91,7 +92,8 @@ def load_run(
     cfg = run_config(path, overrides=overrides)
     state = run_checkpoint(path)
     seed = cfg.seed if seed is None else seed
-    env = make_env(cfg.env, num_envs=num_envs, seed=seed, device=cfg.device, obs_stats=state["obs_stats"])
+    env = make_env(evaluation_env_config(cfg), num_envs=num_envs, seed=seed, device=cfg.device,
+                   obs_stats=state["obs_stats"])
     agent = make_agent(cfg, env)
     load_modules(agent.modules, state, agent.modules)
     return env, agent, cfg

@@ -27,7 +27,7 @@ from torchrl_mbae.pipeline.checkpoint import load_checkpoint, load_modules, save
 from torchrl_mbae.pipeline.collector import make_collector
 from torchrl_mbae.pipeline.config import CHECKPOINT_NAME, ConfigError, checkpoint_path, robot_port, validate_config
 from torchrl_mbae.pipeline.config.preflight import disk_space_problem
-from torchrl_mbae.pipeline.env import make_env, make_robot_lease, observation_norm_stats
+from torchrl_mbae.pipeline.env import evaluation_env_config, make_env, make_robot_lease, observation_norm_stats
 from torchrl_mbae.pipeline.evaluate import evaluate_seeds
 from torchrl_mbae.pipeline.guard import DivergenceError, DivergenceGuard
 from torchrl_mbae.pipeline.load import run_checkpoint
@@ -172,7 +172,8 @@ class Trainer:
 
     def _make_eval_env(self) -> TransformedEnv:
         cfg = self.cfg
-        return make_env(cfg.env, num_envs=self.num_seeds * cfg.eval.num_envs, seed=cfg.seed + _EVAL_SEED_OFFSET,
+        return make_env(evaluation_env_config(cfg), num_envs=self.num_seeds * cfg.eval.num_envs,
+                        seed=cfg.seed + _EVAL_SEED_OFFSET,
                         device=cfg.device, obs_stats=self._obs_stats(), num_seeds=self.num_seeds)
 
     def _obs_stats(self) -> tuple[torch.Tensor, torch.Tensor] | None:

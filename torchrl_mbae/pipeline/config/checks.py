@@ -159,10 +159,10 @@ def validate_config(cfg: DictConfig) -> None:
     if cfg.seed > _MAX_SEED:
         raise _fail("seed", cfg.seed, f"must be at most {_MAX_SEED} (the eval env's seed is seed + 10000, and "
                     "numpy's seeds are 32-bit)")
-    if env.backend == "gym" and env.kwargs:
-        problem = env_kwargs_problem(env.id, dict(env.kwargs))
+    for name, kwargs in (("env.kwargs", env.kwargs), ("eval.env_kwargs", cfg.eval.env_kwargs)):
+        problem = env_kwargs_problem(env.id, dict(kwargs)) if env.backend == "gym" and kwargs else None
         if problem is not None:
-            raise _fail("env.kwargs", dict(env.kwargs), problem)
+            raise _fail(name, dict(kwargs), problem)
     if env.state_bounds is not None and not env.obs_norm:
         raise _fail("env.state_bounds", list(env.state_bounds), "needs env.obs_norm=true (it sets the ObservationNorm)")
     collector = cfg.collector

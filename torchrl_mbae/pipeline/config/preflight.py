@@ -188,17 +188,32 @@ def env_kwargs_problem(env_id: str, kwargs: dict) -> str | None:
         >>> env_kwargs_problem("MembraneTarget-v0", {"bogus": 1})  # doctest: +ELLIPSIS
         "has no argument 'bogus': MembraneTarget-v0 takes ..."
     """
-    import inspect
-
     found = gym_entry_point(env_id)
     if found is None:
         return None
     spec, entry_point = found
-    parameters = inspect.signature(entry_point).parameters
-    if any(parameter.kind is inspect.Parameter.VAR_KEYWORD for parameter in parameters.values()):
+    parameters = _keyword_names(entry_point)
+    if parameters is None:
         return None
     unknown = sorted(set(kwargs) - set(parameters) - set(spec.kwargs))
     if not unknown:
         return None
-    takes = ", ".join(name for name in parameters if name != "self") or "no arguments"
+    takes = ", ".join(parameters) or "no arguments"
     return f"has no argument {unknown[0]!r}: {env_id} takes {takes}"
+
+
+def _keyword_names(entry_point) -> list[str] | None:
+    """The argument names a constructor takes, following a class's ``**kwargs`` into its bases' ``__init__``
+    (an env subclass that adds options and passes the rest on); ``None`` where any keyword goes."""
+    import inspect
+
+    signatures = ([inspect.signature(cls.__dict__["__init__"]) for cls in entry_point.__mro__ if "__init__" in cls.__dict__]
+                  if inspect.isclass(entry_point) else [inspect.signature(entry_point)])
+    names: list[str] = []
+    for signature in signatures:
+        kinds = {parameter.kind for parameter in signature.parameters.values()}
+        names += [name for name, parameter in signature.parameters.items() if name != "self" and parameter.kind not in
+                  (inspect.Parameter.VAR_POSITIONAL, inspect.Parameter.VAR_KEYWORD) and name not in names]
+        if inspect.Parameter.VAR_KEYWORD not in kinds:
+            return names
+    return None

@@ -285,6 +285,9 @@ class EvalConfig:
     episodes: int = key(10, POSITIVE_INT)
     # parallel eval envs, at most `episodes`; by default min(episodes, EVAL_MAX_NUM_ENVS)
     num_envs: int = key(f"${{min:${{eval.episodes}},{EVAL_MAX_NUM_ENVS}}}", POSITIVE_INT)
+    # over env.kwargs for the evaluation envs alone: a training-only curriculum or reward, evaluated on the
+    # task's own (e.g. +env.kwargs.start_offset=2.0 +eval.env_kwargs.start_offset=null)
+    env_kwargs: Dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass
