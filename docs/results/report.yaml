@@ -54,6 +54,6 @@ screens:
   membrane_target_diagnosis:
     title: The Membrane target's reference preset, one candidate at a time
     protocol: membrane_target_diagnosis/protocol.yaml
-    commit: a1eb5a370a79c41ed9aca5fe6d1063d0e6e5743f
+    commit: d7440de8ddaa2f466eaca5b7f5a33debcf963ff2
     baselines: [cacla]
     random_return: -328.0
