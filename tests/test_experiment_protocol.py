@@ -38,6 +38,7 @@ def _curve(path, finals):
     ({"heldout_seeds": [0]}, "heldout_seeds and tuning_seeds share [0]: held-out seeds must be fresh"),
     ({"arms": {"a/b": []}}, "arms name 'a/b': must be a non-empty name without '/'"),
     ({"seeds_per_run": 0}, "seeds_per_run=0: must be a positive integer"),
+    ({"scalar": "return"}, "scalar='return': must be one of ['reward', 'reward_std', 'episode_length', 'terminated']"),
 ])
 def test_a_bad_protocol_is_one_line(tmp_path, change, message):
     with pytest.raises(ValueError, match=re.escape(message)):
@@ -115,3 +116,15 @@ def test_a_protocol_of_seed_batches_lands_each_seed_as_a_run_of_its_own(tmp_path
         assert "commit" in record["segments"][0]
     # the batch's second seed reads as a run of seed 101 alone
     assert "seed=101" in yaml.safe_load((batch / "seed_1" / ".hydra" / "overrides.yaml").read_text())
+
+
+def test_a_protocol_scored_by_another_eval_scalar_lands_that_curve(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    path = _write(out, {**PROTOCOL, "settings": {"defaults": ["preset=none"]}, "heldout_seeds": [],
+                        "scalar": "episode_length"})
+    runs = tmp_path / "runs"
+    assert protocol_module.main([str(path), "--runs", str(runs)]) == 0
+    landed = out / "tuning" / "defaults" / "curves" / "cacla_seed0.csv"
+    logged = runs / "defaults" / "cacla" / "seed_0" / "logs" / "scalars" / "eval"
+    assert landed.read_bytes() == (logged / "episode_length.csv").read_bytes() != (logged / "reward.csv").read_bytes()

@@ -17,6 +17,7 @@ tuning seeds and the held-out seeds::
     last_k: 3                                      # evals averaged into a run's final score
     early_up_to: 100000                            # the report's learning-speed score: mean eval up to here
     seeds_per_run: 1                               # seeds trained as one batch (num_seeds) in one process
+    scalar: reward                                 # the evaluation scalar a run's curve is (eval/<scalar>.csv)
 
 The overrides are those of the checkout that runs the protocol: a report's runs all ran the commit its
 section names (:mod:`torchrl_mbae.experiments.report`), so a protocol file keeps that commit's syntax.
@@ -56,10 +57,12 @@ from torchrl_mbae.experiments.statistics import final_scores, iqm, read_curve_cs
 from torchrl_mbae.pipeline.provenance import PROVENANCE_NAME
 
 __all__ = [
-    "Protocol", "Job", "consecutive_runs", "load_protocol", "select_settings", "pending_jobs", "provenance_beside", "main",
+    "EVAL_SCALARS", "Protocol", "Job", "consecutive_runs", "load_protocol", "select_settings", "pending_jobs", "provenance_beside", "main",
 ]
 
-_CURVE = Path("logs") / "scalars" / "eval" / "reward.csv"
+#: The evaluation scalars a protocol can score runs by (the trainer's ``eval/*`` logs): ``terminated`` is the share
+#: of episodes that ended by termination (on the Membrane stack: stacked at rest).
+EVAL_SCALARS = ("reward", "reward_std", "episode_length", "terminated")
 
 
 def provenance_beside(curve: Path) -> Path:
@@ -85,6 +88,12 @@ class Protocol:
     last_k: int = 3
     early_up_to: int | None = None
     seeds_per_run: int = 1
+    scalar: str = "reward"
+
+    @property
+    def run_curve(self) -> Path:
+        """Where a run directory (or a seed's folder of a batch) logs the curve this protocol scores."""
+        return Path("logs") / "scalars" / "eval" / f"{self.scalar}.csv"
 
 
 @dataclass(frozen=True)
@@ -156,6 +165,9 @@ def load_protocol(path: str | Path) -> Protocol:
     seeds_per_run = data.get("seeds_per_run", 1)
     if not isinstance(seeds_per_run, int) or seeds_per_run < 1:
         raise ValueError(f"{path}: seeds_per_run={seeds_per_run!r}: must be a positive integer")
+    scalar = data.get("scalar", "reward")
+    if scalar not in EVAL_SCALARS:
+        raise ValueError(f"{path}: scalar={scalar!r}: must be one of {list(EVAL_SCALARS)}")
     return Protocol(
         name=data["name"],
         common=tuple(data.get("common", [])),
@@ -166,6 +178,7 @@ def load_protocol(path: str | Path) -> Protocol:
         last_k=int(data.get("last_k", 3)),
         early_up_to=data.get("early_up_to"),
         seeds_per_run=seeds_per_run,
+        scalar=scalar,
     )
 
 
@@ -272,7 +285,7 @@ class _Runner:
             seed_dir, curve = job.seed_dir(self.runs, seed), job.curve(self.out, seed)
             shutil.copy(seed_dir / PROVENANCE_NAME, provenance_beside(curve))
             # the curve last: a curve file marks the seed as landed
-            shutil.copy(seed_dir / _CURVE, curve)
+            shutil.copy(seed_dir / self.protocol.run_curve, curve)
             landed += [provenance_beside(curve), curve]
         if self.commit:
             kind = "held-out" if job.heldout else "tuning"
@@ -285,7 +298,8 @@ class _Runner:
         while (job := self._next_job()) is not None:
             print(f"[protocol] start {job}", flush=True)
             result = subprocess.run(_command(self.protocol, job, self.runs))
-            if result.returncode == 0 and all((job.seed_dir(self.runs, seed) / _CURVE).is_file() for seed in job.seeds):
+            if result.returncode == 0 and all((job.seed_dir(self.runs, seed) / self.protocol.run_curve).is_file()
+                                              for seed in job.seeds):
                 self._land(job)
                 print(f"[protocol] landed {job}", flush=True)
             else:

@@ -180,7 +180,8 @@ def section_report(section: _Section, protocol: Protocol, out: Path, *, reps: in
                 _comparison(name, arm, baseline, finals, early, final_iqms, section.random_return, reps=reps))
     reference = section.reference or {}
     plot(heldout, out / "learning_curves.png", title=f"{section.title}: held-out seeds, each arm at its tuned setting",
-         reference=reference.get("return"), reference_label=reference.get("label", "reference"))
+         reference=reference.get("return"), reference_label=reference.get("label", "reference"),
+         ylabel=_scalar_label(protocol))
     return report
 
 
@@ -233,7 +234,8 @@ def screen_report(screen: _Screen, protocol: Protocol, out: Path, *, reps: int =
                 report["comparisons"].append(_comparison(
                     f"{arm} against {baseline}", arm, baseline, finals, early, final_iqms, screen.random_return,
                     reps=reps))
-    plot(complete, out / "learning_curves.png", title=f"{screen.title}: {len(seeds)} seeds a variant")
+    plot(complete, out / "learning_curves.png", title=f"{screen.title}: {len(seeds)} seeds a variant",
+         ylabel=_scalar_label(protocol))
     return report
 
 
@@ -285,6 +287,20 @@ SUMMARY_HEADER = [
 ]
 
 
+_SCALAR_LABELS = {"reward": "eval return", "terminated": "share of eval episodes ended by termination"}
+
+
+def _scored_by(protocol: Protocol) -> str:
+    """What the report says of a protocol that scores its runs by another evaluation scalar than the return."""
+    if protocol.scalar == "reward":
+        return ""
+    return f" Scores are each evaluation's `eval/{protocol.scalar}` (the {_scalar_label(protocol)})."
+
+
+def _scalar_label(protocol: Protocol) -> str:
+    return _SCALAR_LABELS.get(protocol.scalar, f"eval {protocol.scalar}")
+
+
 def _batching(protocol: Protocol) -> str:
     """What the report says of runs that trained as seed batches (the protocol's ``seeds_per_run``)."""
     if protocol.seeds_per_run == 1:
@@ -309,10 +325,10 @@ def section_markdown(report: dict, protocol: Protocol, folder: str) -> str:
         return (f"Not run yet under the protocol [`{folder}/protocol.yaml`]({folder}/protocol.yaml): "
                 f"{len(protocol.arms)} arms, each searched over {searched} on tuning seeds "
                 f"{', '.join(map(str, protocol.tuning_seeds))}, then {len(protocol.heldout_seeds)} held-out seeds."
-                f"{_batching(protocol)} It runs with `{command}`.\n")
+                f"{_scored_by(protocol)}{_batching(protocol)} It runs with `{command}`.\n")
     lines = [f"Code: every run below ran commit `{report['commit'][:12]}` on a clean checkout (its "
              f"`provenance.json`, checked by the report). Protocol: [`{folder}/protocol.yaml`]({folder}/protocol.yaml); "
-             f"raw curves: `{folder}/tuning/*/curves/`, `{folder}/heldout/curves/`.{_batching(protocol)} The runs "
+             f"raw curves: `{folder}/tuning/*/curves/`, `{folder}/heldout/curves/`.{_scored_by(protocol)}{_batching(protocol)} The runs "
              f"resume and finish with `{command}`.", ""]
     lines += ["**The search** (final-score IQM on tuning seeds "
               f"{', '.join(map(str, protocol.tuning_seeds))}; the pick in bold):", "",
@@ -360,7 +376,8 @@ def screen_markdown(report: dict, protocol: Protocol, folder: str, baselines: tu
     common = " ".join(f"`{o}`" for o in (*protocol.common, *protocol.settings[setting]))
     seeds = ", ".join(map(str, protocol.tuning_seeds))
     intro = (f"Protocol: [`{folder}/protocol.yaml`]({folder}/protocol.yaml), every variant with {common}, on seeds "
-             f"{seeds}.{_batching(protocol)} The runs resume and finish with `{_protocol_command(folder)}`.")
+             f"{seeds}.{_scored_by(protocol)}{_batching(protocol)} The runs resume and finish with "
+             f"`{_protocol_command(folder)}`.")
     if report["commit"] is None:
         return f"Not run yet. {intro}\n"
     lines = [f"Code: every run below ran commit `{report['commit'][:12]}` on a clean checkout (its "
