@@ -57,3 +57,9 @@ screens:
     commit: d7440de8ddaa2f466eaca5b7f5a33debcf963ff2
     baselines: [cacla]
     random_return: -328.0
+  membrane_stack_screen:
+    title: A start-state curriculum on the Membrane stack
+    protocol: membrane_stack_screen/protocol.yaml
+    commit: null
+    baselines: [cacla]
+    random_return: 0.10               # zero actions' share of starts that end stacked
