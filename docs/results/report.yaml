@@ -60,6 +60,6 @@ screens:
   membrane_stack_screen:
     title: A start-state curriculum on the Membrane stack
     protocol: membrane_stack_screen/protocol.yaml
-    commit: null
+    commit: ef3d2bf94425f3975d87f2bac97951820e5e7d26
     baselines: [cacla]
     random_return: 0.10               # zero actions' share of starts that end stacked
