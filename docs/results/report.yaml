@@ -11,6 +11,13 @@ sections:
     reference_frames: 500000          # the reference MBAE file's 500 rounds of 1,000 frames
     random_return: -182.4             # docs/results/particle_reference.json, 200 episodes
     reference: {return: -3.7, label: proportional controller}
+  particle10d_500k:
+    title: 10-D particle world at 500k frames
+    protocol: particle10d_protocol_500k/protocol.yaml
+    commit: null                      # to run from 7c1c115, the 300k section's commit, whose runs it continues
+    reference_frames: 500000
+    random_return: -182.4
+    reference: {return: -3.7, label: proportional controller}
   biped2d:
     title: 2D biped imitation
     protocol: biped2d_protocol/protocol.yaml
