@@ -58,8 +58,8 @@ from torchrl_mbae_envs.membrane.emulator_device import MembraneEmulator
 from torchrl_mbae_envs.membrane.robot_registry import EMULATOR, SharedRobot, open_robot, plain_options, release_robot
 from torchrl_mbae_envs.membrane.safety import CommandLimiter, SafetyLimits
 from torchrl_mbae_envs.membrane.serial_link import MembraneDeviceError, Reply, SerialLink, SerialLinkError
-from torchrl_mbae_envs.membrane.sim import NUM_PINS, OBJECT_X_RANGE, TARGET_Y_RANGE
-from torchrl_mbae_envs.membrane.target import GOAL_RADIUS, checked_distance_weight, target_reward
+from torchrl_mbae_envs.membrane.sim import NUM_PINS, OBJECT_X_RANGE, TARGET_Y_RANGE, checked_positive
+from torchrl_mbae_envs.membrane.target import GOAL_RADIUS, target_reward
 from torchrl_mbae_envs.membrane.tracker import BallEstimate, BallTracker
 
 __all__ = ["FRAME_WORKSPACE", "MAX_BALL_SPEED", "MembraneDeviceError", "MembraneHardwareEnv"]
@@ -173,7 +173,7 @@ class MembraneHardwareEnv(gym.Env):
         self.metadata = {**self.metadata, "render_fps": float(control_rate_hz)}
         self.render_mode = render_mode
         self.toss = bool(toss)
-        self.distance_weight = checked_distance_weight(distance_weight)
+        self.distance_weight = checked_positive("distance_weight", distance_weight, what="a positive number")
         self.reset_timeout_s = float(reset_timeout_s)
         self.reset_attempts = reset_attempts
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(NUM_PINS,), dtype=np.float32)

@@ -38,10 +38,16 @@ BOX1_DROP_HEIGHT_IN_SIDES = 1.6
 TARGET_Y_RANGE = (3.0, 10.0)
 
 
-def checked_box1_offset(value: float, *, name: str = "box1_offset") -> float:
-    """``value`` as a float, if it is a positive finite distance (u); else a ``ValueError`` naming ``name``."""
+def checked_positive(name: str, value: float, *, what: str) -> float:
+    """``value`` as a float, if it is a positive finite number; else a ``ValueError`` naming ``name``.
+
+    ``what`` ends the message, saying what is allowed: ``"a positive distance in u"``.
+
+    >>> checked_positive("box1_offset", 0.5, what="a positive distance in u")
+    0.5
+    """
     if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
-        raise ValueError(f"{name}={value!r}: must be a positive distance in u")
+        raise ValueError(f"{name}={value!r}: must be {what}")
     return float(value)
 
 
@@ -136,7 +142,7 @@ class MembraneSim:
             raise ValueError(f"box_positions and box1_offset belong to the stack task; this simulation runs the "
                              f"{self._task!r} task")
         if box1_offset is not None:
-            box1_offset = checked_box1_offset(box1_offset)
+            box1_offset = checked_positive("box1_offset", box1_offset, what="a positive distance in u")
         low, high = self.travel
         if pin_positions is None:
             pins = rng.uniform(low, high, size=NUM_PINS) if self._task == "target" else np.full(NUM_PINS, low)

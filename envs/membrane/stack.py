@@ -6,7 +6,7 @@ from typing import Any
 import numpy as np
 
 from torchrl_mbae_envs.membrane.base_env import REWARD_LENGTH_SCALE, MembraneEnv
-from torchrl_mbae_envs.membrane.sim import checked_box1_offset
+from torchrl_mbae_envs.membrane.sim import checked_positive
 
 ACTION_COST = 0.05
 STACKED_BONUS = 10.0
@@ -121,7 +121,9 @@ class MembraneStackEnv(MembraneEnv):
     def __init__(self, *, start_offset: float | None = None, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         # None: the task's own starts
-        self.start_offset = None if start_offset is None else checked_box1_offset(start_offset, name="start_offset")
+        if start_offset is not None:
+            start_offset = checked_positive("start_offset", start_offset, what="a positive distance in u")
+        self.start_offset = start_offset
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         options = dict(options or {})

@@ -6,6 +6,7 @@ from typing import Any
 import numpy as np
 
 from torchrl_mbae_envs.membrane.base_env import REWARD_LENGTH_SCALE, MembraneEnv
+from torchrl_mbae_envs.membrane.sim import checked_positive
 
 #: The goal is reached when the ball's centre is within this distance (u) of the target: the
 #: ball's radius, i.e. when the ball covers the target point.
@@ -35,13 +36,6 @@ def target_reward(ball_xy: np.ndarray, target_xy: np.ndarray, action: np.ndarray
     if np.linalg.norm(offset) <= goal_radius:
         reward += GOAL_BONUS
     return reward - ACTION_COST * float(np.mean(np.abs(action)))
-
-
-def checked_distance_weight(value: float) -> float:
-    """``value`` as a float, if it is a positive finite weight; else a ``ValueError`` naming it."""
-    if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
-        raise ValueError(f"distance_weight={value!r}: must be a positive number")
-    return float(value)
 
 
 class MembraneTargetEnv(MembraneEnv):
@@ -76,7 +70,7 @@ class MembraneTargetEnv(MembraneEnv):
 
     def __init__(self, *, distance_weight: float = 1.0, **kwargs: Any) -> None:
         super().__init__(**kwargs)
-        self.distance_weight = checked_distance_weight(distance_weight)
+        self.distance_weight = checked_positive("distance_weight", distance_weight, what="a positive number")
 
     def _observe(self) -> np.ndarray:
         sim = self.sim
