@@ -136,6 +136,26 @@ def test_a_protocol_of_seed_batches_says_so(toy):
     assert "Each arm's consecutive seeds train as one process of at most 10 (`num_seeds`" in text.read_text()
 
 
+def test_unchanged_curves_reuse_the_statistics_and_a_changed_curve_recomputes_them(toy, monkeypatch):
+    assert report.main([str(toy), "--reps", "200"]) == 0
+    saved = toy.parent / "toy_protocol" / "report.json"
+    first = json.loads(saved.read_text())
+    computed = []
+    section_report = report.section_report
+    monkeypatch.setattr(report, "section_report", lambda *a, **k: computed.append(1) or section_report(*a, **k))
+    assert report.main([str(toy), "--reps", "200"]) == 0
+    assert computed == [] and json.loads(saved.read_text()) == first
+    # a lower MBAE run: the statistics are computed again, with its score
+    _write_run(toy.parent / "toy_protocol" / "heldout" / "curves", "cacla_mbae", 103, -40.0)
+    assert report.main([str(toy), "--reps", "200"]) == 0
+    second = json.loads(saved.read_text())
+    assert computed == [1] and second["inputs"] != first["inputs"]
+    assert min(second["arms"]["cacla_mbae"]["final_scores"]) < min(first["arms"]["cacla_mbae"]["final_scores"]) - 50
+    # other bootstrap replications are other statistics too
+    assert report.main([str(toy), "--reps", "300"]) == 0
+    assert computed == [1, 1]
+
+
 SCREEN = """name: toy_screen
 common: [collector.total_frames=3000]
 arms:

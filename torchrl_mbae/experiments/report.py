@@ -30,11 +30,13 @@ rewrites the blocks between ``<!-- report:<section> -->`` and ``<!-- /report:<se
 summary table between ``<!-- report:summary -->`` and ``<!-- /report:summary -->`` in the document,
 and the one-line-a-task ``headline`` block of the README. A screen's block, ``<!-- report:<screen> -->``, gets
 each variant's final and early IQMs on the screen's seeds and its P against each baseline, with its verdict.
-Everything outside the blocks is left as it is.
+Everything outside the blocks is left as it is. A block whose inputs (its entry, protocol, curves, run records,
+selection, ``--reps`` and this code) are unchanged since its last ``report.json`` reuses that file.
 """
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import re
@@ -45,6 +47,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from torchrl_mbae.experiments import plot_curves, statistics
 from torchrl_mbae.experiments.plot_curves import plot
 from torchrl_mbae.experiments.protocol import Protocol, load_protocol, provenance_beside
 from torchrl_mbae.experiments.statistics import (
@@ -130,6 +133,46 @@ def _interval(values: tuple[float, float, float], digits: int = 1) -> str:
     return f"{point:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
 
 
+@dataclass(frozen=True)
+class _Scores:
+    """The arms' stacked runs, their final and early scores, and those scores' IQMs with CIs."""
+
+    stacked: dict[str, tuple[np.ndarray, np.ndarray]]
+    finals: dict[str, np.ndarray]
+    early: dict[str, np.ndarray]
+    final_iqms: dict[str, tuple[float, float, float]]
+    early_iqms: dict[str, tuple[float, float, float]]
+
+    @classmethod
+    def of(cls, runs: dict[str, dict[int, tuple]], protocol: Protocol, protocol_path: Path, *, reps: int) -> _Scores:
+        stacked = {arm: stack_runs(arm_runs) for arm, arm_runs in runs.items()}
+        finals = {arm: final_scores(returns, last_k=protocol.last_k) for arm, (_, returns) in stacked.items()}
+        up_to = _early_up_to(protocol, protocol_path)
+        early = {arm: early_scores(f, returns, up_to=up_to) for arm, (f, returns) in stacked.items()}
+        return cls(stacked, finals, early, iqm_with_ci(finals, reps=reps), iqm_with_ci(early, reps=reps))
+
+    @property
+    def frames(self) -> int:
+        return int(next(iter(self.stacked.values()))[0][-1])
+
+    def row(self, arm: str) -> dict:
+        return {"final_scores": self.finals[arm].tolist(), "final_iqm": list(self.final_iqms[arm]),
+                "early_scores": self.early[arm].tolist(), "early_iqm": list(self.early_iqms[arm])}
+
+    def comparison(self, name: str, arm: str, baseline: str, random_return: float | None, *, reps: int) -> dict:
+        """``arm`` against ``baseline``: P(final better) and P(early better) with their CIs and verdicts."""
+        learns = random_return is None or self.final_iqms[baseline][0] > random_return
+        final_p = probability_of_improvement_with_ci(self.finals[arm], self.finals[baseline], reps=reps)
+        early_p = probability_of_improvement_with_ci(self.early[arm], self.early[baseline], reps=reps)
+        runs = (len(self.finals[arm]), len(self.finals[baseline]))
+        return {
+            "name": name, "arm": arm, "baseline": baseline, "baseline_learns": learns,
+            "final_p": list(final_p), "early_p": list(early_p),
+            "final_verdict": verdict(final_p, baseline_learns=learns, runs=runs),
+            "early_verdict": verdict(early_p, baseline_learns=learns, runs=runs),
+        }
+
+
 def section_report(section: _Section, protocol: Protocol, out: Path, *, reps: int = 10_000) -> dict:
     """The statistics of one section, every run checked; writes ``report.json`` and the picture into ``out``."""
     if section.commit is None:
@@ -156,47 +199,26 @@ def section_report(section: _Section, protocol: Protocol, out: Path, *, reps: in
     }
     if not complete:
         return report
-    stacked = {arm: stack_runs(runs) for arm, runs in heldout.items()}
-    frames = next(iter(stacked.values()))[0]
-    report["frames"] = int(frames[-1])
-    finals = {arm: final_scores(returns, last_k=protocol.last_k) for arm, (_, returns) in stacked.items()}
-    up_to = _early_up_to(protocol, section.protocol_path)
-    early = {arm: early_scores(f, returns, up_to=up_to) for arm, (f, returns) in stacked.items()}
-    final_iqms, early_iqms = iqm_with_ci(finals, reps=reps), iqm_with_ci(early, reps=reps)
-    for arm, (arm_frames, returns) in stacked.items():
+    scores = _Scores.of(heldout, protocol, section.protocol_path, reps=reps)
+    report["frames"] = scores.frames
+    for arm, (arm_frames, returns) in scores.stacked.items():
         # still rising: each run's final score against its score two thirds of the way in, mean and t-interval
         middle = np.searchsorted(arm_frames, arm_frames[-1] * 2 // 3, side="right")
         earlier = returns[:, max(middle - protocol.last_k, 0):middle].mean(1)
-        rise_mean, rise_low, rise_high = mean_curve_ci((finals[arm] - earlier).reshape(-1, 1))
+        rise_mean, rise_low, rise_high = mean_curve_ci((scores.finals[arm] - earlier).reshape(-1, 1))
         report["arms"][arm] = {
-            "final_scores": finals[arm].tolist(), "final_iqm": list(final_iqms[arm]),
-            "early_scores": early[arm].tolist(), "early_iqm": list(early_iqms[arm]),
+            **scores.row(arm),
             "rise": [float(rise_mean[0]), float(rise_low[0]), float(rise_high[0])],
             "rise_from_frame": int(arm_frames[middle - 1]),
         }
     for name, arm, baseline in COMPARISONS:
-        if arm in finals and baseline in finals:
-            report["comparisons"].append(
-                _comparison(name, arm, baseline, finals, early, final_iqms, section.random_return, reps=reps))
+        if arm in scores.finals and baseline in scores.finals:
+            report["comparisons"].append(scores.comparison(name, arm, baseline, section.random_return, reps=reps))
     reference = section.reference or {}
     plot(heldout, out / "learning_curves.png", title=f"{section.title}: held-out seeds, each arm at its tuned setting",
          reference=reference.get("return"), reference_label=reference.get("label", "reference"),
          ylabel=_scalar_label(protocol))
     return report
-
-
-def _comparison(name: str, arm: str, baseline: str, finals: dict, early: dict, final_iqms: dict,
-                random_return: float | None, *, reps: int) -> dict:
-    """``arm`` against ``baseline``: P(final better) and P(early better) with their CIs and verdicts."""
-    learns = random_return is None or final_iqms[baseline][0] > random_return
-    final_p = probability_of_improvement_with_ci(finals[arm], finals[baseline], reps=reps)
-    early_p = probability_of_improvement_with_ci(early[arm], early[baseline], reps=reps)
-    return {
-        "name": name, "arm": arm, "baseline": baseline, "baseline_learns": learns,
-        "final_p": list(final_p), "early_p": list(early_p),
-        "final_verdict": verdict(final_p, baseline_learns=learns, runs=(len(finals[arm]), len(finals[baseline]))),
-        "early_verdict": verdict(early_p, baseline_learns=learns, runs=(len(early[arm]), len(early[baseline]))),
-    }
 
 
 def screen_report(screen: _Screen, protocol: Protocol, out: Path, *, reps: int = 10_000) -> dict:
@@ -219,21 +241,14 @@ def screen_report(screen: _Screen, protocol: Protocol, out: Path, *, reps: int =
     complete = {arm: arm_runs for arm, arm_runs in runs.items() if len(arm_runs) == len(seeds)}
     if not complete:
         return report
-    stacked = {arm: stack_runs(arm_runs) for arm, arm_runs in complete.items()}
-    report["frames"] = int(next(iter(stacked.values()))[0][-1])
-    finals = {arm: final_scores(returns, last_k=protocol.last_k) for arm, (_, returns) in stacked.items()}
-    up_to = _early_up_to(protocol, screen.protocol_path)
-    early = {arm: early_scores(f, returns, up_to=up_to) for arm, (f, returns) in stacked.items()}
-    final_iqms, early_iqms = iqm_with_ci(finals, reps=reps), iqm_with_ci(early, reps=reps)
-    for arm in finals:
-        report["arms"][arm] = {"final_scores": finals[arm].tolist(), "final_iqm": list(final_iqms[arm]),
-                               "early_scores": early[arm].tolist(), "early_iqm": list(early_iqms[arm])}
+    scores = _Scores.of(complete, protocol, screen.protocol_path, reps=reps)
+    report["frames"] = scores.frames
+    report["arms"] = {arm: scores.row(arm) for arm in scores.finals}
     for baseline in screen.baselines:
-        for arm in finals:
-            if baseline in finals and arm != baseline:
-                report["comparisons"].append(_comparison(
-                    f"{arm} against {baseline}", arm, baseline, finals, early, final_iqms, screen.random_return,
-                    reps=reps))
+        for arm in scores.finals:
+            if baseline in scores.finals and arm != baseline:
+                report["comparisons"].append(
+                    scores.comparison(f"{arm} against {baseline}", arm, baseline, screen.random_return, reps=reps))
     plot(complete, out / "learning_curves.png", title=f"{screen.title}: {len(seeds)} seeds a variant",
          ylabel=_scalar_label(protocol))
     return report
@@ -438,15 +453,41 @@ def _sections(report_path: Path) -> tuple[Path, Path | None, list[_Section], lis
     return base / data["document"], readme, sections, screens
 
 
-def _regenerate(text: str, name: str, protocol_path: Path, document: Path, report_of, markdown_of) -> tuple[str, dict]:
-    """``text`` with block ``name`` rewritten from ``report_of(protocol, out)``'s statistics, which also go to
-    ``<out>/report.json``; and those statistics."""
-    protocol = load_protocol(protocol_path)
+def _inputs_digest(entry: _Section | _Screen, protocol_path: Path, reps: int) -> str:
+    """A digest of everything a block's statistics are computed from: its report entry, its protocol, the
+    bootstrap replications, every committed curve, run record and selection under its folder, and the code that
+    computes them. The same digest means the same ``report.json``."""
+    digest = hashlib.sha256()
+    fields = {field: value for field, value in vars(entry).items() if field != "protocol_path"}
+    digest.update(json.dumps(fields, sort_keys=True, default=str).encode())
+    digest.update(protocol_path.read_bytes())
+    digest.update(str(reps).encode())
+    for module in (__file__, statistics.__file__, plot_curves.__file__):
+        digest.update(Path(module).read_bytes())
     out = protocol_path.parent
-    report = report_of(protocol, out)
-    (out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
+    for path in sorted(out.rglob("*")):
+        if path.is_file() and (path.parent.name == "curves" or path.name == "selection.json"):
+            digest.update(path.relative_to(out).as_posix().encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def _regenerate(text: str, entry: _Section | _Screen, document: Path, report_of, markdown_of, *,
+                reps: int) -> tuple[str, dict]:
+    """``text`` with ``entry``'s block rewritten from ``report_of(protocol, out)``'s statistics, which also go to
+    ``<out>/report.json``; and those statistics. When nothing they are computed from changed since the last
+    ``report.json`` (and its picture is there), that file is reused: the bootstraps are the report's cost."""
+    protocol = load_protocol(entry.protocol_path)
+    out = entry.protocol_path.parent
+    inputs = _inputs_digest(entry, entry.protocol_path, reps)
+    saved = out / "report.json"
+    report = json.loads(saved.read_text()) if saved.is_file() else {}
+    pictured = report.get("frames") is None or (out / "learning_curves.png").is_file()
+    if report.get("inputs") != inputs or not pictured:
+        report = {**report_of(protocol, out), "inputs": inputs}
+        saved.write_text(json.dumps(report, indent=2) + "\n")
     folder = os.path.relpath(out, document.parent)
-    return replace_block(text, name, markdown_of(report, protocol, folder)), report
+    return replace_block(text, entry.name, markdown_of(report, protocol, folder)), report
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -461,15 +502,17 @@ def main(argv: list[str] | None = None) -> int:
         rows, headlines = [], []
         for section in sections:
             text, report = _regenerate(
-                text, section.name, section.protocol_path, document,
-                lambda protocol, out: section_report(section, protocol, out, reps=args.reps), section_markdown)
+                text, section, document,
+                lambda protocol, out: section_report(section, protocol, out, reps=args.reps), section_markdown,
+                reps=args.reps)
             rows += summary_rows(section.name, report)
             headlines += [line for line in [headline(report)] if line is not None]
         for screen in screens:
             text, _ = _regenerate(
-                text, screen.name, screen.protocol_path, document,
+                text, screen, document,
                 lambda protocol, out: screen_report(screen, protocol, out, reps=args.reps),
-                lambda report, protocol, folder: screen_markdown(report, protocol, folder, screen.baselines))
+                lambda report, protocol, folder: screen_markdown(report, protocol, folder, screen.baselines),
+                reps=args.reps)
         text = replace_block(text, "summary", "\n".join([*SUMMARY_HEADER, *rows]))
         if readme_text is not None:
             readme_text = replace_block(readme_text, "headline", "\n".join(headlines))
