@@ -11,6 +11,7 @@ arms:
   cacla_reward_bounds: ['replay_buffer.reward_bounds=[-4.6,2.5]']
   # 2: the original's distance term (178.2 times this task's), with the bounds of candidate 1's rule measured on
   # it (8 episodes of random actions, gym seeds 0-7: mean -91.1, std 129.2), evaluated on this task's reward
+  # (both samples: python -m research.membrane_reward_sample --weights 1.0 178.2)
   cacla_reward_shape: ['+env.kwargs.distance_weight=178.2', 'replay_buffer.reward_bounds=[-349.5,167.4]',
                        '+eval.env_kwargs.distance_weight=1.0']
   # 3: the defaults' horizon
