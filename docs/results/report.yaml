@@ -18,6 +18,13 @@ sections:
     reference_frames: 500000
     random_return: -182.4
     reference: {return: -3.7, label: proportional controller}
+  particle10d_remedy:
+    title: 10-D particle world with decoupled scoring searched
+    protocol: particle10d_remedy_protocol/protocol.yaml
+    commit: null
+    reference_frames: 500000
+    random_return: -182.4
+    reference: {return: -3.7, label: proportional controller}
   biped2d:
     title: 2D biped imitation
     protocol: biped2d_protocol/protocol.yaml
