@@ -42,11 +42,11 @@ def test_train_py_explain_names_the_file_of_each_value(tmp_path):
 
 
 @pytest.mark.parametrize("overrides, expected", [
-    (["algo=td3", "env=membrane_target"], {
+    (["algo=td3", "env=membrane_stack"], {
         "algo.std": "0.1  # torchrl_mbae/pipeline/config/learners.py (TD3Config)",
         "network.actor_hidden": "[256, 256]  # conf/algo/td3.yaml",
-        "collector.total_frames": "1000000  # conf/env/membrane_target.yaml",
-        "env.kwargs.obs_noise_std": "0.01  # conf/env/membrane_target.yaml",
+        "collector.total_frames": "1000000  # conf/env/membrane_stack.yaml",
+        "env.kwargs.obs_noise_std": "0.01  # conf/env/membrane_stack.yaml",
         "preset.name": "none  # torchrl_mbae/pipeline/config/schema.py (PresetConfig)",
     }),
     (["env=biped2d", "+experiment=smoke"], {

@@ -1,4 +1,5 @@
 """Presets by name (conf/preset/): the default config, what an env file may set, and the one-line refusals."""
+import functools
 import os
 import subprocess
 import sys
@@ -30,9 +31,11 @@ DEFAULT = {
     "network.activation": "leaky_relu", "network.actor_mean_output": "linear",
     "collector.total_frames": 300_000, "eval.episodes": 50,
 }
-# `python train.py env=membrane_target mbae.p=0.25`: CACLA's own defaults, which learn that task (docs/membrane.md)
+# `python train.py env=membrane_target mbae.p=0.25`: CACLA's own defaults, which learn that task (docs/membrane.md),
+# and decoupled scoring, the remedy screen's best
 MEMBRANE_TARGET = {
-    "preset.name": "none", "env.id": "MembraneTarget-v0", "env.max_episode_steps": 256, "algo.gamma": 0.99,
+    "preset.name": "membrane_target_default", "algo.decoupled_scoring": True,
+    "env.id": "MembraneTarget-v0", "env.max_episode_steps": 256, "algo.gamma": 0.99,
     "algo.std": 0.2, "algo.weighting": "none", "exploration.gate": "always", "mbae.p": 0.25,
     "mbae.step_scale": "policy_std", "replay_buffer.batch_size": 256, "replay_buffer.size": 100_000,
     "network.actor_hidden": [128, 64], "network.value_hidden": [128, 64], "collector.total_frames": 1_000_000,
@@ -59,8 +62,25 @@ def test_the_default_preset_is_the_particle_worlds_own_and_named():
 
 
 def test_another_learner_gets_its_own_defaults_on_an_env_without_a_preset():
-    td3 = compose_config(["algo=td3", "env=membrane_target"])
+    td3 = compose_config(["algo=td3", "env=membrane_stack"])
     assert (td3.algo.std, list(td3.network.actor_hidden), td3.collector.total_frames) == (0.1, [256, 256], 1_000_000)
+
+
+@pytest.mark.parametrize("env", ["membrane_target", "membrane_hw_target"])
+def test_the_membrane_target_scores_mbae_with_a_second_critic_and_leaves_cacla_plain(env):
+    port = ["env.port=emulator"] if env == "membrane_hw_target" else []
+    resolved = functools.partial(OmegaConf.to_container, resolve=True)
+    mbae = resolved(compose_config([f"env={env}", *port, "mbae.p=0.25"]))
+    cacla = resolved(compose_config([f"env={env}", *port, "mbae=off"]))
+    assert mbae["algo"]["decoupled_scoring"] is True and cacla["algo"]["decoupled_scoring"] is False
+    # the two arms differ in MBAE and what follows from it alone
+    cacla["mbae"]["enabled"], cacla["algo"]["decoupled_scoring"] = True, True
+    assert cacla == mbae
+    # the robot's preset is the sim's, so that a policy trained in the sim loads on the robot
+    assert mbae["preset"]["name"] == f"{env}_default"
+    # another learner there: the preset refuses it and names the way out
+    with pytest.raises(ConfigError, match=f"preset={env}_default is for algo=cacla, not algo=td3: add preset=none"):
+        compose_config([f"env={env}", *port, "algo=td3"])
 
 
 @pytest.mark.parametrize("overrides, message", [
