@@ -11,10 +11,13 @@ arms:
   cacla: [mbae.enabled=false]
   cacla_models: [mbae.enabled=true, mbae.p=0]
   cacla_mbae: [mbae.enabled=true]
-# the search, the same for every arm: the env's defaults, the reference code's CACLA file
-# (MoveToTarget.json) and its MBAE file (SMBAE_GAN.json); the MBAE arm keeps each setting's own p
+# the search, the same for every arm: the env's defaults, those with decoupled scoring (the remedy screens' best,
+# membrane_target_screen/protocol.yaml; added before any run of this protocol, and written out in both settings,
+# since the env's preset turns it on with MBAE alone and the arms must differ in MBAE alone), the reference code's
+# CACLA file (MoveToTarget.json) and its MBAE file (SMBAE_GAN.json); the MBAE arm keeps each setting's own p
 settings:
-  defaults: ['env=membrane_target']
+  defaults: ['env=membrane_target', 'algo.decoupled_scoring=false']
+  defaults_decoupled: ['env=membrane_target', 'algo.decoupled_scoring=true']
   reference_cacla: ['preset=membrane_target_reference_cacla']
   reference_mbae: ['preset=membrane_target_reference']
 tuning_seeds: [0, 1, 2]
