@@ -453,18 +453,18 @@ def _sections(report_path: Path) -> tuple[Path, Path | None, list[_Section], lis
     return base / data["document"], readme, sections, screens
 
 
-def _inputs_digest(entry: _Section | _Screen, protocol_path: Path, reps: int) -> str:
+def _inputs_digest(entry: _Section | _Screen, reps: int) -> str:
     """A digest of everything a block's statistics are computed from: its report entry, its protocol, the
     bootstrap replications, every committed curve, run record and selection under its folder, and the code that
     computes them. The same digest means the same ``report.json``."""
     digest = hashlib.sha256()
     fields = {field: value for field, value in vars(entry).items() if field != "protocol_path"}
     digest.update(json.dumps(fields, sort_keys=True, default=str).encode())
-    digest.update(protocol_path.read_bytes())
+    digest.update(entry.protocol_path.read_bytes())
     digest.update(str(reps).encode())
     for module in (__file__, statistics.__file__, plot_curves.__file__):
         digest.update(Path(module).read_bytes())
-    out = protocol_path.parent
+    out = entry.protocol_path.parent
     for path in sorted(out.rglob("*")):
         if path.is_file() and (path.parent.name == "curves" or path.name == "selection.json"):
             digest.update(path.relative_to(out).as_posix().encode())
@@ -479,7 +479,7 @@ def _regenerate(text: str, entry: _Section | _Screen, document: Path, report_of,
     ``report.json`` (and its picture is there), that file is reused: the bootstraps are the report's cost."""
     protocol = load_protocol(entry.protocol_path)
     out = entry.protocol_path.parent
-    inputs = _inputs_digest(entry, entry.protocol_path, reps)
+    inputs = _inputs_digest(entry, reps)
     saved = out / "report.json"
     report = json.loads(saved.read_text()) if saved.is_file() else {}
     pictured = report.get("frames") is None or (out / "learning_curves.png").is_file()
