@@ -128,3 +128,12 @@ def test_a_protocol_scored_by_another_eval_scalar_lands_that_curve(tmp_path):
     landed = out / "tuning" / "defaults" / "curves" / "cacla_seed0.csv"
     logged = runs / "defaults" / "cacla" / "seed_0" / "logs" / "scalars" / "eval"
     assert landed.read_bytes() == (logged / "episode_length.csv").read_bytes() != (logged / "reward.csv").read_bytes()
+
+
+def test_a_bad_arm_fails_in_one_line_before_any_run(tmp_path, capsys):
+    arms = {"cacla": ["mbae.enabled=false"], "cacla_gamma2": ["mbae.enabled=false", "algo.gamma=2"]}
+    path = _write(tmp_path, {**PROTOCOL, "arms": arms})
+    assert protocol_module.main([str(path), "--runs", str(tmp_path / "runs")]) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        "config error: arm cacla_gamma2 at setting defaults: algo.gamma=2.0 is invalid: must be a finite number in [0, 1]"]
+    assert not (tmp_path / "runs").exists()

@@ -24,8 +24,9 @@ section names (:mod:`torchrl_mbae.experiments.report`), so a protocol file keeps
 
 Each arm runs every setting on the tuning seeds. Its setting is then the one with the highest IQM of
 the tuning runs' final scores (with 3 seeds, their mean), and the arm runs it once more on the held-out
-seeds, which no selection has seen. Runs live in ``<runs>/<setting>/<arm>/seed_<s>``, each a one-job
-Hydra multirun, so running the protocol again skips the finished runs and resumes the others from their
+seeds, which no selection has seen. Before the first run, every arm at every setting still to run is
+composed and validated, so a bad override is one ``config error:`` line naming its arm and setting. Runs
+live in ``<runs>/<setting>/<arm>/seed_<s>``, each a one-job Hydra multirun, so running the protocol again skips the finished runs and resumes the others from their
 checkpoints. With ``seeds_per_run: S > 1`` an arm's consecutive seeds of a setting train as seed batches of
 at most S (``num_seeds``, docs/guide.md "Many seeds in one process"), each in
 ``<runs>/<setting>/<arm>/seeds_<first>-<last>`` with its seeds in ``seed_<k>`` below; each seed lands as a run
@@ -54,10 +55,13 @@ from pathlib import Path
 import yaml
 
 from torchrl_mbae.experiments.statistics import final_scores, iqm, read_curve_csv, stack_runs
+from torchrl_mbae.pipeline.config.checks import ConfigError
+from torchrl_mbae.pipeline.config.compose import check_overrides
 from torchrl_mbae.pipeline.provenance import PROVENANCE_NAME
 
 __all__ = [
-    "EVAL_SCALARS", "Protocol", "Job", "consecutive_runs", "load_protocol", "select_settings", "pending_jobs", "provenance_beside", "main",
+    "EVAL_SCALARS", "Protocol", "Job", "consecutive_runs", "load_protocol", "select_settings", "pending_jobs",
+    "job_overrides", "check_jobs", "provenance_beside", "main",
 ]
 
 #: The evaluation scalars a protocol can score runs by (the trainer's ``eval/*`` logs): ``terminated`` is the share
@@ -220,11 +224,34 @@ def pending_jobs(protocol: Protocol, out: Path, selection: dict[str, dict]) -> l
     return jobs
 
 
+def job_overrides(protocol: Protocol, job: Job) -> list[str]:
+    """The training overrides of ``job``: the protocol's common ones, its setting's, its arm's and its seeds."""
+    batch = [f"num_seeds={len(job.seeds)}"] if len(job.seeds) > 1 else []
+    return [*protocol.common, *protocol.settings[job.setting], *protocol.arms[job.arm], f"seed={job.seeds[0]}",
+            *batch, "progress_bar=false"]
+
+
+def check_jobs(protocol: Protocol, jobs: list[Job]) -> None:
+    """Composes and validates every arm and setting among ``jobs`` in this checkout's config, so that a bad
+    override fails in one line naming its arm and setting before the first run starts, not hours into the queue.
+
+    Raises:
+        ConfigError: ``arm <arm> at setting <setting>: <the config's message>``.
+    """
+    seen = set()
+    for job in jobs:
+        if (job.arm, job.setting) in seen:
+            continue
+        seen.add((job.arm, job.setting))
+        try:
+            check_overrides(job_overrides(protocol, job))
+        except ConfigError as error:
+            raise ConfigError(f"arm {job.arm} at setting {job.setting}: {error}") from None
+
+
 def _command(protocol: Protocol, job: Job, runs: Path) -> list[str]:
     run_dir = job.run_dir(runs)
-    batch = [f"num_seeds={len(job.seeds)}"] if len(job.seeds) > 1 else []
-    return [sys.executable, "-m", "torchrl_mbae.cli", "-m", *protocol.common, *protocol.settings[job.setting],
-            *protocol.arms[job.arm], f"seed={job.seeds[0]}", *batch, "progress_bar=false",
+    return [sys.executable, "-m", "torchrl_mbae.cli", "-m", *job_overrides(protocol, job),
             f"hydra.sweep.dir={run_dir.parent}", f"hydra.sweep.subdir={run_dir.name}"]
 
 
@@ -331,8 +358,14 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     protocol = load_protocol(args.protocol)
     out = args.protocol.resolve().parent
+    jobs = pending_jobs(protocol, out, select_settings(protocol, out))
+    try:
+        check_jobs(protocol, jobs)
+    except ConfigError as error:
+        print(f"config error: {error}", file=sys.stderr)
+        return 2
     if args.dry_run:
-        for job in pending_jobs(protocol, out, select_settings(protocol, out)):
+        for job in jobs:
             print(" ".join(_command(protocol, job, args.runs)))
         return 0
     failed = _Runner(protocol, out, args.runs, jobs=args.jobs, commit=args.commit).run()
