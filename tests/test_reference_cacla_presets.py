@@ -40,7 +40,7 @@ EXPECTED = {
         "exploration.schedule": "log", "exploration.temperature_exponent": 3.25, "exploration.temperature_min": 0.25,
         "exploration.annealing_num_steps": 2_560_000, "mbae.p": 0.25, "mbae.schedule": "linear",
         "mbae.action_lr_init": 1.0, "mbae.action_lr_end": 1.0, "mbae.step_scale": "policy_std",
-        "world_model.lr": 1.0e-3, "collector.total_frames": 2_560_000,
+        "world_model.lr": 1.0e-3, "collector.total_frames": 2_560_000, "replay_buffer.running_reward_bounds": True,
     },
     "membrane_target": {
         "env.name": "membrane_target", "algo.gamma": 0.95, "algo.std": 0.5, "algo.target_update_interval": 200,
@@ -48,7 +48,7 @@ EXPECTED = {
         "exploration.annealing_num_steps": 640_000, "mbae.p": 0.25, "mbae.schedule": "temperature",
         "mbae.action_lr_init": 1.0, "mbae.step_scale": "policy_std",
         "mbae.value_use_target": False, "optim.value_lr": 2.0e-4,
-        "world_model.lr": 1.0e-3, "collector.total_frames": 640_000,
+        "world_model.lr": 1.0e-3, "collector.total_frames": 640_000, "replay_buffer.running_reward_bounds": True,
     },
     "membrane_stack": {
         "env.name": "membrane_stack", "algo.gamma": 0.975, "algo.target_update_interval": 200,
@@ -58,13 +58,14 @@ EXPECTED = {
         "mbae.use_reward_model": True, "network.actor_hidden": [128, 64, 32], "network.value_hidden": [128, 64, 32],
         "network.activation": "leaky_relu", "network.actor_mean_output": "linear",
         "replay_buffer.reward_bounds": [-20.5, 10.5], "world_model.lr": 1.0e-3, "collector.total_frames": 1_280_000,
+        "replay_buffer.running_reward_bounds": False,
     },
     "reacher": {
         "env.name": "reacher", "algo.gamma": 0.975, "algo.target_update_interval": 500,
         "exploration.schedule": "log", "exploration.temperature_exponent": 2.25, "exploration.temperature_min": 0.25,
         "exploration.annealing_num_steps": 1_280_000, "mbae.p": 0.5, "mbae.schedule": "linear",
         "mbae.action_lr_init": 0.5, "mbae.action_lr_end": 0.5, "mbae.step_scale": "range",
-        "world_model.lr": 1.0e-3, "collector.total_frames": 1_280_000,
+        "world_model.lr": 1.0e-3, "collector.total_frames": 1_280_000, "replay_buffer.running_reward_bounds": True,
     },
 }
 DIFFERS = {
@@ -78,9 +79,9 @@ DIFFERS = {
                         "mbae.value_use_target", "optim.value_lr"],
     "membrane_stack": ["exploration.temperature_exponent", "mbae.p", "mbae.schedule", "mbae.use_reward_model",
                        "network.actor_hidden", "network.value_hidden", "network.activation",
-                       "network.actor_mean_output", "replay_buffer.reward_bounds"],
+                       "network.actor_mean_output", "replay_buffer.reward_bounds", "replay_buffer.running_reward_bounds"],
     "reacher": ["algo.gamma", "algo.target_update_interval", "exploration.temperature_exponent", "mbae.p",
-                "mbae.schedule", "mbae.action_lr_init", "mbae.step_scale"],
+                "mbae.schedule", "mbae.action_lr_init", "mbae.step_scale", "replay_buffer.running_reward_bounds"],
 }
 
 

@@ -34,6 +34,7 @@ dyna:
   every: 5                     # dyna_update_lag_steps
 replay_buffer:
   reward_bounds: [-10.5, 10.5] # reward_bounds
+  running_reward_bounds: true # keep_running_mean_std_for_scaling (reward_bounds: where they start)
 optim:
   value_lr: 2.0e-4             # critic_learning_rate
 network:

@@ -68,6 +68,7 @@ replay_buffer:
   size: 10_000                 # expereince_length
   batch_size: 32               # batch_size, value_function_batch_size
   reward_bounds: [-10.5, 10.5] # reward_bounds
+  running_reward_bounds: true # keep_running_mean_std_for_scaling (reward_bounds: where they start)
   reward_discount_scale: true  # the replay memory's reward · (1 − discount_factor)
 optim:
   utd_ratio: 0.125             # sim_action_per_training_update: 8 (training_updates_per_sim_action: 1)
@@ -82,10 +83,10 @@ collector:
   total_frames: 2_560_000      # at most rounds · epochs · max_epoch_length = 1000 · 5 · 512
 # No counterpart here: the L2 penalties critic_regularization_weight and regularization_weight (1e-5
 # each; regularization_type "kl" is not the code's "KL_Divergence", so it is plain L2);
-# state_normalization: variance with keep_running_mean_std_for_scaling: true (the replay memory's state
-# and reward scaling follow a running mean ± 2 std of every stored transition, util/ExperienceMemory.py,
-# so reward_bounds is only where they start; env.obs_norm measures its statistics once, at the start;
-# the MBAE file sets the same). Keys that do nothing in this off-policy A_CACLA run:
+# state_normalization: variance with keep_running_mean_std_for_scaling: true for the states (the replay
+# memory's state bounds follow a running mean ± 2 std of every stored transition, util/ExperienceMemory.py;
+# env.obs_norm measures its statistics once, at the start; the rewards' running bounds are
+# replay_buffer.running_reward_bounds; the MBAE file sets the same). Keys that do nothing in this off-policy A_CACLA run:
 # additional_on-poli_trianing_updates, num_on_policy_rollouts, use_multiple_policy_updates,
 # anneal_on_policy, clear_exp_mem_on_poli, GAE_lambda, use_GAE, kl_divergence_threshold,
 # std_entropy_weight, policy_loss_weight, train_critic_with_fd_data (read only with

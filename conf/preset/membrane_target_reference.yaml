@@ -32,6 +32,7 @@ dyna:
   every: 5                     # dyna_update_lag_steps
 replay_buffer:
   reward_bounds: [-35.5, 5.5]  # reward_bounds
+  running_reward_bounds: true # keep_running_mean_std_for_scaling (reward_bounds: where they start)
 optim:
   value_lr: 1.0e-4             # critic_learning_rate
 network:

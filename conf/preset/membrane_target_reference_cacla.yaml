@@ -61,6 +61,7 @@ replay_buffer:
   size: 10_000                 # expereince_length
   batch_size: 32               # batch_size, value_function_batch_size
   reward_bounds: [-35.5, 5.5]  # reward_bounds
+  running_reward_bounds: true # keep_running_mean_std_for_scaling (reward_bounds: where they start)
   reward_discount_scale: true  # the replay memory's reward · (1 − discount_factor)
 optim:
   utd_ratio: 0.125             # sim_action_per_training_update: 8 (training_updates_per_sim_action: 1)
@@ -76,9 +77,9 @@ collector:
 # No counterpart here: the L2 penalties critic_regularization_weight and regularization_weight (1e-5
 # each; regularization_type "kl" is not the code's "KL_Divergence", so it is plain L2);
 # state_normalization: given with per-dimension state_bounds of the Box2D task's observation
-# (env.state_bounds is one pair for every dimension); keep_running_mean_std_for_scaling: true (the
-# replay memory's state and reward scaling follow a running mean ± 2 std of every stored transition,
-# util/ExperienceMemory.py, so reward_bounds is only where they start; the MBAE file sets it too).
+# (env.state_bounds is one pair for every dimension); keep_running_mean_std_for_scaling: true for the
+# states (util/ExperienceMemory.py: their bounds follow a running mean ± 2 std of every stored
+# transition; the rewards' running bounds are replay_buffer.running_reward_bounds; the MBAE file sets it too).
 # Keys that do nothing in this off-policy A_CACLA run: additional_on-poli_trianing_updates,
 # num_on_policy_rollouts, use_multiple_policy_updates, anneal_on_policy, clear_exp_mem_on_poli,
 # GAE_lambda, use_GAE, kl_divergence_threshold, std_entropy_weight, policy_loss_weight,

@@ -66,6 +66,7 @@ replay_buffer:
   size: 10_000                 # expereince_length
   batch_size: 32               # batch_size (value_function_batch_size is not set: the same)
   reward_bounds: [-5.5, 5.5]   # reward_bounds
+  running_reward_bounds: true # keep_running_mean_std_for_scaling (reward_bounds: where they start)
   reward_discount_scale: true  # the replay memory's reward · (1 − discount_factor)
 optim:
   utd_ratio: 0.125             # sim_action_per_training_update: 8 (training_updates_per_sim_action: 1)
@@ -80,9 +81,9 @@ collector:
   total_frames: 1_280_000      # at most rounds · epochs · max_epoch_length = 500 · 10 · 256
 # No counterpart here: the L2 penalties critic_regularization_weight: 1e-6 and regularization_weight:
 # 1e-5 (regularization_type "kl" is not the code's "KL_Divergence", so it is plain L2);
-# state_normalization: variance with keep_running_mean_std_for_scaling: true (the replay memory's state
-# and reward scaling follow a running mean ± 2 std of every stored transition, util/ExperienceMemory.py,
-# so reward_bounds is only where they start; the MBAE file keeps them fixed); keep_seperate_fd_exp_buffer:
+# state_normalization: variance with keep_running_mean_std_for_scaling: true for the states (the replay
+# memory's state bounds follow a running mean ± 2 std of every stored transition, util/ExperienceMemory.py;
+# the rewards' running bounds are replay_buffer.running_reward_bounds; the MBAE file keeps both fixed); keep_seperate_fd_exp_buffer:
 # true (the forward model draws its batches from its own copy of the replay memory instead of training
 # on the critic's batch). Keys that do nothing in this off-policy A_CACLA run: num_on_policy_rollouts,
 # use_multiple_policy_updates, anneal_on_policy, clear_exp_mem_on_poli, GAE_lambda, use_GAE,

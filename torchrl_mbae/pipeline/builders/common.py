@@ -8,12 +8,12 @@ from omegaconf import DictConfig
 from tensordict import TensorDictBase
 from torch import nn
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer, TensorSpec
-from torchrl.envs import RewardScaling
+from torchrl.envs import Transform
 from torchrl.objectives import HardUpdate, LossModule, SoftUpdate
 from torchrl.objectives.utils import TargetNetUpdater
 
 from torchrl_mbae.modules import DenseNetMLP, TemperatureGateModule, TemperatureSchedule
-from torchrl_mbae.transforms import reward_scaling_from_bounds
+from torchrl_mbae.transforms import RunningRewardScaling, reward_scaling_from_bounds
 from torchrl_mbae.pipeline.loss_step import trainable_parameters
 from torchrl_mbae.pipeline.seed_sampler import SeedColumnSampler
 
@@ -105,8 +105,9 @@ def make_exploration_gate(
     return TemperatureGateModule(spec=action_spec, schedule=schedule)
 
 
-def make_reward_scaling(cfg: DictConfig) -> RewardScaling | None:
-    """The replay buffer's reward transform for ``replay_buffer.reward_bounds``, else ``None``.
+def make_reward_scaling(cfg: DictConfig) -> Transform | None:
+    """The replay buffer's reward transform: running bounds with ``replay_buffer.running_reward_bounds``, the fixed
+    ``replay_buffer.reward_bounds`` without, else ``None``.
 
     Examples:
         >>> import torch
@@ -115,11 +116,16 @@ def make_reward_scaling(cfg: DictConfig) -> RewardScaling | None:
         ...                       "algo.gamma=0.8"])
         >>> make_reward_scaling(cfg)._apply_transform(torch.tensor([-5.0]))
         tensor([-0.2000])
+        >>> make_reward_scaling(compose_config(["replay_buffer.running_reward_bounds=true", "num_seeds=3"])).num_seeds
+        3
     """
     replay = cfg.replay_buffer
+    discount = cfg.algo.gamma if replay.reward_discount_scale else None
+    if replay.running_reward_bounds:
+        return RunningRewardScaling(num_seeds=cfg.num_seeds, initial_bounds=replay.reward_bounds,
+                                    discount_factor=discount)
     if replay.reward_bounds is None:
         return None
-    discount = cfg.algo.gamma if replay.reward_discount_scale else None
     return reward_scaling_from_bounds(*replay.reward_bounds, discount_factor=discount)
 
 
@@ -139,6 +145,6 @@ def make_replay_buffer(cfg: DictConfig) -> TensorDictReplayBuffer:
         storage=LazyTensorStorage(cfg.replay_buffer.size, device=cfg.device),
         # num_seeds > 1: a row holds every seed's transition of one env step, and each seed samples its own
         sampler=SeedColumnSampler(cfg.num_seeds) if cfg.num_seeds > 1 else None,
-        # replay_buffer.reward_bounds: the learners see scaled rewards; the storage keeps the env's
+        # reward_bounds or running_reward_bounds: the learners see scaled rewards; the storage keeps the env's
         transform=make_reward_scaling(cfg),
     )

@@ -249,7 +249,12 @@ class ReplayBufferConfig:
     # [low, high]: sampled batches get their reward mapped from these bounds to [-1, 1] (the
     # reference's reward_bounds); the stored data, the logs and the returns keep the env's reward
     reward_bounds: Optional[List[float]] = key(None, Bounds(), optional=True)
-    # with reward_bounds: also multiply by 1 - algo.gamma, as the reference's replay memory did
+    # the bounds follow the rewards stored: running mean ± 2 std of every reward stored so far, per
+    # seed, read through the bounds of the moment (the reference's keep_running_mean_std_for_scaling);
+    # reward_bounds, if given, are the bounds until the statistics exist
+    running_reward_bounds: bool = key(False)
+    # with reward_bounds or running_reward_bounds: also multiply by 1 - algo.gamma, as the
+    # reference's replay memory did
     reward_discount_scale: bool = key(False)
 
 
