@@ -71,6 +71,12 @@ screens:
     commit: d7440de8ddaa2f466eaca5b7f5a33debcf963ff2
     baselines: [cacla]
     random_return: -328.0
+  membrane_target_running_bounds:
+    title: The Membrane target's reference preset with the original's running reward bounds
+    protocol: membrane_target_running_bounds/protocol.yaml
+    commit: null
+    baselines: [cacla_sample_bounds, cacla]
+    random_return: -328.0
   membrane_stack_screen:
     title: A start-state curriculum on the Membrane stack
     protocol: membrane_stack_screen/protocol.yaml
