@@ -11,6 +11,7 @@ from torchrl.envs.utils import check_env_specs
 
 from torchrl_mbae.pipeline.config import CONFIG_DIR, compose_config
 from torchrl_mbae.pipeline.env import make_env, observation_norm_stats
+from torchrl_mbae.pipeline.sync_gym import SyncGymEnv
 from torchrl_mbae.pipeline.trainer import Trainer
 
 # name -> (backend, observation size, action size, episode limit)
@@ -71,12 +72,12 @@ def test_env_builds_passes_specs_and_rolls_out(name):
 
 
 @pytest.mark.parametrize("name", ENVS)
-def test_num_envs_gives_a_serial_batch_of_independent_envs(name):
-    _, obs_dim, _, _ = ENVS[name]
+def test_num_envs_gives_a_batch_of_independent_envs_in_this_process(name):
+    backend, obs_dim, _, _ = ENVS[name]
     torch.manual_seed(0)
     env = _env(name, num_envs=3)
     try:
-        assert isinstance(env.base_env, SerialEnv)
+        assert isinstance(env.base_env, SyncGymEnv if backend == "gym" else SerialEnv)
         check_env_specs(env)
         observation = env.reset()["observation"]
         assert observation.shape == (3, obs_dim)

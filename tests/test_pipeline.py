@@ -267,8 +267,8 @@ def test_the_world_model_trains_every_other_update_on_its_own_batch_size(tmp_pat
 
 
 def test_the_last_evaluation_keeps_the_configured_thread_count(tmp_path, monkeypatch):
-    # TorchRL's batched env (reacher: a SerialEnv), closed by the collector as it yields the last batch,
-    # raises the thread count
+    # TorchRL's collector, shut down as it yields the last batch, raises the thread count (and so does
+    # closing a SerialEnv)
     monkeypatch.setattr("torchrl._THREAD_POOL_INIT", 8)
     threads_at_eval = []
     trainer = Trainer(compose_config([*SHORT, "env=reacher", "mbae=off", "num_threads=1"]), tmp_path)

@@ -63,6 +63,12 @@ def _make_base_env(env_cfg: DictConfig, num_envs: int, device: str) -> EnvBase:
             **kwargs,
         )
     if env_cfg.backend == "gym":
+        if num_envs > 1 and not env_cfg.parallel:
+            # one gymnasium vector env: the same numbers as a SerialEnv of GymEnvs, without its per-env overhead
+            import torchrl_mbae_envs  # noqa: F401  (registers the project's gymnasium ids)
+            from torchrl_mbae.pipeline.sync_gym import SyncGymEnv
+
+            return SyncGymEnv.from_id(env_cfg.id, num_envs, device=device, **kwargs)
         factory = functools.partial(_make_gym_env, env_cfg.id, kwargs, device)
     else:
         factory = functools.partial(_make_dmc_env, env_cfg.domain, env_cfg.task, kwargs, device)

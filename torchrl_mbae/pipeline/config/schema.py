@@ -98,7 +98,8 @@ class EnvConfig:
     # [low, high]: the ObservationNorm maps these given bounds (every dimension) to [-1, 1] instead of
     # measuring statistics (the reference's state_normalization "given" with its state_bounds)
     state_bounds: Optional[List[float]] = key(None, Bounds(), optional=True)
-    # ParallelEnv instead of SerialEnv for the batched gym/dmc env
+    # several envs in a ParallelEnv (a process each) instead of in this process (gym: one gymnasium
+    # vector env; dmc: a SerialEnv)
     parallel: bool = key(False)
     # particle: the dimension, the walls, and whether the position is appended to the observation
     # (not the paper's state; makes the walls observable)
