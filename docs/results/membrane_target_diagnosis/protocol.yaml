@@ -18,8 +18,9 @@ arms:
   cacla_gamma099: [algo.gamma=0.99]
   # 4: fewer, larger actor steps: the defaults' batch, and every action exploring
   cacla_batch256: [replay_buffer.batch_size=256]
-  # 5: every action exploring (the filter on exploratory rows is then moot, and the config refuses it with this gate)
-  cacla_gate_always: [exploration.gate=always, algo.actor_exploratory_only=false]
+  # 5: every action exploring (the filter on exploratory rows and MBAE's gating, off in this arm, are then moot,
+  # and the config refuses them with this gate)
+  cacla_gate_always: [exploration.gate=always, algo.actor_exploratory_only=false, mbae.gated=false]
   # 6: the original's pin speed per unit of exploration
   cacla_std1: [algo.std=1.0]
 settings:
