@@ -15,14 +15,16 @@ arms:
 # membrane_target_screen/protocol.yaml; added before any run of this protocol, and written out in both settings,
 # since the env's preset turns it on with MBAE alone and the arms must differ in MBAE alone), the reference code's
 # CACLA file (MoveToTarget.json) and its MBAE file (SMBAE_GAN.json); the MBAE arm keeps each setting's own p.
-# The reference files' reward bounds are those of the original's running rule, mean ± 2 std of a random-action
-# sample ([-4.6, 2.5]: python -m research.membrane_reward_sample), not the files' starting [-35.5, 5.5], with which
-# the preset's CACLA arm did not learn (membrane_target_diagnosis/protocol.yaml, candidate 1: -160.7 against 231.7)
+# The reference presets scale rewards by the original's running rule itself (replay_buffer.running_reward_bounds:
+# mean ± 2 std of every reward stored, from the files' starting [-35.5, 5.5]); with those bounds fixed the preset's
+# CACLA arm did not learn (membrane_target_diagnosis/protocol.yaml: -160.7, against 231.7 with the rule's value on a
+# random-action sample fixed, candidate 1). Until the running rule existed, this file fixed that sample's
+# [-4.6, 2.5] here; no run of it had started when the settings became the presets as they are.
 settings:
   defaults: ['env=membrane_target', 'algo.decoupled_scoring=false']
   defaults_decoupled: ['env=membrane_target', 'algo.decoupled_scoring=true']
-  reference_cacla: ['preset=membrane_target_reference_cacla', 'replay_buffer.reward_bounds=[-4.6,2.5]']
-  reference_mbae: ['preset=membrane_target_reference', 'replay_buffer.reward_bounds=[-4.6,2.5]']
+  reference_cacla: ['preset=membrane_target_reference_cacla']
+  reference_mbae: ['preset=membrane_target_reference']
 tuning_seeds: [0, 1, 2]
 heldout_seeds: [100, 101, 102, 103, 104, 105, 106, 107, 108, 109]
 # a run's final score: the mean of its last 3 evaluations (250k-300k frames)
