@@ -74,7 +74,7 @@ screens:
   membrane_target_running_bounds:
     title: The Membrane target's reference preset with the original's running reward bounds
     protocol: membrane_target_running_bounds/protocol.yaml
-    commit: null
+    commit: 05366beaf90f36b0eb48e5269200aced1eb61e6d
     baselines: [cacla_sample_bounds, cacla]
     random_return: -328.0
   membrane_stack_screen:
