@@ -22,7 +22,9 @@ def _rows(rewards: torch.Tensor) -> TensorDict:
 
 
 def _one_at_a_time(rewards: list[float]) -> tuple[float, float]:
-    """The reference's ExperienceMemory.updateScalling, one insert at a time: running mean, sample variance."""
+    """The recursion of the reference's ExperienceMemory.updateScalling, one insert at a time, for n > 2, started
+    from the first two rewards' exact sample variance (the reference's own n = 2 step is not it; the start's
+    weight in the variance decays as 1/n)."""
     mean, variance = rewards[0], 0.0
     for n, reward in enumerate(rewards[1:], start=2):
         old = mean

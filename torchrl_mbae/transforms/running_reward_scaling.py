@@ -19,7 +19,9 @@ class RunningRewardScaling(Transform):
     The reference code's replay memory with ``keep_running_mean_std_for_scaling``: every stored reward
     updates a running mean and sample variance (over every reward ever stored, not only the rows still
     held), the reward bounds become ``mean ± 2 std``, and each sampled batch is read through the bounds of
-    the moment, ``(r - mean) / (2 std)``, times ``1 - γ`` with ``discount_factor``. Used as a
+    the moment, ``(r - mean) / (2 std)``, times ``1 - γ`` with ``discount_factor``. (The reference's second
+    insert sets a variance that is not the two rewards' one, whose weight decays as 1/n; this keeps the exact
+    statistics.) Used as a
     :class:`~torchrl.data.ReplayBuffer`'s ``transform``, the statistics update on ``extend`` (the inverse
     pass) and the scaling applies on ``sample``; the storage, the logs and the returns keep the env's reward.
 
