@@ -83,3 +83,9 @@ screens:
     commit: ef3d2bf94425f3975d87f2bac97951820e5e7d26
     baselines: [cacla]
     random_return: 0.10               # zero actions' share of starts that end stacked
+  membrane_stack_learners:
+    title: TD3 and SAC on the Membrane stack
+    protocol: membrane_stack_learners/protocol.yaml
+    commit: null
+    baselines: [td3]
+    random_return: 0.10               # zero actions' share of starts that end stacked
