@@ -1,5 +1,6 @@
 """The results report: three arms from held-out curves, refusals of unrecorded code, the marked blocks."""
 import json
+import re
 
 import numpy as np
 import pytest
@@ -227,3 +228,15 @@ def test_a_screen_that_is_not_one_is_refused_in_one_line(screen, capsys, change,
     assert report.main([str(screen), "--reps", "200"]) == 1
     error = capsys.readouterr().err.strip()
     assert error.startswith("report: ") and message in error and len(error.splitlines()) == 1
+
+
+def test_a_screen_of_shares_gives_its_scores_two_digits(screen):
+    protocol = screen.parent / "toy_screen" / "protocol.yaml"
+    for scalar, digits in (("reward", 1), ("terminated", 2)):
+        protocol.write_text(SCREEN + f"scalar: {scalar}\n")
+        assert report.main([str(screen), "--reps", "200"]) == 0
+        text = (screen.parent.parent / "results.md").read_text()
+        block = text[text.index("<!-- report:toy_screen -->"):]
+        row = next(line for line in block.splitlines() if line.startswith("| `cacla` |"))
+        final_iqm = row.split(" | ")[2]
+        assert re.fullmatch(rf"-?\d+\.\d{{{digits}}} \[-?\d+\.\d{{{digits}}}, -?\d+\.\d{{{digits}}}\]", final_iqm), row

@@ -408,7 +408,9 @@ def screen_markdown(report: dict, protocol: Protocol, folder: str, baselines: tu
             landed = report["landed"].get(arm) or "none"
             cells += [f"running (seeds landed: {landed})", "", *([""] * len(baselines))]
         else:
-            cells += [_interval(row["final_iqm"]), _interval(row["early_iqm"])]
+            # a share of episodes (eval/terminated) needs its second digit: 0.12 is not 0.16
+            digits = 2 if protocol.scalar == "terminated" else 1
+            cells += [_interval(row["final_iqm"], digits), _interval(row["early_iqm"], digits)]
             for baseline in baselines:
                 comparison = comparisons.get((arm, baseline))
                 cells.append("—" if comparison is None else
