@@ -103,8 +103,9 @@ def test_seed_columns_of_a_seed_batch_give_each_seed_the_statistics_of_a_single_
 @pytest.mark.parametrize("kwargs, message", [
     ({"num_seeds": 0}, "num_seeds=0 is invalid: a positive integer"),
     ({"num_std": 0.0}, "num_std=0.0 is invalid: a positive number"),
-    ({"discount_factor": 1.0}, "discount_factor=1.0 is invalid: must be in [0, 1)"),
+    ({"discount_factor": 1.0}, "discount_factor=1.0: must be in [0, 1)"),
     ({"initial_bounds": [2.0, 1.0]}, "bounds low=[2.0] high=[1.0]: need finite bounds with high > low"),
+    ({"in_keys": [("next", "reward"), "reward"]}, "in_keys=[('next', 'reward'), 'reward'] is invalid: one reward key"),
 ])
 def test_bad_options_are_one_line(kwargs, message):
     with pytest.raises(ValueError, match=re.escape(message)):

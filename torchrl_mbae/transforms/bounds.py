@@ -7,7 +7,7 @@ import torch
 from tensordict.utils import NestedKey
 from torchrl.envs import ObservationNorm, RewardScaling
 
-__all__ = ["bounds_to_loc_scale", "observation_norm_from_bounds", "reward_scaling_from_bounds"]
+__all__ = ["bounds_to_loc_scale", "discount_scale", "observation_norm_from_bounds", "reward_scaling_from_bounds"]
 
 
 def bounds_to_loc_scale(
@@ -72,6 +72,25 @@ def observation_norm_from_bounds(
     return ObservationNorm(loc=loc, scale=scale, in_keys=list(in_keys), standard_normal=True)
 
 
+def discount_scale(discount_factor: float | None) -> float:
+    """The reference's reward factor ``1 - γ`` (1 without a ``discount_factor``), for a ``γ`` in ``[0, 1)``.
+
+    Examples:
+        >>> from torchrl_mbae.transforms import discount_scale
+        >>> round(discount_scale(0.8), 6), discount_scale(None)
+        (0.2, 1.0)
+        >>> discount_scale(1.0)
+        Traceback (most recent call last):
+        ...
+        ValueError: discount_factor=1.0: must be in [0, 1)
+    """
+    if discount_factor is None:
+        return 1.0
+    if not 0.0 <= discount_factor < 1.0:
+        raise ValueError(f"discount_factor={discount_factor!r}: must be in [0, 1)")
+    return 1.0 - discount_factor
+
+
 def reward_scaling_from_bounds(
     low: float | torch.Tensor,
     high: float | torch.Tensor,
@@ -108,11 +127,7 @@ def reward_scaling_from_bounds(
     loc, scale = bounds_to_loc_scale(low, high)
     if loc.numel() != 1:
         raise ValueError(f"reward bounds must be scalars, got low={low!r} high={high!r}")
-    factor = 1.0
-    if discount_factor is not None:
-        if not 0.0 <= discount_factor < 1.0:
-            raise ValueError(f"discount_factor={discount_factor!r}: must be in [0, 1)")
-        factor = 1.0 - discount_factor
+    factor = discount_scale(discount_factor)
     # RewardScaling computes r * scale + loc
     return RewardScaling(
         loc=(-loc * factor / scale).reshape(()),

@@ -8,7 +8,7 @@ from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 from torchrl.envs.transforms import Transform
 
-from torchrl_mbae.transforms.bounds import bounds_to_loc_scale
+from torchrl_mbae.transforms.bounds import bounds_to_loc_scale, discount_scale
 
 __all__ = ["RunningRewardScaling"]
 
@@ -39,7 +39,7 @@ class RunningRewardScaling(Transform):
             Defaults to ``None`` (the raw reward).
         num_std (float): the bounds' half-width in standard deviations. Defaults to 2.0, the reference's.
         discount_factor (float, optional): ``γ`` in ``[0, 1)``; multiply by ``1 - γ`` too. Defaults to ``None``.
-        in_keys (sequence of NestedKey): the reward key. Defaults to ``(("next", "reward"),)``.
+        in_keys (sequence of one NestedKey): the reward key. Defaults to ``(("next", "reward"),)``.
 
     Examples:
         >>> import torch
@@ -68,12 +68,13 @@ class RunningRewardScaling(Transform):
             raise ValueError(f"num_seeds={num_seeds!r} is invalid: a positive integer")
         if not num_std > 0:
             raise ValueError(f"num_std={num_std!r} is invalid: a positive number")
-        if discount_factor is not None and not 0.0 <= discount_factor < 1.0:
-            raise ValueError(f"discount_factor={discount_factor!r} is invalid: must be in [0, 1)")
+        if len(in_keys) != 1:
+            raise ValueError(f"in_keys={list(in_keys)!r} is invalid: one reward key, whose statistics these are")
+        factor = discount_scale(discount_factor)
         super().__init__(in_keys=list(in_keys), out_keys=list(in_keys))
         self.num_seeds = num_seeds
         self.num_std = float(num_std)
-        self.factor = 1.0 if discount_factor is None else 1.0 - discount_factor
+        self.factor = factor
         loc, scale = (0.0, 1.0) if initial_bounds is None else bounds_to_loc_scale(*initial_bounds)
         self.register_buffer("initial_loc", torch.as_tensor(loc, dtype=torch.float64).reshape(()))
         self.register_buffer("initial_scale", torch.as_tensor(scale, dtype=torch.float64).reshape(()))
