@@ -40,7 +40,7 @@ def test_it_steps_resets_and_seeds_as_a_serial_env_of_gym_envs(env_id):
     assert ends >= num_envs
 
 
-def test_the_pipeline_batches_gym_envs_in_this_process_unless_parallel():
+def test_the_pipeline_batches_several_gym_envs_in_one_vector_env():
     cfg = compose_config(["env=membrane_target"]).env
     assert isinstance(make_env(cfg, num_envs=2, seed=0).base_env, SyncGymEnv)
     assert not isinstance(make_env(cfg, num_envs=1, seed=0).base_env, SyncGymEnv)

@@ -86,8 +86,8 @@ collector:
 # state_normalization: variance with keep_running_mean_std_for_scaling: true for the states (the replay
 # memory's state bounds follow a running mean ± 2 std of every stored transition, util/ExperienceMemory.py;
 # env.obs_norm measures its statistics once, at the start; the rewards' running bounds are
-# replay_buffer.running_reward_bounds; the MBAE file sets the same). Keys that do nothing in this off-policy A_CACLA run:
-# additional_on-poli_trianing_updates, num_on_policy_rollouts, use_multiple_policy_updates,
+# replay_buffer.running_reward_bounds; the MBAE file sets the same). Keys that do nothing in this
+# off-policy A_CACLA run: additional_on-poli_trianing_updates, num_on_policy_rollouts, use_multiple_policy_updates,
 # anneal_on_policy, clear_exp_mem_on_poli, GAE_lambda, use_GAE, kl_divergence_threshold,
 # std_entropy_weight, policy_loss_weight, train_critic_with_fd_data (read only with
 # keep_seperate_fd_exp_buffer, false), give_mbae_actions_to_critic (true: the critic trains on the MBAE

@@ -79,7 +79,8 @@ collector:
 # state_normalization: given with per-dimension state_bounds of the Box2D task's observation
 # (env.state_bounds is one pair for every dimension); keep_running_mean_std_for_scaling: true for the
 # states (util/ExperienceMemory.py: their bounds follow a running mean ± 2 std of every stored
-# transition; the rewards' running bounds are replay_buffer.running_reward_bounds; the MBAE file sets it too).
+# transition; the rewards' running bounds are replay_buffer.running_reward_bounds; the MBAE file sets it
+# too).
 # Keys that do nothing in this off-policy A_CACLA run: additional_on-poli_trianing_updates,
 # num_on_policy_rollouts, use_multiple_policy_updates, anneal_on_policy, clear_exp_mem_on_poli,
 # GAE_lambda, use_GAE, kl_divergence_threshold, std_entropy_weight, policy_loss_weight,

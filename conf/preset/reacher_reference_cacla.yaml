@@ -83,10 +83,10 @@ collector:
 # 1e-5 (regularization_type "kl" is not the code's "KL_Divergence", so it is plain L2);
 # state_normalization: variance with keep_running_mean_std_for_scaling: true for the states (the replay
 # memory's state bounds follow a running mean ± 2 std of every stored transition, util/ExperienceMemory.py;
-# the rewards' running bounds are replay_buffer.running_reward_bounds; the MBAE file keeps both fixed); keep_seperate_fd_exp_buffer:
-# true (the forward model draws its batches from its own copy of the replay memory instead of training
-# on the critic's batch). Keys that do nothing in this off-policy A_CACLA run: num_on_policy_rollouts,
-# use_multiple_policy_updates, anneal_on_policy, clear_exp_mem_on_poli, GAE_lambda, use_GAE,
+# the rewards' running bounds are replay_buffer.running_reward_bounds; the MBAE file keeps both fixed);
+# keep_seperate_fd_exp_buffer: true (the forward model draws its batches from its own copy of the replay
+# memory instead of training on the critic's batch). Keys that do nothing in this off-policy A_CACLA run:
+# num_on_policy_rollouts, use_multiple_policy_updates, anneal_on_policy, clear_exp_mem_on_poli, GAE_lambda, use_GAE,
 # kl_divergence_threshold, std_entropy_weight, policy_loss_weight, give_mbae_actions_to_critic (not set:
 # the code changes only where it is false, so the critic trains on the MBAE rows, as here), omega (0.0: no
 # hand-made actions), debug_actor, debug_critic, queue_size_limit.

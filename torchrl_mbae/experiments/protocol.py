@@ -26,9 +26,10 @@ Each arm runs every setting on the tuning seeds. Its setting is then the one wit
 the tuning runs' final scores (with 3 seeds, their mean), and the arm runs it once more on the held-out
 seeds, which no selection has seen. Before the first run, every arm at every setting still to run is
 composed and validated, so a bad override is one ``config error:`` line naming its arm and setting. Runs
-live in ``<runs>/<setting>/<arm>/seed_<s>``, each a one-job Hydra multirun, so running the protocol again skips the finished runs and resumes the others from their
-checkpoints. With ``seeds_per_run: S > 1`` an arm's consecutive seeds of a setting train as seed batches of
-at most S (``num_seeds``, docs/guide.md "Many seeds in one process"), each in
+live in ``<runs>/<setting>/<arm>/seed_<s>``, each a one-job Hydra multirun, so running the protocol again
+skips the finished runs and resumes the others from their checkpoints. With ``seeds_per_run: S > 1`` an
+arm's consecutive seeds of a setting train as seed batches of at most S (``num_seeds``, docs/guide.md "Many
+seeds in one process"), each in
 ``<runs>/<setting>/<arm>/seeds_<first>-<last>`` with its seeds in ``seed_<k>`` below; each seed lands as a run
 of its own would. Every finished run's eval curve and ``provenance.json`` are copied to
 ``<out>/tuning/<setting>/curves/`` or ``<out>/heldout/curves/`` (``<arm>_seed<s>.csv`` and

@@ -1,4 +1,4 @@
-"""Several gymnasium envs stepped as one TorchRL env in this process, as a ``SerialEnv`` of ``GymEnv``s would step them."""
+"""Several gymnasium envs as one TorchRL env in this process, stepped as a ``SerialEnv`` of ``GymEnv``s steps them."""
 from __future__ import annotations
 
 import functools
@@ -43,7 +43,8 @@ class SyncGymEnv(GymWrapper):
     def set_seed(self, seed: int | None = None, static_seed: bool = False) -> int | None:
         """Seeds copy ``k`` as ``SerialEnv.set_seed`` seeds its ``k``-th env, and returns the next seed as it does."""
         if seed is None:
-            return None
+            # an unseeded reset of every copy, as SerialEnv's GymEnvs make it
+            return super().set_seed(seed, static_seed)
         seeds = [seed]
         for _ in range(self.batch_size[0] - 1):
             seeds.append(seeds[-1] if static_seed else seed_generator(seeds[-1]))
