@@ -38,7 +38,7 @@ sections:
   membrane_target:
     title: Membrane move-to-target
     protocol: membrane_target_protocol/protocol.yaml
-    commit: null
+    commit: bac614bba88e61bedbbf12c9c7526c825ce0152a
     reference_frames: 640000
   reacher:
     title: Reacher-v5
@@ -86,6 +86,6 @@ screens:
   membrane_stack_learners:
     title: TD3 and SAC on the Membrane stack
     protocol: membrane_stack_learners/protocol.yaml
-    commit: null
+    commit: bac614bba88e61bedbbf12c9c7526c825ce0152a
     baselines: [td3]
     random_return: 0.10               # zero actions' share of starts that end stacked
