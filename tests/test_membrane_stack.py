@@ -68,6 +68,46 @@ def test_a_start_offset_that_is_not_a_positive_distance_is_refused(offset):
         gym.make("MembraneStack-v1", start_offset=offset)
 
 
+def test_a_start_offset_share_mixes_curriculum_starts_with_the_tasks_own():
+    mixed = gym.make("MembraneStack-v1", start_offset=1.0, start_offset_share=0.25).unwrapped
+    gaps = []
+    for seed in range(400):
+        mixed.reset(seed=seed)
+        boxes = mixed.sim.box_positions
+        gaps.append(abs(boxes[1, 0] - boxes[0, 0]))
+    gaps = np.array(gaps)
+    # a task start lands within 1 u with probability about 0.1 (uniform x over 18.7 u), so about
+    # 0.25 + 0.75 * 0.1 = 0.33 of the starts are within it, and the rest spread over the range
+    assert 0.26 < np.mean(gaps <= 1.0) < 0.40
+    assert gaps.max() > 10.0
+    # the same seed, the same start
+    mixed.reset(seed=7)
+    first = mixed.sim.box_positions.copy()
+    mixed.reset(seed=7)
+    np.testing.assert_array_equal(mixed.sim.box_positions, first)
+    # the whole share keeps the curriculum's own random numbers: the starts of an env without the share
+    near, whole = (gym.make("MembraneStack-v1", start_offset=1.0, **kwargs).unwrapped
+                   for kwargs in ({}, {"start_offset_share": 1.0}))
+    near.reset(seed=3)
+    whole.reset(seed=3)
+    np.testing.assert_array_equal(near.sim.box_positions, whole.sim.box_positions)
+    # without an offset, as an evaluation on the task's own starts sets it, the share changes nothing
+    own, shared = (gym.make("MembraneStack-v1", **kwargs).unwrapped for kwargs in ({}, {"start_offset_share": 0.25}))
+    own.reset(seed=5)
+    shared.reset(seed=5)
+    np.testing.assert_array_equal(own.sim.box_positions, shared.sim.box_positions)
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"start_offset": 2.0, "start_offset_share": 0.0}, r"^start_offset_share=0\.0: must be in \(0, 1\]$"),
+    ({"start_offset": 2.0, "start_offset_share": 1.5}, r"^start_offset_share=1\.5: must be in \(0, 1\]$"),
+    ({"start_offset": 2.0, "start_offset_share": "0.5"}, r"^start_offset_share='0\.5': must be in \(0, 1\]$"),
+])
+def test_a_start_offset_share_outside_its_range_is_refused(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        gym.make("MembraneStack-v1", **kwargs)
+
+
 def test_stack_observation_layout():
     env = gym.make("MembraneStack-v1", obs_noise_std=0.0)
     env.reset(seed=1)

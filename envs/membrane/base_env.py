@@ -64,8 +64,12 @@ class MembraneEnv(gym.Env):
         what they leave out is drawn at random from the env's seeded generator.
         """
         super().reset(seed=seed)
-        self.sim.reset(rng=self.np_random, **(options or {}))
+        self.sim.reset(rng=self.np_random, **self._start_options(dict(options or {})))
         return self._observe(), {}
+
+    def _start_options(self, options: dict[str, Any]) -> dict[str, Any]:
+        """The :meth:`MembraneSim.reset` options of an episode's start, drawn after seeding; ``options`` as given."""
+        return options
 
     def step(self, action: np.ndarray):
         command = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)

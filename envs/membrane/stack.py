@@ -100,6 +100,10 @@ class MembraneStackEnv(MembraneEnv):
         start_offset (float, optional): a start-state curriculum: box 1 starts within this
             horizontal distance (u) of box 0, so that small values start on or beside a stack.
             Defaults to ``None``, the task's own starts (independent x positions).
+        start_offset_share (float): the share of starts, drawn episode by episode, that take
+            ``start_offset``; the others are the task's own, so that one run trains on both.
+            In ``(0, 1]``; without a ``start_offset`` every start is the task's own (so that an
+            evaluation's ``start_offset=None`` alone evaluates on them). Defaults to 1.
         **kwargs: those of :class:`~torchrl_mbae_envs.membrane.base_env.MembraneEnv`.
 
     Examples:
@@ -113,23 +117,32 @@ class MembraneStackEnv(MembraneEnv):
         >>> _ = near.reset(seed=0)
         >>> bool(abs(near.sim.box_positions[1, 0] - near.sim.box_positions[0, 0]) <= 1.0)
         True
+        >>> mixed = gym.make("MembraneStack-v1", start_offset=1.0, start_offset_share=0.5).unwrapped
+        >>> gaps = [abs(o[2] - o[0]) for o in (mixed.reset(seed=seed)[0] for seed in range(40))]
+        >>> 5 < sum(bool(gap > 1.1) for gap in gaps) < 35  # some starts near, the others the task's own
+        True
     """
 
     task = "stack"
     observation_size = 20
 
-    def __init__(self, *, start_offset: float | None = None, **kwargs: Any) -> None:
+    def __init__(self, *, start_offset: float | None = None, start_offset_share: float = 1.0, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         # None: the task's own starts
         if start_offset is not None:
             start_offset = checked_positive("start_offset", start_offset, what="a positive distance in u")
+        if not (isinstance(start_offset_share, (int, float)) and 0.0 < start_offset_share <= 1.0):
+            raise ValueError(f"start_offset_share={start_offset_share!r}: must be in (0, 1]")
         self.start_offset = start_offset
+        self.start_offset_share = float(start_offset_share)
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        options = dict(options or {})
-        if self.start_offset is not None and "box_positions" not in options:
+    def _start_options(self, options: dict[str, Any]) -> dict[str, Any]:
+        if self.start_offset is None or "box_positions" in options:
+            return options
+        # the coin is drawn only for a share below 1, so that the curriculum alone keeps its random numbers
+        if self.start_offset_share == 1.0 or self.np_random.random() < self.start_offset_share:
             options.setdefault("box1_offset", self.start_offset)
-        return super().reset(seed=seed, options=options)
+        return options
 
     def _observe(self) -> np.ndarray:
         sim = self.sim
