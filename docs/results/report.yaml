@@ -89,3 +89,9 @@ screens:
     commit: bac614bba88e61bedbbf12c9c7526c825ce0152a
     baselines: [td3]
     random_return: 0.10               # zero actions' share of starts that end stacked
+  membrane_stack_mixed_starts:
+    title: Mixed curriculum and task starts on the Membrane stack
+    protocol: membrane_stack_mixed_starts/protocol.yaml
+    commit: null
+    baselines: [cacla]
+    random_return: 0.10               # zero actions' share of starts that end stacked
