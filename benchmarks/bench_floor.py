@@ -6,11 +6,13 @@ replay-shaped batches of 32. The plain versions compute the same losses with the
 activations, the same Adam (foreach) and learning rates, and no TensorDict, no LossModule and no
 ``to_module``: the floor the pipeline's overhead sits on. Both run in this process on one thread, timed in
 alternating runs (``interleaved_seconds``), by wall clock and by this process's CPU time. Prints ms per step
-and the ratio, and writes them to a JSON file.
+and the ratio, and writes them to a JSON file. ``--breakdown`` also times the parts of the CACLA step on
+both sides (:func:`cacla_breakdown`): where its extra time goes.
 
 Usage::
 
     python -m benchmarks.bench_floor --out docs/results/bench_floor.json
+    python -m benchmarks.bench_floor --breakdown --out docs/results/bench_floor.json
 """
 from __future__ import annotations
 
@@ -86,7 +88,7 @@ class PlainSteps:
         self.dyna_optimizer = adam((self.value, cfg.dyna.lr))
         self.target_interval, self.updates = cfg.algo.target_update_interval, 0
 
-    def cacla(self, s, a, explored, r, s_next, terminated) -> None:
+    def cacla_loss(self, s, a, explored, r, s_next, terminated) -> torch.Tensor:
         v = self.value(s)
         with torch.no_grad():
             target = r + self.gamma * (~terminated) * self.target_value(s_next)
@@ -94,7 +96,10 @@ class PlainSteps:
         trains = (delta > 0) & explored.squeeze(-1)
         error = (self.actor(s) - a).pow(2).mean(-1) * delta
         actor_loss = torch.where(trains, error, 0.0).sum() / trains.sum().clamp_min(1)
-        loss = (v - target).pow(2).mean() + actor_loss
+        return (v - target).pow(2).mean() + actor_loss
+
+    def cacla(self, s, a, explored, r, s_next, terminated) -> None:
+        loss = self.cacla_loss(s, a, explored, r, s_next, terminated)
         self.cacla_optimizer.zero_grad(set_to_none=True)
         loss.backward()
         self.cacla_optimizer.step()
@@ -147,7 +152,40 @@ class PlainSteps:
         }
 
 
-def run(*, repeats: int, number: int, overrides: Sequence[str] = ()) -> dict:
+def cacla_breakdown(step, plain: PlainSteps, batch: TensorDict, *, repeats: int, number: int) -> dict:
+    """ms of each part of the CACLA step, the pipeline's (``step``, a :class:`LossStep` of a ``CACLALoss``) and
+    the plain version's, on ``batch``: the critic's ``V(s)``, the TD target (``V_target(s')``), the actor's mean,
+    the δ diagnostics (the plain version has none), the rest of the loss's forward (masks, reductions, its
+    output), and the backward pass with the optimiser step (the step less its forward)."""
+    loss = step.loss
+    s, a, explored = batch["observation"], batch["action"], batch["exploratory"]
+    r, s_next, terminated = batch["next", "reward"], batch["next", "observation"], batch["next", "terminated"]
+    prediction = loss._state_value(batch, loss.value_network_params).detach()
+    td_error = loss._td_error(batch, prediction)[0]
+
+    def plain_target():
+        with torch.no_grad():
+            return r + plain.gamma * (~terminated) * plain.target_value(s_next)
+
+    parts = {
+        "value": (lambda: loss._state_value(batch, loss.value_network_params), lambda: plain.value(s)),
+        "td_target": (lambda: loss._td_error(batch, prediction), plain_target),
+        "actor_mean": (lambda: loss._actor_mean(batch), lambda: plain.actor(s)),
+        "diagnostics": (lambda: loss._td_error_diagnostics(batch, td_error), lambda: None),
+        "forward": (lambda: loss(batch.clone()), lambda: plain.cacla_loss(s, a, explored, r, s_next, terminated)),
+        "step": (lambda: step(batch.clone()), lambda: plain.cacla(s, a, explored, r, s_next, terminated)),
+    }
+    calls = {f"{part}/{side}": call for part, pair in parts.items() for side, call in zip(("pipeline", "plain"), pair)}
+    seconds = interleaved_seconds(calls, repeats=repeats, number=number)
+    ms = {part: {side: 1e3 * seconds[f"{part}/{side}"]["cpu"] for side in ("pipeline", "plain")} for part in parts}
+    named = ("value", "td_target", "actor_mean", "diagnostics")
+    ms["rest_of_forward"] = {side: ms["forward"][side] - sum(ms[part][side] for part in named)
+                             for side in ("pipeline", "plain")}
+    ms["backward_and_optimiser"] = {side: ms["step"][side] - ms["forward"][side] for side in ("pipeline", "plain")}
+    return ms
+
+
+def run(*, repeats: int, number: int, overrides: Sequence[str] = (), breakdown: bool = False) -> dict:
     """ms per step of each of the agent's loss steps and of its plain version, and their ratios."""
     cfg = compose_config(["preset=particle10d_reference", "env.obs_norm=false", *overrides])
     torch.manual_seed(0)
@@ -162,6 +200,9 @@ def run(*, repeats: int, number: int, overrides: Sequence[str] = ()) -> dict:
         result["ms_per_step"][name] = {side: {clock: 1e3 * value for clock, value in by_clock.items()}
                                        for side, by_clock in seconds.items()}
         result["ratio"][name] = {clock: seconds["pipeline"][clock] / seconds["plain"][clock] for clock in CLOCKS}
+    if breakdown:
+        result["cacla_breakdown_ms_cpu"] = cacla_breakdown(agent.loss_steps["cacla"], plain, batch,
+                                                           repeats=repeats, number=number)
     return result
 
 
@@ -170,16 +211,21 @@ def main(argv: Sequence[str] | None = None) -> dict:
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--number", type=int, default=200, help="steps a timed run")
     parser.add_argument("--override", action="append", default=[], help="a config override")
+    parser.add_argument("--breakdown", action="store_true", help="also time the parts of the CACLA step")
     parser.add_argument("--out", type=Path, help="write the result to this JSON file")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
-    result = run(repeats=args.repeats, number=args.number, overrides=args.override)
+    result = run(repeats=args.repeats, number=args.number, overrides=args.override, breakdown=args.breakdown)
     result["machine"] = {"platform": platform.platform(), "cpus": os.cpu_count()}
     print("step          pipeline ms   plain ms   ratio (wall, cpu)")
     for name, sides in result["ms_per_step"].items():
         ratio = result["ratio"][name]
         print(f"{name:13} {sides['pipeline']['wall']:10.3f} {sides['plain']['wall']:10.3f}   "
               f"{ratio['wall']:.2f}, {ratio['cpu']:.2f}")
+    if args.breakdown:
+        print("CACLA step, by part   pipeline ms   plain ms   (cpu)")
+        for part, sides in result["cacla_breakdown_ms_cpu"].items():
+            print(f"{part:22} {sides['pipeline']:10.3f} {sides['plain']:10.3f}")
     if args.out is not None:
         args.out.write_text(json.dumps(result, indent=2) + "\n")
     return result

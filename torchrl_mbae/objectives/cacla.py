@@ -410,9 +410,7 @@ class CACLALoss(LossModule):
     def _actor_loss(
         self, tensordict: TensorDictBase, td_error: torch.Tensor
     ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-        td_actor = tensordict.select(*self.actor_network.in_keys, strict=False)
-        with self.actor_network_params.to_module(self.actor_network):
-            loc = self.actor_network(td_actor).get(self.tensor_keys.loc)
+        loc = self._actor_mean(tensordict)
         action = tensordict.get(self.tensor_keys.action).detach()
         squared_error = (loc - action).pow(2).reshape(*tensordict.batch_size, -1).mean(-1)
         trains_actor = td_error > 0
@@ -433,6 +431,15 @@ class CACLALoss(LossModule):
         if self.weighting == "var":
             metadata["td_error_var"] = self.td_error_var.clone()
         return loss_actor, metadata
+
+    def _actor_mean(self, tensordict: TensorDictBase) -> torch.Tensor:
+        """The actor's mean action (``tensor_keys.loc``) at the batch's states, with its gradient."""
+        td_actor = tensordict.select(*self.actor_network.in_keys, strict=False)
+        # a probabilistic actor runs up to its distribution's parameters: the loss reads the mean alone, so
+        # building the distribution and taking its (deterministic) sample was a third of the actor's cost
+        run = getattr(self.actor_network, "get_dist_params", self.actor_network)
+        with self.actor_network_params.to_module(self.actor_network):
+            return run(td_actor).get(self.tensor_keys.loc)
 
     def _actor_weight(self, td_error: torch.Tensor) -> torch.Tensor:
         """Each row's weight; the rows with ``δ ≤ 0`` are masked out afterwards."""
