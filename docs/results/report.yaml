@@ -92,6 +92,6 @@ screens:
   membrane_stack_mixed_starts:
     title: Mixed curriculum and task starts on the Membrane stack
     protocol: membrane_stack_mixed_starts/protocol.yaml
-    commit: null
+    commit: 1c33a2657cdca866d471845c021b65130707ada0
     baselines: [cacla]
     random_return: 0.10               # zero actions' share of starts that end stacked
