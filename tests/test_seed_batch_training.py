@@ -86,6 +86,33 @@ def test_one_seed_of_a_batch_loads_as_a_run_of_its_own(finished_batch, tmp_path)
         assert torch.equal(tensor, stacked["value"][name][1]), name
 
 
+def test_a_batch_starts_from_a_batch_seed_by_seed_or_from_one_agent_in_every_seed(finished_batch, tmp_path):
+    run_dir, _ = finished_batch
+    source = load_checkpoint(run_dir / "checkpoints" / "last.pt")
+    batch = Trainer(compose_config([*RUN, f"init_from={run_dir}"]), tmp_path / "from_batch")
+    for name, tensor in batch.agent.modules["actor"].state_dict().items():
+        assert torch.equal(tensor, source["modules"]["actor"][name]), name
+    # each seed's observation statistics come along with its networks
+    for saved, used in zip(source["obs_stats"], batch._obs_stats()):
+        assert torch.equal(saved, used)
+    one = Trainer(compose_config([*RUN, f"init_from={run_dir / 'seed_1'}"]), tmp_path / "from_one")
+    for name, tensor in one.agent.modules["value"].state_dict().items():
+        for seed in range(NUM_SEEDS):
+            assert torch.equal(tensor[seed], source["modules"]["value"][name][1]), (name, seed)
+    # the seeds then learn apart: the first batch of updates moves them differently
+    one.train()
+    weights = next(iter(one.agent.modules["actor"].state_dict().values()))
+    assert not torch.equal(weights[0], weights[1])
+
+
+def test_a_batch_of_another_size_is_refused_in_one_line(finished_batch, tmp_path):
+    run_dir, _ = finished_batch
+    message = (f"{run_dir} holds a batch of 3 seeds' agents, and this run trains 2: name a batch of 2, or one agent "
+               f"for every seed (a run, or a seed's folder: {run_dir / 'seed_0'} … {run_dir / 'seed_2'})")
+    with pytest.raises(CheckpointError, match=f"^{re.escape(message)}$"):
+        Trainer(compose_config([*RUN, "num_seeds=2", f"init_from={run_dir}"]), tmp_path)
+
+
 @pytest.mark.parametrize("target, message", [
     ("", "holds a batch of 3 seeds' agents: name one seed's folder"),
     ("seed_3", "the batch's checkpoint holds seeds seed_0 … seed_2"),

@@ -17,20 +17,39 @@ from torchrl_mbae.pipeline.env import evaluation_env_config, make_env
 __all__ = ["load_run", "run_config", "run_checkpoint"]
 
 
-def run_checkpoint(path: str | Path) -> dict[str, Any]:
+def run_checkpoint(path: str | Path, *, num_seeds: int = 1) -> dict[str, Any]:
     """The checkpoint whose modules a run's trained agent is made of (``init_from``, :func:`load_run`,
     ``record``): the run's own, or for a seed's folder of a seed batch (``<batch run>/seed_<k>``) seed ``k``'s
     part of the batch's: its modules, observation statistics and config, as a run of that seed alone would
-    have written them. A batch's own run directory is refused in one line: it holds several agents.
+    have written them.
+
+    ``num_seeds``: the seeds of the run that loads it. One (the default) takes one agent, so a batch's own run
+    directory is refused in one line: it holds several. A seed batch of S takes a batch of S (seed ``k`` from
+    seed ``k``, with each seed's observation statistics) or one agent, whose modules then start every seed.
     """
     offset = batch_seed_offset(path)
     state = load_checkpoint(checkpoint_path(path))
+    saved_seeds = state["config"].get("num_seeds", 1)
+    if offset is None and saved_seeds > 1:
+        if saved_seeds == num_seeds:
+            return state
+        seeds = f"{Path(path) / 'seed_0'} … {Path(path) / f'seed_{saved_seeds - 1}'}"
+        if num_seeds == 1:
+            raise CheckpointError(f"{path} holds a batch of {saved_seeds} seeds' agents: name one seed's folder, {seeds}")
+        raise CheckpointError(f"{path} holds a batch of {saved_seeds} seeds' agents, and this run trains {num_seeds}: "
+                              f"name a batch of {num_seeds}, or one agent for every seed (a run, or a seed's folder: {seeds})")
+    agent = state if offset is None else _one_seed(state, offset, path)
+    if num_seeds == 1:
+        return agent
+    # one agent's modules start every seed; its observation statistics, one row, serve every seed's env rows
+    modules = {name: {key: value.expand(num_seeds, *value.shape).clone() for key, value in module_state.items()}
+               for name, module_state in agent["modules"].items()}
+    return {**agent, "modules": modules}
+
+
+def _one_seed(state: dict[str, Any], offset: int, path: str | Path) -> dict[str, Any]:
+    """Seed ``offset``'s part of a batch's checkpoint ``state``, as a run of that seed alone would have written it."""
     num_seeds = state["config"].get("num_seeds", 1)
-    if offset is None:
-        if num_seeds > 1:
-            raise CheckpointError(f"{path} holds a batch of {num_seeds} seeds' agents: name one seed's folder, "
-                                  f"{Path(path) / 'seed_0'} … {Path(path) / f'seed_{num_seeds - 1}'}")
-        return state
     if offset >= num_seeds:
         raise CheckpointError(f"{path}: the batch's checkpoint holds seeds seed_0 … seed_{num_seeds - 1}")
     loc_scale = state["obs_stats"]

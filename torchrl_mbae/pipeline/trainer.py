@@ -95,8 +95,8 @@ class Trainer:
         np.random.seed(cfg.seed)
         random.seed(cfg.seed)
         resume = load_checkpoint(checkpoint_path(cfg.resume)) if cfg.resume else None
-        # init_from may name one seed of a seed batch
-        init = run_checkpoint(cfg.init_from) if cfg.init_from else None
+        # init_from may name one seed of a seed batch, or a whole batch of as many seeds as this one
+        init = run_checkpoint(cfg.init_from, num_seeds=cfg.num_seeds) if cfg.init_from else None
         if resume is not None:
             check_resumable(cfg, resume)
         saved = resume or init

@@ -243,7 +243,6 @@ def _check_seed_batch(cfg: DictConfig) -> None:
         ("collector.kind", cfg.collector.kind, ("single",), "collector.kind=single"),
         ("replay_buffer.transition_log", cfg.replay_buffer.transition_log, (False,), "replay_buffer.transition_log=false"),
         ("mbae.compile", cfg.mbae.compile, (False,), "mbae.compile=false (the compiled step is not vmapped)"),
-        ("init_from", cfg.init_from, (None,), "no init_from (a single run's modules are one seed's)"),
     )
     for name, value, allowed, needed in requirements:
         if value not in allowed:
