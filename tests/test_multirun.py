@@ -78,6 +78,20 @@ def test_an_unfinished_job_resumes_without_duplicate_log_rows(tmp_path):
     assert continue_run(compose_config(smoke), tmp_path) is None
 
 
+def test_a_job_that_stopped_before_its_first_checkpoint_starts_again_without_its_rows_twice(tmp_path, capsys):
+    smoke = ["+experiment=smoke", "mbae.enabled=false", "collector.init_random_frames=100", "num_seeds=2"]
+    Trainer(compose_config([*smoke, "collector.total_frames=200"]), tmp_path).train()
+    # as if the job had died before it wrote a checkpoint
+    for path in (tmp_path / "checkpoints").iterdir():
+        path.unlink()
+    cfg = continue_run(compose_config(smoke), tmp_path)
+    assert cfg.resume is None
+    assert "an earlier attempt stopped before its first checkpoint" in capsys.readouterr().err
+    Trainer(cfg, tmp_path).train()
+    for seed in range(2):
+        assert eval_steps(tmp_path / f"seed_{seed}") == [0, 200, 400]
+
+
 def test_a_job_with_a_transition_log_resumes_in_place_without_doubling_it(tmp_path):
     smoke = ["+experiment=smoke", "mbae.enabled=false", "replay_buffer.transition_log=true",
              "collector.init_random_frames=100"]

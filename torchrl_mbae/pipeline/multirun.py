@@ -8,6 +8,7 @@ skipped, an unfinished one resumes from its checkpoint with the existing ``resum
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +18,7 @@ from omegaconf import DictConfig
 
 from torchrl_mbae.pipeline.checkpoint import load_plain_file
 from torchrl_mbae.pipeline.config import CHECKPOINT_NAME
+from torchrl_mbae.pipeline.logger import drop_rows_after
 
 __all__ = ["checkpoint_frames", "continue_run", "seed_overrides", "SweepSummary", "SWEEP_SUMMARY_NAME", "write_seed_overrides"]
 
@@ -35,10 +37,12 @@ def checkpoint_frames(run_dir: str | Path) -> int | None:
 def continue_run(cfg: DictConfig, run_dir: str | Path) -> DictConfig | None:
     """The config that carries on the job of ``run_dir``, or ``None`` if it has finished.
 
-    A directory without a checkpoint starts afresh (``cfg`` as given). One whose checkpoint holds
-    ``collector.total_frames`` frames has finished. Otherwise the job resumes from its checkpoint
-    (``resume=<run_dir>``), in place: the trainer drops the CSV rows logged after the checkpoint, since
-    training logs them again, and truncates a transition log to the checkpoint's batches.
+    A directory without a checkpoint starts afresh (``cfg`` as given); what an earlier attempt logged there
+    before it stopped, short of its first checkpoint, is dropped (it says so on stderr), since the new
+    attempt logs the same frames again from 0. One whose checkpoint holds ``collector.total_frames``
+    frames has finished. Otherwise the job resumes from its checkpoint (``resume=<run_dir>``), in place:
+    the trainer drops the CSV rows logged after the checkpoint, since training logs them again, and
+    truncates a transition log to the checkpoint's batches.
 
     Examples:
         >>> import tempfile
@@ -47,7 +51,16 @@ def continue_run(cfg: DictConfig, run_dir: str | Path) -> DictConfig | None:
         True
     """
     frames = checkpoint_frames(run_dir)
-    if frames is None or cfg.resume is not None:
+    if cfg.resume is not None:
+        return cfg
+    if frames is None:
+        run_dir = Path(run_dir)
+        # a single run's logs, or each seed's of a seed batch
+        log_dirs = [run_dir / cfg.logger.exp_name, *sorted(run_dir.glob(f"seed_*/{cfg.logger.exp_name}"))]
+        dropped = sum(drop_rows_after(log_dir, -1) for log_dir in log_dirs)
+        if dropped:
+            print(f"{run_dir}: an earlier attempt stopped before its first checkpoint; the job starts again from "
+                  f"frame 0, and the {dropped} rows that attempt logged are dropped", file=sys.stderr)
         return cfg
     if frames >= cfg.collector.total_frames:
         return None
