@@ -38,7 +38,7 @@ sections:
   membrane_target:
     title: Membrane move-to-target
     protocol: membrane_target_protocol/protocol.yaml
-    commit: bac614bba88e61bedbbf12c9c7526c825ce0152a
+    commit: null                      # to run from bac614b (/work/wt/membrane); set it when its first run starts
     reference_frames: 640000
   reacher:
     title: Reacher-v5
