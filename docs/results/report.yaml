@@ -38,7 +38,7 @@ sections:
   membrane_target:
     title: Membrane move-to-target
     protocol: membrane_target_protocol/protocol.yaml
-    commit: null                      # to run from bac614b (/work/wt/membrane); set it when its first run starts
+    commit: null                      # to run from bac614b; set when its first run starts
     reference_frames: 640000
   reacher:
     title: Reacher-v5
