@@ -84,10 +84,16 @@ screens:
     baselines: [cacla]
     random_return: 0.10               # zero actions' share of starts that end stacked
   membrane_stack_learners:
-    title: TD3 and SAC on the Membrane stack
+    title: TD3 on the Membrane stack
     protocol: membrane_stack_learners/protocol.yaml
     commit: bac614bba88e61bedbbf12c9c7526c825ce0152a
     baselines: [td3]
+    random_return: 0.10               # zero actions' share of starts that end stacked
+  membrane_stack_sac:
+    title: SAC on the Membrane stack
+    protocol: membrane_stack_sac/protocol.yaml
+    commit: null                      # to run from bac614b; set when its first run starts
+    baselines: []
     random_return: 0.10               # zero actions' share of starts that end stacked
   membrane_stack_mixed_starts:
     title: Mixed curriculum and task starts on the Membrane stack
