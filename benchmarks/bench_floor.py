@@ -32,6 +32,7 @@ from torchrl_mbae.modules import DenseNetMLP
 from torchrl_mbae.pipeline.builders import make_agent
 from torchrl_mbae.pipeline.config import compose_config
 from torchrl_mbae.pipeline.env import make_env
+from torchrl_mbae.pipeline.loss_step import LossStep
 
 DIM, BATCH = 10, 32
 
@@ -152,7 +153,7 @@ class PlainSteps:
         }
 
 
-def cacla_breakdown(step, plain: PlainSteps, batch: TensorDict, *, repeats: int, number: int) -> dict:
+def cacla_breakdown(step: LossStep, plain: PlainSteps, batch: TensorDict, *, repeats: int, number: int) -> dict:
     """ms of each part of the CACLA step, the pipeline's (``step``, a :class:`LossStep` of a ``CACLALoss``) and
     the plain version's, on ``batch``: the critic's ``V(s)``, the TD target (``V_target(s')``), the actor's mean,
     the δ diagnostics (the plain version has none), the rest of the loss's forward (masks, reductions, its
