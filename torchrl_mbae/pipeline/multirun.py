@@ -17,7 +17,7 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
 from torchrl_mbae.pipeline.checkpoint import load_plain_file
-from torchrl_mbae.pipeline.config import CHECKPOINT_NAME
+from torchrl_mbae.pipeline.config import CHECKPOINT_NAME, seed_dirs
 from torchrl_mbae.pipeline.logger import drop_rows_after
 
 __all__ = ["checkpoint_frames", "continue_run", "seed_overrides", "SweepSummary", "SWEEP_SUMMARY_NAME", "write_seed_overrides"]
@@ -54,10 +54,9 @@ def continue_run(cfg: DictConfig, run_dir: str | Path) -> DictConfig | None:
     if cfg.resume is not None:
         return cfg
     if frames is None:
-        run_dir = Path(run_dir)
         # a single run's logs, or each seed's of a seed batch
-        log_dirs = [run_dir / cfg.logger.exp_name, *sorted(run_dir.glob(f"seed_*/{cfg.logger.exp_name}"))]
-        dropped = sum(drop_rows_after(log_dir, -1) for log_dir in log_dirs)
+        dropped = sum(drop_rows_after(seed_dir / cfg.logger.exp_name, -1)
+                      for seed_dir in seed_dirs(run_dir, cfg.num_seeds))
         if dropped:
             print(f"{run_dir}: an earlier attempt stopped before its first checkpoint; the job starts again from "
                   f"frame 0, and the {dropped} rows that attempt logged are dropped", file=sys.stderr)

@@ -25,7 +25,9 @@ from torchrl_mbae.pipeline.builders import make_seed_batch_agent
 from torchrl_mbae.pipeline.builders.common import make_replay_buffer
 from torchrl_mbae.pipeline.checkpoint import load_checkpoint, load_modules, save_checkpoint
 from torchrl_mbae.pipeline.collector import make_collector
-from torchrl_mbae.pipeline.config import CHECKPOINT_NAME, ConfigError, checkpoint_path, robot_port, validate_config
+from torchrl_mbae.pipeline.config import (
+    CHECKPOINT_NAME, ConfigError, checkpoint_path, robot_port, seed_dirs, validate_config,
+)
 from torchrl_mbae.pipeline.config.preflight import disk_space_problem
 from torchrl_mbae.pipeline.env import evaluation_env_config, make_env, make_robot_lease, observation_norm_stats
 from torchrl_mbae.pipeline.evaluate import evaluate_seeds
@@ -102,8 +104,7 @@ class Trainer:
         saved = resume or init
         self.num_seeds = cfg.num_seeds
         # each seed's own directory: the run directory itself for one seed
-        self.seed_dirs = [self.run_dir] if self.num_seeds == 1 else [
-            self.run_dir / f"seed_{offset}" for offset in range(self.num_seeds)]
+        self.seed_dirs = seed_dirs(self.run_dir, self.num_seeds)
         self.env = make_env(cfg.env, num_envs=self.num_seeds * cfg.collector.num_envs, seed=cfg.seed,
                             device=cfg.device, obs_stats=saved["obs_stats"] if saved else None,
                             num_seeds=self.num_seeds)

@@ -26,6 +26,7 @@ from torchrl_mbae.pipeline.config.checks import (
     checkpoint_path,
     known_not_to_learn,
     robot_port,
+    seed_dirs,
     validate_config,
 )
 from torchrl_mbae.pipeline.config.compose import CONFIG_DIR, check_overrides, compose_config
@@ -42,5 +43,6 @@ __all__ = [
     "compose_config",
     "known_not_to_learn",
     "robot_port",
+    "seed_dirs",
     "validate_config",
 ]

@@ -18,7 +18,7 @@ from torchrl_mbae.pipeline.config.rules import Rule
 from torchrl_mbae.pipeline.config.schema import TrainConfig, section_schema
 
 __all__ = [
-    "ConfigError", "check_schema", "validate_config", "checkpoint_path", "batch_seed_offset", "robot_port",
+    "ConfigError", "check_schema", "validate_config", "checkpoint_path", "batch_seed_offset", "seed_dirs", "robot_port",
     "known_not_to_learn", "CHECKPOINT_NAME",
 ]
 
@@ -47,6 +47,17 @@ def checkpoint_path(path: str | Path) -> Path:
         path = path.parent if batch_seed_offset(path) is not None else path
         path = path / "checkpoints" / CHECKPOINT_NAME
     return path
+
+
+def seed_dirs(run_dir: str | Path, num_seeds: int) -> list[Path]:
+    """Each seed's own folder of a run: the run directory itself for one seed, ``<run_dir>/seed_<k>`` in a batch.
+
+    Examples:
+        >>> [path.name for path in seed_dirs("run", 1)], [path.name for path in seed_dirs("run", 2)]
+        (['run'], ['seed_0', 'seed_1'])
+    """
+    run_dir = Path(run_dir)
+    return [run_dir] if num_seeds == 1 else [run_dir / f"seed_{offset}" for offset in range(num_seeds)]
 
 
 def batch_seed_offset(path: str | Path) -> int | None:
