@@ -38,7 +38,7 @@ sections:
   membrane_target:
     title: Membrane move-to-target
     protocol: membrane_target_protocol/protocol.yaml
-    commit: null                      # to run from bac614b; set when its first run starts
+    commit: 4c426a424d62b6fe53ce826750f6921fddd57725
     reference_frames: 640000
   reacher:
     title: Reacher-v5
@@ -92,7 +92,7 @@ screens:
   membrane_stack_sac:
     title: SAC on the Membrane stack
     protocol: membrane_stack_sac/protocol.yaml
-    commit: null                      # to run from bac614b; set when its first run starts
+    commit: 4c426a424d62b6fe53ce826750f6921fddd57725
     baselines: []
     random_return: 0.10               # zero actions' share of starts that end stacked
   membrane_stack_mixed_starts:
