@@ -86,8 +86,8 @@ screens:
   membrane_stack_learners:
     title: TD3 on the Membrane stack
     protocol: membrane_stack_learners/protocol.yaml
-    commit: bac614bba88e61bedbbf12c9c7526c825ce0152a
-    baselines: [td3]
+    commit: 4c426a424d62b6fe53ce826750f6921fddd57725
+    baselines: [td3_128]
     random_return: 0.10               # zero actions' share of starts that end stacked
   membrane_stack_sac:
     title: SAC on the Membrane stack

@@ -7,17 +7,22 @@
 # Written before any of its runs. SAC was an arm here too; it moved to membrane_stack_sac/protocol.yaml before any
 # SAC run, when TD3 measured 21 frames/s a seed (a seed batch of 3 × 500k: about 6.5 hours), so that the particle
 # world's remedy protocol runs before it.
+# That 256-wide batch reached 0.34/0.46/0.56 of its episodes stacked at 200k frames (zero actions: 0.10-0.16), and
+# was lost with its machine before it landed. Since then (before any run landed) this file trains TD3 with 128-wide
+# networks, at 60 frames/s a seed (a 5,000-frame probe, `python train.py env=membrane_stack algo=td3
+# mbae.enabled=false num_seeds=3 network.actor_hidden=[128,128] network.value_hidden=[128,128] ...`), for 400k
+# frames: about 2 hours, so that the batch lands within one working session of a machine that may be wiped.
 name: membrane_stack_learners
-common: [env=membrane_stack, mbae.enabled=false, collector.total_frames=500000, eval.every_frames=50000,
+common: [env=membrane_stack, mbae.enabled=false, collector.total_frames=400000, eval.every_frames=40000,
          eval.episodes=50]
 arms:
-  td3: [algo=td3]
+  td3_128: [algo=td3, 'network.actor_hidden=[128,128]', 'network.value_hidden=[128,128]']
 settings:
   defaults: []
 tuning_seeds: [0, 1, 2]
 heldout_seeds: []
 scalar: terminated
-# the last 3 evaluations, 400k-500k frames: 150 episodes a run
+# the last 3 evaluations, 320k-400k frames: 150 episodes a run
 last_k: 3
-early_up_to: 200000
+early_up_to: 160000
 seeds_per_run: 3
