@@ -21,7 +21,7 @@ sections:
   particle10d_remedy:
     title: 10-D particle world with decoupled scoring searched
     protocol: particle10d_remedy_protocol/protocol.yaml
-    commit: null
+    commit: 4c426a424d62b6fe53ce826750f6921fddd57725
     reference_frames: 500000
     random_return: -182.4
     reference: {return: -3.7, label: proportional controller}
