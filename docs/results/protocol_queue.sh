@@ -7,10 +7,11 @@
 # $DIR/runs/<folder> and its log $DIR/logs/<folder>.log; the driver runs with --jobs 1 --commit, so each landed
 # seed batch is committed to this checkout at once. A protocol whose commit is null is refused in one line (set
 # it in report.yaml when its first run starts); one that another driver is running is waited for, then run again
-# (which only skips what landed). Run one queue per core.
+# (which only skips what landed). Run one queue per core. RESULTS=<a checkout's docs/results> lets a copy of this
+# script run (bash reads a script as it runs, so the copy can be edited in the checkout meanwhile).
 set -e
 : "${DIR:?where checkouts/, runs/ and logs/ go}"
-results=$(cd "$(dirname "$0")" && pwd)
+results=${RESULTS:-$(cd "$(dirname "$0")" && pwd)}
 repo=$(git -C "$results" rev-parse --show-toplevel)
 mkdir -p "$DIR/checkouts" "$DIR/runs" "$DIR/logs"
 
