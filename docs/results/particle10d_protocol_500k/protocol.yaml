@@ -3,6 +3,9 @@
 # their own run directories (a larger collector.total_frames continues a finished run), from the same commit:
 # python -m torchrl_mbae.experiments.protocol docs/results/particle10d_protocol_500k/protocol.yaml --runs <that protocol's runs> --jobs 2
 # The selection is made again on the tuning seeds at 500k. Written before any of its runs.
+# Those run directories were lost with their machine before this ran: on a fresh one the runs start from frame 0
+# (a worktree of 7c1c115 and its venv), about 15 core-hours, and their first 300k frames should repeat the committed
+# 300k curves (a run is deterministic for its seed on one machine; `cmp` of the eval CSVs up to 300k checks it).
 name: particle10d_500k
 common: [collector.total_frames=500000, eval.every_frames=10000]
 # the arms differ in these keys alone: the models and DYNA (mbae.enabled), and the nudge (mbae.p > 0)
