@@ -8,7 +8,7 @@
 # seed batch is committed to this checkout at once. A protocol whose commit is null is refused in one line (set
 # it in report.yaml when its first run starts); one that another driver is running is waited for, then run again
 # (which only skips what landed). Run one queue per core. RESULTS=<a checkout's docs/results> lets a copy of this
-# script run (bash reads a script as it runs, so the copy can be edited in the checkout meanwhile).
+# script run (bash reads a script as it runs, so the checkout's can be edited meanwhile); copy checkout_of.sh beside it.
 set -e
 : "${DIR:?where checkouts/, runs/ and logs/ go}"
 results=${RESULTS:-$(cd "$(dirname "$0")" && pwd)}
@@ -25,14 +25,7 @@ print(match.group(1) if match else "")
 EOF
 }
 
-checkout_of() {  # commit -> its worktree with a venv, made the first time
-  local dir="$DIR/checkouts/$1"
-  if [ ! -x "$dir/.venv/bin/python" ]; then
-    [ -d "$dir" ] || git -C "$repo" worktree add --detach "$dir" "$1" > /dev/null
-    python3 -m venv "$dir/.venv" && "$dir/.venv/bin/pip" install -q -e "$dir" > "$DIR/logs/venv_$1.log" 2>&1
-  fi
-  echo "$dir"
-}
+source "$(dirname "$0")/checkout_of.sh"
 
 for folder in "$@"; do
   protocol="$results/$folder/protocol.yaml"
@@ -43,7 +36,7 @@ for folder in "$@"; do
     null) echo "protocol_queue: $folder has commit null in report.yaml; set the commit it is to run from" >&2; exit 2 ;;
   esac
   while pgrep -f "experiments.protocol $protocol" > /dev/null; do sleep 60; done
-  checkout=$(checkout_of "$commit")
+  checkout=$(checkout_of "$repo" "$DIR" "$commit")
   echo "$(date -u +%FT%T) $folder from $commit" >> "$DIR/logs/queue.log"
   (cd "$checkout" && .venv/bin/python -m torchrl_mbae.experiments.protocol "$protocol" --runs "$DIR/runs/$folder" \
       --jobs 1 --commit >> "$DIR/logs/$folder.log" 2>&1) \

@@ -106,18 +106,14 @@ add membrane_target_defaults cacla env=membrane_target 400000 "" 0 1 2 3 4
 # its curves were not committed, so a fresh machine runs it again, last
 add "${STACK_V1[@]}" 0
 [ -n "$DRY_RUN" ] && { cat "$queue"; exit 0; }
-checkout_of() {  # commit: its worktree with a venv, made once (under the queue's lock)
-  local code="$DIR/checkouts/$1"
-  flock "$queue.lock" bash -c "[ -x '$code/.venv/bin/python' ] || { git -C '$CHECKOUT' worktree add --force --detach '$code' '$1' \
-      && cd '$code' && python3 -m venv .venv && .venv/bin/pip install -q -e .; }" >&2 && echo "$code"
-}
+source "$(dirname "$0")/checkout_of.sh"
 worker() {
   while true; do
     job=$(flock "$queue.lock" bash -c "head -1 '$queue'; sed -i 1d '$queue'")
     [ -z "$job" ] && break
     read -r env arm seed overrides commit <<< "$job"
     arm_name=${arm%%=*}
-    if [ -n "$commit" ]; then code=$(checkout_of "$commit") || { echo "$(date -u +%FT%T) FAILED $job (no checkout)"; continue; }
+    if [ -n "$commit" ]; then code=$(checkout_of "$CHECKOUT" "$DIR" "$commit") || { echo "$(date -u +%FT%T) FAILED $job (no checkout)"; continue; }
     else code=$CHECKOUT; fi
     cd "$code"
     common=(); IFS=, read -ra parts <<< "$overrides"; for o in "${parts[@]}"; do common+=(--override "$o"); done
