@@ -90,7 +90,7 @@ screens:
     baselines: [td3_128]
     random_return: 0.10               # zero actions' share of starts that end stacked
   membrane_stack_td3:
-    title: TD3 at its own defaults on the Membrane stack, one seed a process
+    title: TD3 and TD3 + MBAE at TD3's own defaults on the Membrane stack, one seed a process
     protocol: membrane_stack_td3/protocol.yaml
     commit: 4c426a424d62b6fe53ce826750f6921fddd57725
     baselines: [td3]
