@@ -24,6 +24,8 @@ heldout_seeds: [100, 101, 102, 103, 104, 105, 106, 107, 108, 109]
 last_k: 3
 # learning speed: a run's mean evaluation up to this frame (the area under its curve), fixed in advance
 early_up_to: 100000
-# the tuning seeds train as one seed batch a setting, and the held-out seeds as one batch (num_seeds): a batch gave
-# the statistics of separate runs in the checks of docs/guide.md, "How a batch compares with separate runs"
-seeds_per_run: 10
+# seeds train as seed batches (num_seeds) of at most 5: the tuning seeds as one batch a setting, the held-out seeds
+# as two, so that each job fits in one working session of the machine that runs it (a job that has not landed is
+# lost when the machine is wiped). A batch gave the statistics of separate runs in the checks of docs/guide.md,
+# "How a batch compares with separate runs". Set to 5 (from 10) before any run of this protocol.
+seeds_per_run: 5
