@@ -27,8 +27,8 @@ def results(tmp_path: Path) -> Path:
     return results
 
 
-def run_queue(results: Path, dir_: Path, *folders: str) -> subprocess.CompletedProcess:
-    env = {**os.environ, "RESULTS": str(results), "DIR": str(dir_)}
+def run_queue(results: Path, dir_: Path, *folders: str, **env_vars: str) -> subprocess.CompletedProcess:
+    env = {**os.environ, "RESULTS": str(results), "DIR": str(dir_), **env_vars}
     return subprocess.run(["bash", str(SCRIPT), *folders], env=env, capture_output=True, text=True, timeout=60)
 
 
@@ -59,6 +59,13 @@ def test_a_refusal_stops_the_queue_before_the_protocols_after_it(results: Path, 
     assert done.returncode == 2
     assert "missing_protocol" in done.stderr and "ready_protocol" not in done.stderr
 
+
+@pytest.mark.parametrize("jobs", ["0", "two", "-1"])
+def test_a_bad_jobs_count_is_refused_before_any_checkout(results: Path, tmp_path: Path, jobs: str) -> None:
+    done = run_queue(results, tmp_path / "sweeps", "ready_protocol", JOBS=jobs)
+    assert done.returncode == 2
+    assert done.stderr.strip() == f"protocol_queue: JOBS={jobs}: must be a positive integer (runs at a time)"
+    assert not (tmp_path / "sweeps").exists()
 
 
 def test_a_checkout_with_its_venv_is_reused_as_it_is(tmp_path: Path) -> None:
