@@ -68,23 +68,24 @@ def test_a_bad_jobs_count_is_refused_before_any_checkout(results: Path, tmp_path
     assert not (tmp_path / "sweeps").exists()
 
 
+def run_checkout_of(repo: Path, dir_: Path, commit: str) -> subprocess.CompletedProcess:
+    return subprocess.run(["bash", "-c", f"source {SCRIPT.with_name('checkout_of.sh')}; checkout_of {repo} {dir_} {commit}"],
+                          capture_output=True, text=True, timeout=60)
+
+
 def test_a_checkout_with_its_venv_is_reused_as_it_is(tmp_path: Path) -> None:
     code = tmp_path / "sweeps" / "checkouts" / "abc123"
     (code / ".venv" / "bin").mkdir(parents=True)
     (code / ".venv" / "bin" / "python").write_text("#!/bin/sh\n")
     (code / ".venv" / "bin" / "python").chmod(0o755)
     # the repository argument is no repository: reusing the checkout must not touch git or pip
-    done = subprocess.run(["bash", "-c", f"source {SCRIPT.with_name('checkout_of.sh')}; "
-                           f"checkout_of {tmp_path / 'no_repo'} {tmp_path / 'sweeps'} abc123"],
-                          capture_output=True, text=True, timeout=60)
+    done = run_checkout_of(tmp_path / "no_repo", tmp_path / "sweeps", "abc123")
     assert done.returncode == 0 and done.stdout.strip() == str(code)
     assert not (tmp_path / "sweeps" / "logs" / "venv_abc123.log").exists()
 
 
 def test_a_missing_checkout_of_a_bad_commit_fails_without_a_path(tmp_path: Path) -> None:
     subprocess.run(["git", "init", "-q", str(tmp_path / "repo")], check=True)
-    done = subprocess.run(["bash", "-c", f"source {SCRIPT.with_name('checkout_of.sh')}; "
-                           f"checkout_of {tmp_path / 'repo'} {tmp_path / 'sweeps'} 0000000"],
-                          capture_output=True, text=True, timeout=60)
+    done = run_checkout_of(tmp_path / "repo", tmp_path / "sweeps", "0000000")
     assert done.returncode != 0 and done.stdout == ""
     assert not (tmp_path / "sweeps" / "checkouts" / "0000000").exists()
